@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Create or refresh .venv: pinned requirements + the three packages in editable mode.
+# Idempotent: a stamp of the inputs skips pip when nothing changed. Prints the venv's python.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="${TACTILE_VENV:-$root/.venv}"
+
+pick_python() {
+  for cand in "${PYTHON:-}" python3.11 python3.12 python3; do
+    [ -n "$cand" ] || continue
+    command -v "$cand" >/dev/null 2>&1 || continue
+    if "$cand" -c 'import sys; sys.exit(0 if sys.version_info[:2] in ((3, 11), (3, 12)) else 1)'; then
+      echo "$cand"; return 0
+    fi
+  done
+  echo "bootstrap: need Python 3.11 or 3.12 (the ROS 2 Jazzy wheels exist only for those)" >&2
+  return 1
+}
+
+if [ ! -x "$venv/bin/python" ]; then
+  py="$(pick_python)"
+  if ! "$py" -m venv "$venv" 2>/dev/null; then
+    echo "bootstrap: '$py -m venv' failed; on Debian/Ubuntu: apt-get install python3-venv" >&2
+    exit 1
+  fi
+fi
+
+stamp="$venv/.tactile-stamp"
+want="$(cat "$root/requirements.txt" "$root"/src/*/setup.py "$root"/src/*/setup.cfg | sha256sum | cut -d' ' -f1)"
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  echo "bootstrap: installing pinned requirements into $venv (about 1 minute on first run)" >&2
+  # (grep drops pip's warnings about this machine's absent local mirror folders)
+  quiet_pip() { "$venv/bin/python" -m pip --disable-pip-version-check "$@" 2>&1 | { grep -v "' is ignored: it is neither a file nor a directory" || true; } >&2; }
+  quiet_pip install --quiet -r "$root/requirements.txt"
+  for pkg in tactile_sim tactile_cs tactile_classify; do
+    quiet_pip install --quiet --no-deps --no-build-isolation -e "$root/src/$pkg"
+  done
+  # setup.cfg sends console scripts to <prefix>/lib/<pkg>/ (where `ros2 run` looks); link them
+  # into the venv's bin/ too so each node and command runs by name.
+  for pkg in tactile_sim tactile_cs tactile_classify; do
+    for exe in "$venv/lib/$pkg"/*; do
+      [ -f "$exe" ] && [ -x "$exe" ] && ln -sf "$exe" "$venv/bin/$(basename "$exe")"
+    done
+  done
+  echo "$want" > "$stamp"
+fi
+echo "$venv/bin/python"

@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'tactile_classify'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='Tactile Skin Maintainers',
+    maintainer_email='maintainers@tactile-skin.dev',
+    description='Soft-margin linear DAGSVM on compressed tactile signals, the classifier node, the live demo and the paper reproduction runner.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'classifier_node = tactile_classify.nodes.classifier_node:main',
+            'train = tactile_classify.cli.train:main',
+            'reproduce = tactile_classify.cli.reproduce:main',
+            'demo = tactile_classify.cli.demo:main',
+        ],
+    },
+)

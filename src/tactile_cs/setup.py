@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'tactile_cs'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='Tactile Skin Maintainers',
+    maintainer_email='maintainers@tactile-skin.dev',
+    description='Scrambled Block Hadamard Ensemble measurements as tactile skin hardware would take them, and wavelet-sparse recovery of the full image.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'compressor_node = tactile_cs.nodes.compressor_node:main',
+            'recovery_node = tactile_cs.nodes.recovery_node:main',
+        ],
+    },
+)

@@ -1,0 +1,31 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'tactile_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='Tactile Skin Maintainers',
+    maintainer_email='maintainers@tactile-skin.dev',
+    description='BubbleTouch-style quasi-static tactile array simulator, the ICRA 2017 datasets as rosbag2, and the raw taxel image publisher.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'simulator_node = tactile_sim.nodes.simulator_node:main',
+            'generate = tactile_sim.cli.generate:main',
+            'record = tactile_sim.cli.record:main',
+            'replay = tactile_sim.cli.replay:main',
+            'inspect = tactile_sim.cli.inspect_graph:main',
+        ],
+    },
+)
