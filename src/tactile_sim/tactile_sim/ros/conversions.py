@@ -1,0 +1,106 @@
+"""numpy <-> message conversion without per-element Python work.
+
+Message arrays are filled with ``array.array(..., a.tobytes())`` (about 1 us for 4096 floats; a
+numpy array assigned directly costs ~300 us because the generated setter iterates it) and read
+back with ``np.frombuffer`` (a zero-copy view).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
+
+FLOAT_ENCODING = '32FC1'
+
+
+class MessageError(ValueError):
+    """A message cannot be converted: wrong encoding, shape, length or values."""
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """``builtin_interfaces/Time`` -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int) -> Time:
+    """Integer nanoseconds -> ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def array_to_image(values: np.ndarray, stamp: Time, frame_id: str) -> Image:
+    """A 2-D float array -> ``sensor_msgs/Image`` ``32FC1`` (row-major, little endian).
+
+    Args:
+        values: ``(rows, cols)`` array, converted to float32 (forces in newtons for taxel images,
+            measurement values for ``1 x m`` measurement vectors).
+        stamp: acquisition stamp carried end to end.
+        frame_id: skin frame for images, measurement-space id for measurement vectors.
+    """
+    a = np.ascontiguousarray(values, dtype='<f4')
+    if a.ndim != 2:
+        raise MessageError(f'image data must be 2-D, got shape {a.shape}')
+    msg = Image()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = int(a.shape[0]), int(a.shape[1])
+    msg.encoding = FLOAT_ENCODING
+    msg.is_bigendian = 0
+    msg.step = 4 * msg.width
+    msg.data = array.array('B', a.tobytes())
+    return msg
+
+
+def image_to_array(msg: Image, shape: tuple[int, int] | None = None,
+                   finite: bool = True) -> np.ndarray:
+    """``sensor_msgs/Image`` ``32FC1`` -> ``(height, width)`` float32 view of the message data.
+
+    Raises :class:`MessageError` naming the problem for a wrong encoding, endianness, step, data
+    length, unexpected shape or (with ``finite``) NaN/Inf values.
+    """
+    if msg.encoding != FLOAT_ENCODING:
+        raise MessageError(f'encoding {msg.encoding!r}, expected {FLOAT_ENCODING!r}')
+    if msg.is_bigendian:
+        raise MessageError('big-endian image data is not supported')
+    h, w = int(msg.height), int(msg.width)
+    if h < 1 or w < 1:
+        raise MessageError(f'empty image ({h} x {w})')
+    if shape is not None and (h, w) != tuple(shape):
+        raise MessageError(f'image is {h} x {w}, expected {shape[0]} x {shape[1]}')
+    if msg.step != 4 * w:
+        raise MessageError(f'step {msg.step} does not match width {w} x 4 bytes')
+    if len(msg.data) != 4 * h * w:
+        raise MessageError(f'data has {len(msg.data)} bytes, expected {4 * h * w} for {h} x {w} 32FC1')
+    a = np.frombuffer(msg.data, dtype='<f4').reshape(h, w)
+    if finite and not np.isfinite(a).all():
+        raise MessageError('image contains NaN or Inf')
+    return a
+
+
+def label_header(stamp: Time, class_name: str) -> Header:
+    """A label as ``std_msgs/Header``: the frame's stamp, ``frame_id`` = class id."""
+    return Header(stamp=stamp, frame_id=class_name)
+
+
+def pose_stamped(stamp: Time, frame_id: str, dx_m: float, dy_m: float, yaw_rad: float) -> PoseStamped:
+    """An object pose perturbation as ``geometry_msgs/PoseStamped`` (yaw about the array normal)."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.position.x = float(dx_m)
+    msg.pose.position.y = float(dy_m)
+    msg.pose.orientation.z = math.sin(yaw_rad / 2.0)
+    msg.pose.orientation.w = math.cos(yaw_rad / 2.0)
+    return msg
+
+
+def pose_yaw(msg: PoseStamped) -> float:
+    """Yaw (radians) of a ``PoseStamped`` written by :func:`pose_stamped`."""
+    q = msg.pose.orientation
+    return 2.0 * math.atan2(q.z, q.w)
