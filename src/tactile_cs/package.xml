@@ -14,7 +14,7 @@
   <exec_depend>tactile_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-pywt</exec_depend>
+  <!-- PyWavelets, numba, trimesh, rosbags have no rosdep keys for noble: docker/Dockerfile installs them by apt/pip name. -->
 
   <test_depend>python3-pytest</test_depend>
 
