@@ -1,0 +1,83 @@
+"""``reproduce``: re-run the paper's classification experiments and write figures + tables.
+
+    reproduce [--dataset BAG | --seed 0 --mesh-dir DIR] [--out results] [--quick]
+
+Without --dataset the dataset is simulated (``generate_dataset(seed, mesh_dir)``) and cached as a
+dataset bag in ``<out>/cache/`` (reused by the next run with the same seed and mesh dir).
+Writes ``<out>/results.json``, ``<out>/results.md``, ``signal_size.png``, ``training_size.png``,
+``confusion.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='reproduce', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--dataset', default=None, metavar='BAG', help='dataset bag (tactile_sim generate)')
+    p.add_argument('--seed', type=int, default=0, help='dataset noise seed when generating')
+    p.add_argument('--mesh-dir', default=None,
+                   help='YCB meshes for generating (default: built-in stand-ins)')
+    p.add_argument('--out', default='results', help='output directory')
+    p.add_argument('--quick', action='store_true',
+                   help='2 splits, coarse C grid, a subset of settings (for tests)')
+    p.add_argument('--splits', type=int, default=None, help='number of splits (default 10; quick 2)')
+    p.add_argument('--split-seed', type=int, default=0, help='seed of the perturbation splits')
+    p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
+    p.add_argument('--workers', type=int, default=2, help='parallel jobs (threads)')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    return p
+
+
+def load_or_generate(args):
+    """-> (dataset, description string)."""
+    from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
+
+    if args.dataset:
+        return read_dataset_bag(args.dataset), f'bag {args.dataset}'
+    mesh = str(Path(args.mesh_dir).resolve()) if args.mesh_dir else 'standin'
+    tag = hashlib.sha256(mesh.encode()).hexdigest()[:8]
+    cache = Path(args.out) / 'cache' / f'dataset_seed{args.seed}_{tag}'
+    if cache.exists():
+        ds = read_dataset_bag(cache)
+        if ds.meta.get('seed') == args.seed:
+            return ds, f'cached bag {cache}'
+    from tactile_sim.core.dataset import generate_dataset
+    ds = generate_dataset(seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet)
+    write_dataset_bag(ds, cache, overwrite=True)
+    return ds, f'generated (seed {args.seed}, mesh_dir {args.mesh_dir}), cached at {cache}'
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    from tactile_classify.experiments.report import write_outputs
+    from tactile_classify.experiments.reproduce import Config, quick_config, run
+
+    try:
+        t0 = time.perf_counter()
+        ds, source = load_or_generate(args)
+        t_data = time.perf_counter() - t0
+        over = dict(seed=args.split_seed, phi_seed=args.phi_seed, workers=args.workers)
+        if args.splits is not None:
+            over['n_splits'] = args.splits
+        cfg = quick_config(**over) if args.quick else Config(**over)
+        results = run(ds, cfg, progress=not args.quiet)
+        results['dataset']['source'] = source
+        results['dataset_seconds'] = t_data
+        paths = write_outputs(results, args.out)
+    except (ValueError, OSError) as exc:
+        print(f'reproduce: error: {exc}', file=sys.stderr)
+        return 2
+    print(f'reproduce: dataset {source} ({t_data:.1f} s); experiments {results["wall_time_s"]:.1f} s; '
+          f'wrote {", ".join(str(p) for p in paths.values())}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

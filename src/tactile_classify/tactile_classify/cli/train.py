@@ -1,0 +1,106 @@
+"""``train``: train one DAGSVM and save it (``<out>.npz`` + ``<out>.json``) for the classifier node.
+
+    train --dataset BAG --out models/sbhe64 [--features compressed --m 64 --phi-seed 0]
+
+BAG is either a dataset bag (``tactile_sim generate``; has ``/dataset/info``; split by
+perturbation as in the paper) or a bag recorded from the live graph (``/tactile/image`` +
+``/tactile/true_label``; no perturbation indices, so observations are split at random).
+C is chosen on the validation split (grid 2^-5..2^15), the model retrained on dev + val, and the
+accuracy on the held-out rest is printed and stored in the model's training summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='train', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--dataset', required=True, metavar='BAG', help='dataset bag or recorded bag')
+    p.add_argument('--out', required=True, metavar='STEM', help='output path without suffix')
+    p.add_argument('--features', choices=('compressed', 'raw', 'block_average'), default='compressed')
+    p.add_argument('--kind', default='sbhe', help="measurement kind for compressed features "
+                                                  "(sbhe, sbhe_stratified, gaussian, bernoulli)")
+    p.add_argument('--m', type=int, default=64, help='measurements (compressed)')
+    p.add_argument('--block-size', type=int, default=32, help='SBHE block size B')
+    p.add_argument('--phi-seed', type=int, default=0, help='measurement matrix seed')
+    p.add_argument('--n-side', type=int, default=8, help='array side N for raw / block_average')
+    p.add_argument('--dev-frac', type=float, default=0.40)
+    p.add_argument('--val-frac', type=float, default=0.20)
+    p.add_argument('--split-seed', type=int, default=0)
+    p.add_argument('--c-step', type=int, default=2, help='log2 step of the C grid')
+    return p
+
+
+def read_any_bag(path):
+    """Dispatch on the bag's topics. -> (dataset, 'dataset' | 'recorded')."""
+    from rosbags.highlevel import AnyReader
+
+    from tactile_sim.core.errors import InvalidFileError
+
+    try:
+        with AnyReader([Path(path)]) as reader:
+            topics = set(reader.topics)
+    except Exception as exc:   # rosbags raises several unrelated types for unreadable bags
+        raise InvalidFileError(path, f'cannot open as a rosbag2 bag ({exc})') from None
+    if '/dataset/info' in topics:
+        from tactile_sim.io.dataset_bag import read_dataset_bag
+        return read_dataset_bag(path), 'dataset'
+    if '/tactile/image' in topics and '/tactile/true_label' in topics:
+        from tactile_sim.io.recorded_bag import read_recorded_bag
+        return read_recorded_bag(path), 'recorded'
+    raise InvalidFileError(path, f'neither a dataset bag (/dataset/info) nor a recorded bag '
+                                 f'(/tactile/image + /tactile/true_label); topics: {sorted(topics)}')
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    import numpy as np
+
+    from tactile_classify.core.dagsvm import default_C_grid, fit_with_validation
+    from tactile_classify.core.features import FeatureSpec, make_features
+    from tactile_classify.core.model_io import save_model
+    from tactile_classify.core.splits import observation_masks, perturbation_splits
+
+    try:
+        ds, bag_kind = read_any_bag(args.dataset)
+        if args.features == 'compressed':
+            from tactile_cs.core.sbhe import make_operator
+            spec = FeatureSpec.compressed(make_operator(args.kind, 4096, args.m, args.block_size,
+                                                        args.phi_seed).spec)
+        else:
+            spec = FeatureSpec(args.features, args.n_side)
+        X = make_features(ds, spec)
+        y = np.asarray(ds.labels)
+        pert = np.asarray(ds.perturbation)
+        by_perturbation = bool(np.all(pert >= 0))
+        # a recorded bag has no perturbation index: each observation is its own unit
+        units = pert if by_perturbation else np.arange(len(y))
+        split = perturbation_splits(len(np.unique(units)), args.dev_frac, args.val_frac, 1,
+                                    args.split_seed)[0]
+        dev, val, test = observation_masks(units, split)
+        model, best_C, val_scores = fit_with_validation(X[dev], y[dev], X[val], y[val],
+                                                        default_C_grid(args.c_step), patience=2)
+        test_acc = float(model.score(X[test], y[test])) if test.any() else None
+        summary = {'dataset': str(args.dataset), 'bag_kind': bag_kind,
+                   'split_by': 'perturbation' if by_perturbation else 'observation',
+                   'split_seed': args.split_seed, 'dev_frac': args.dev_frac, 'val_frac': args.val_frac,
+                   'n_dev': int(dev.sum()), 'n_val': int(val.sum()), 'n_test': int(test.sum()),
+                   'best_C': best_C,
+                   'val_scores': [None if np.isnan(v) else float(v) for v in val_scores],
+                   'test_accuracy': test_acc, 'dataset_meta': getattr(ds, 'meta', {})}
+        npz, js = save_model(model, spec, args.out, class_names=ds.class_names, training=summary)
+    except (ValueError, OSError) as exc:
+        print(f'train: error: {exc}', file=sys.stderr)
+        return 2
+    acc = 'n/a' if test_acc is None else f'{100 * test_acc:.1f}%'
+    print(f'train: {spec.name}, C={best_C:g}, held-out accuracy {acc} on {int(test.sum())} '
+          f'observations -> {npz}, {js}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""Save / load a DAGSVM with its FeatureSpec: ``<stem>.npz`` + ``<stem>.json``, no pickle.
+
+``<stem>.npz`` holds plain numeric arrays: coef (P, d) float64, intercept (P,) float64,
+pairs (P, 2) int64, classes (M,) int64 (class indices, i.e. dataset labels), mean (d,) float64,
+scale (d,) float64. It is written with fixed zip timestamps, so the same model gives the same bytes.
+
+``<stem>.json`` holds the format and version, class names (indexed by class index), C and the
+other hyper-parameters, the feature spec (with the measurement spec and its checksum), the sha256
+of the npz bytes and a free-form training summary.
+
+:func:`load_model` validates everything and raises :class:`InvalidFileError` naming the file and
+the problem.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from tactile_classify.core.dagsvm import DAGSVM, pair_list
+from tactile_classify.core.features import FeatureSpec
+from tactile_sim.core.errors import InvalidFileError
+
+FORMAT = 'tactile_classify.dagsvm'
+FORMAT_VERSION = 1
+_ARRAYS = {'coef': np.float64, 'intercept': np.float64, 'pairs': np.int64, 'classes': np.int64,
+           'mean': np.float64, 'scale': np.float64}
+_JSON_FIELDS = ('format', 'format_version', 'class_names', 'C', 'standardize', 'tol', 'max_iter',
+                'feature_spec', 'npz_sha256', 'training')
+# refuse absurd sizes before reading: a 16-class model at d = 4096 is ~4 MB
+MAX_NPZ_BYTES = 256 * 2 ** 20
+MAX_JSON_BYTES = 2 ** 20
+MAX_CLASSES = 1024
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def _stem(path) -> Path:
+    p = Path(path)
+    return p.with_suffix('') if p.suffix in ('.npz', '.json') else p
+
+
+def save_model(model: DAGSVM, feature_spec: FeatureSpec, path_stem, *, class_names=None,
+               training: dict | None = None) -> tuple[Path, Path]:
+    """Write ``<stem>.npz`` and ``<stem>.json``.
+
+    Args:
+        model: a fitted DAGSVM whose ``classes_`` are integer class indices.
+        feature_spec: how its inputs are made; ``feature_spec.dim`` must equal the model's d.
+        path_stem: output path without suffix (a '.npz'/'.json' suffix is stripped).
+        class_names: name of each class index (sequence indexed by label, covering every index in
+            ``classes_``); default: the indices as strings.
+        training: JSON-serialisable summary (dataset meta, split, validation scores...).
+    Returns:
+        (npz path, json path).
+    """
+    if not hasattr(model, 'coef_'):
+        raise ValueError('model is not fitted')
+    classes = np.asarray(model.classes_)
+    if not np.issubdtype(classes.dtype, np.integer) or classes.min() < 0:
+        raise ValueError(f'model classes must be non-negative integer class indices, got {classes}')
+    if feature_spec.dim != model.coef_.shape[1]:
+        raise ValueError(f'feature spec {feature_spec.name} has dim {feature_spec.dim}, model has '
+                         f'{model.coef_.shape[1]} features')
+    if class_names is None:
+        names = [str(c) for c in range(int(classes.max()) + 1)]
+    else:
+        if len(class_names) <= classes.max():
+            raise ValueError(f'{len(class_names)} class names do not cover class index {classes.max()}')
+        names = [str(n) for n in class_names]
+    stem = _stem(path_stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {'coef': model.coef_, 'intercept': model.intercept_, 'pairs': model.pairs_,
+              'classes': classes, 'mean': model.mean_, 'scale': model.scale_}
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, 'w', compression=zipfile.ZIP_STORED) as zf:
+        for key, dtype in _ARRAYS.items():
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.ascontiguousarray(arrays[key], dtype=dtype),
+                                      allow_pickle=False)
+            zf.writestr(zipfile.ZipInfo(key + '.npy', date_time=_ZIP_DATE), member.getvalue())
+    data = buf.getvalue()
+    meta = {'format': FORMAT, 'format_version': FORMAT_VERSION, 'class_names': names,
+            'C': float(model.C), 'standardize': bool(model.standardize), 'tol': float(model.tol),
+            'max_iter': int(model.max_iter), 'feature_spec': feature_spec.to_dict(),
+            'npz_sha256': hashlib.sha256(data).hexdigest(), 'training': training or {}}
+    npz_path, json_path = stem.with_suffix('.npz'), stem.with_suffix('.json')
+    npz_path.write_bytes(data)
+    json_path.write_text(json.dumps(meta, indent=1, sort_keys=True) + '\n', encoding='utf-8')
+    return npz_path, json_path
+
+
+def _read_capped(path: Path, cap: int) -> bytes:
+    try:
+        size = os.path.getsize(path)
+        if size > cap:
+            raise InvalidFileError(path, f'file is {size} bytes, larger than the {cap}-byte limit')
+        with open(path, 'rb') as f:
+            return f.read(cap + 1)
+    except OSError as exc:
+        raise InvalidFileError(path, f'cannot read ({exc.strerror or exc})') from None
+
+
+def _load_json(path: Path) -> dict:
+    raw = _read_capped(path, MAX_JSON_BYTES)
+    try:
+        meta = json.loads(raw.decode('utf-8'))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InvalidFileError(path, f'not valid UTF-8 JSON (truncated or corrupt?): {exc}') from None
+    if not isinstance(meta, dict):
+        raise InvalidFileError(path, 'top level must be a JSON object')
+    missing = [k for k in _JSON_FIELDS if k not in meta]
+    if missing:
+        raise InvalidFileError(path, f'missing field(s) {missing}')
+    if meta['format'] != FORMAT:
+        raise InvalidFileError(path, f'not a DAGSVM model: format {meta["format"]!r} != {FORMAT!r}')
+    if meta['format_version'] != FORMAT_VERSION:
+        raise InvalidFileError(path, f'unsupported format_version {meta["format_version"]!r} '
+                                     f'(this build reads {FORMAT_VERSION})')
+    C = meta['C']
+    if isinstance(C, bool) or not isinstance(C, (int, float)) or not math.isfinite(C) or C <= 0:
+        raise InvalidFileError(path, f'C must be a positive finite number, got {C!r}')
+    names = meta['class_names']
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names) \
+            or not 2 <= len(names) <= MAX_CLASSES:
+        raise InvalidFileError(path, f'class_names must be a list of 2..{MAX_CLASSES} strings')
+    if not isinstance(meta['npz_sha256'], str) or len(meta['npz_sha256']) != 64:
+        raise InvalidFileError(path, 'npz_sha256 must be a 64-character hex string')
+    return meta
+
+
+def _load_arrays(path: Path, data: bytes) -> dict:
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            infos = {i.filename: i for i in zf.infolist()}
+    except zipfile.BadZipFile as exc:
+        raise InvalidFileError(path, f'not a valid npz archive (truncated or corrupt?): {exc}') from None
+    expected = {k + '.npy' for k in _ARRAYS}
+    if set(infos) != expected:
+        raise InvalidFileError(path, f'archive members {sorted(infos)} != expected {sorted(expected)}')
+    total = sum(i.file_size for i in infos.values())
+    if total > MAX_NPZ_BYTES:
+        raise InvalidFileError(path, f'arrays would take {total} bytes, over the {MAX_NPZ_BYTES} limit')
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in _ARRAYS}
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise InvalidFileError(path, f'cannot read arrays: {exc}') from None
+    for key, dtype in _ARRAYS.items():
+        if arrays[key].dtype != dtype:
+            raise InvalidFileError(path, f'array {key!r} has dtype {arrays[key].dtype}, expected '
+                                         f'{np.dtype(dtype)}')
+        if not np.all(np.isfinite(arrays[key])):
+            raise InvalidFileError(path, f'array {key!r} has NaN or infinite values')
+    return arrays
+
+
+def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
+    """Load and validate a model saved by :func:`save_model`.
+
+    Args:
+        path: the stem, or either file of the pair.
+    Returns:
+        (fitted DAGSVM, FeatureSpec). The model also carries ``class_names_`` (tuple of str indexed
+        by class index) and ``training_`` (the JSON training summary dict).
+    Raises:
+        InvalidFileError: naming the file and the problem.
+    """
+    stem = _stem(path)
+    json_path, npz_path = stem.with_suffix('.json'), stem.with_suffix('.npz')
+    meta = _load_json(json_path)
+    try:
+        spec = FeatureSpec.from_dict(meta['feature_spec'])
+    except ValueError as exc:
+        raise InvalidFileError(json_path, f'bad feature spec: {exc}') from None
+    data = _read_capped(npz_path, MAX_NPZ_BYTES)
+    if hashlib.sha256(data).hexdigest() != meta['npz_sha256']:
+        raise InvalidFileError(npz_path, 'sha256 mismatch with the .json (file is corrupt, was '
+                                         'edited, or belongs to another model)')
+    a = _load_arrays(npz_path, data)
+    M = len(a['classes']) if a['classes'].ndim == 1 else -1
+    if M < 2 or M > MAX_CLASSES:
+        raise InvalidFileError(npz_path, f'classes must be a 1-D array of 2..{MAX_CLASSES} indices, '
+                                         f'got shape {a["classes"].shape}')
+    if np.any(np.diff(a['classes']) <= 0) or a['classes'][0] < 0:
+        raise InvalidFileError(npz_path, 'classes must be strictly increasing non-negative indices')
+    if a['classes'][-1] >= len(meta['class_names']):
+        raise InvalidFileError(json_path, f'{len(meta["class_names"])} class names do not cover class '
+                                          f'index {a["classes"][-1]}')
+    P, d = M * (M - 1) // 2, spec.dim
+    shapes = {'coef': (P, d), 'intercept': (P,), 'pairs': (P, 2), 'mean': (d,), 'scale': (d,)}
+    for key, shape in shapes.items():
+        if a[key].shape != shape:
+            raise InvalidFileError(npz_path, f'array {key!r} has shape {a[key].shape}, expected {shape} '
+                                             f'for {M} classes and {spec.name} (dim {d})')
+    if not np.array_equal(a['pairs'], pair_list(M)):
+        raise InvalidFileError(npz_path, 'pairs are not the DAGSVM pair order (0,1), (0,2), ...')
+    if np.any(a['scale'] <= 0):
+        raise InvalidFileError(npz_path, 'scale must be positive')
+    model = DAGSVM(C=float(meta['C']), standardize=bool(meta['standardize']),
+                   tol=float(meta['tol']), max_iter=int(meta['max_iter']))
+    model.classes_ = a['classes']
+    model.pairs_ = a['pairs']
+    model.coef_ = a['coef']
+    model.intercept_ = a['intercept']
+    model.mean_ = a['mean']
+    model.scale_ = a['scale']
+    model.n_features_in_ = d
+    model.class_names_ = tuple(meta['class_names'])
+    model.training_ = meta['training']
+    return model, spec
