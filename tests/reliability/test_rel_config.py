@@ -1,0 +1,39 @@
+"""Reliability: parameters handed to a node must exist (rclpy silently ignores undeclared
+parameter overrides and ``-p name:=value`` for undeclared names, so a typo or a renamed parameter
+turns into a silently different run)."""
+
+from __future__ import annotations
+
+import pytest
+
+from tactile_classify.cli import demo
+from tactile_classify.nodes import classifier_node
+from tactile_cs.nodes import compressor_node, recovery_node
+from tactile_sim.nodes import simulator_node
+
+DECLARED = {
+    'simulator_node': {p.name for p in simulator_node.PARAMS},
+    'compressor_node': {p.name for p in compressor_node.PARAMS},
+    'classifier_node': {p.name for p in classifier_node.PARAMS},
+    'recovery_node': {p.name for p in recovery_node.PARAMS},
+}
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: demo.node_parameters passes 'perturbations' (the "
+                   "held-out test poses) to simulator_node, which declares no such parameter: rclpy "
+                   'ignores it, so the demo streams random poses of the full 360-pose grid, '
+                   'including the training poses, and its "held-out" accuracy is not held out')
+def test_demo_passes_only_declared_parameters():
+    args = demo.parse_args(['--quiet'])
+    setup = demo.DemoSetup(model_path=demo.Path('m.json'), test_perturbations=[1, 2, 3], phi_seed=0, m=64)
+    params = demo.node_parameters(args, setup)
+    unknown = {node: sorted(set(p) - DECLARED[node]) for node, p in params.items()}
+    unknown = {k: v for k, v in unknown.items() if v}
+    assert not unknown, f'undeclared parameters (silently ignored by rclpy): {unknown}'
+
+
+def test_declared_parameter_tables_have_unique_names():
+    for node, names in DECLARED.items():
+        table = {'simulator_node': simulator_node, 'compressor_node': compressor_node,
+                 'classifier_node': classifier_node, 'recovery_node': recovery_node}[node].PARAMS
+        assert len(names) == len(table), f'{node}: duplicate parameter names'
