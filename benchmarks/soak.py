@@ -1,8 +1,8 @@
 """Soak test: push N frames through simulator -> compressor -> classifier in one process.
 
 The graph is the demo's in-process graph (``tactile_classify.cli.demo.run_in_process``): the real
-SimulatorNode, CompressorNode and ClassifierNode plus the LabelMonitor on ONE
-SingleThreadedExecutor, the simulator added only once the classifier has accepted the latched
+SimulatorNode, CompressorNode and ClassifierNode plus the LabelMonitor on ONE executor
+(``--executor``, default rclpy's C++ EventsExecutor), the simulator added only once the classifier has accepted the latched
 spec. Unlike the demo, the monitor's per-frame records are tallied and pruned as the stream goes,
 so a million frames do not accumulate a million records (that would be the benchmark's own
 memory growth, not the nodes').
@@ -106,12 +106,12 @@ class Tally:
 
 def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_per_object: int = 10,
              sim_seed: int = 1, m: int = 64, phi_seed: int = 0, report_every: int = 100_000,
-             log=print, timeout_s: float | None = None) -> dict:
+             log=print, timeout_s: float | None = None, executor_kind: str = 'events') -> dict:
     """Stream ``frames`` frames through the in-process graph; return the summary dict."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
+    from tactile_classify.cli.demo import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
     from tactile_cs.nodes.compressor_node import CompressorNode
@@ -125,7 +125,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
                   'seed': sim_seed, 'poses_per_object': poses_per_object, 'max_frames': frames}
     context = rclpy.Context()
     rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(executor_kind, context)
     nodes = []
     samples = []
     try:
@@ -166,7 +166,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
                     f'(settled), VmRSS {samples[-1][1]:.1f} MiB')
                 next_report += report_every
             if published >= frames:
-                labelled = tally.labelled + monitor.labelled_frames()
+                labelled = monitor.matched
                 if labelled >= frames:
                     break
                 if labelled != last_count:
@@ -211,6 +211,8 @@ def main(argv=None) -> int:
     p.add_argument('--report-every', type=int, default=100_000, help='RSS sample interval, frames')
     p.add_argument('--max-growth', type=float, default=0.10, help='allowed RSS growth fraction (0.10)')
     p.add_argument('--max-growth-mb', type=float, default=None, help='allowed RSS growth in MiB instead')
+    p.add_argument('--executor', choices=['single', 'events'], default='events',
+                   help='in-process executor (default events: rclpy\'s C++ EventsExecutor)')
     p.add_argument('--json', default=None, help='also write the summary as JSON')
     args = p.parse_args(argv)
     if args.frames < 1 or args.rate <= 0:
@@ -225,7 +227,8 @@ def main(argv=None) -> int:
             log('[soak] training a small compressed model (m = 64, every 24th pose) ...')
             model = train_model(Path(tmp) / 'soak_model', args.objects, 64, 0, 11)
         r = run_soak(args.frames, args.rate, model_path=model, objects=args.objects,
-                     poses_per_object=args.poses_per_object, report_every=args.report_every, log=log)
+                     poses_per_object=args.poses_per_object, report_every=args.report_every, log=log,
+                     executor_kind=args.executor)
     growth_ok = (r['rss_growth_mb'] < args.max_growth_mb if args.max_growth_mb is not None
                  else r['rss_growth_frac'] < args.max_growth)
     ok = r['dropped'] == 0 and r['duplicates'] == 0 and growth_ok

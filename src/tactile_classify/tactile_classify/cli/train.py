@@ -58,12 +58,9 @@ def read_any_bag(path):
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    import numpy as np
-
-    from tactile_classify.core.dagsvm import default_C_grid, fit_with_validation
-    from tactile_classify.core.features import FeatureSpec, make_features
+    from tactile_classify.core.features import FeatureSpec
     from tactile_classify.core.model_io import save_model
-    from tactile_classify.core.splits import observation_masks, perturbation_splits
+    from tactile_classify.core.training import train_on_split
 
     try:
         ds, bag_kind = read_any_bag(args.dataset)
@@ -73,32 +70,17 @@ def main(argv=None) -> int:
                                                         args.phi_seed).spec)
         else:
             spec = FeatureSpec(args.features, args.n_side)
-        X = make_features(ds, spec)
-        y = np.asarray(ds.labels)
-        pert = np.asarray(ds.perturbation)
-        by_perturbation = bool(np.all(pert >= 0))
-        # a recorded bag has no perturbation index: each observation is its own unit
-        units = pert if by_perturbation else np.arange(len(y))
-        split = perturbation_splits(len(np.unique(units)), args.dev_frac, args.val_frac, 1,
-                                    args.split_seed)[0]
-        dev, val, test = observation_masks(units, split)
-        model, best_C, val_scores = fit_with_validation(X[dev], y[dev], X[val], y[val],
-                                                        default_C_grid(args.c_step), patience=2)
-        test_acc = float(model.score(X[test], y[test])) if test.any() else None
-        summary = {'dataset': str(args.dataset), 'bag_kind': bag_kind,
-                   'split_by': 'perturbation' if by_perturbation else 'observation',
-                   'split_seed': args.split_seed, 'dev_frac': args.dev_frac, 'val_frac': args.val_frac,
-                   'n_dev': int(dev.sum()), 'n_val': int(val.sum()), 'n_test': int(test.sum()),
-                   'best_C': best_C,
-                   'val_scores': [None if np.isnan(v) else float(v) for v in val_scores],
-                   'test_accuracy': test_acc, 'dataset_meta': getattr(ds, 'meta', {})}
-        npz, js = save_model(model, spec, args.out, class_names=ds.class_names, training=summary)
+        trained = train_on_split(ds, spec, split_seed=args.split_seed, dev_frac=args.dev_frac,
+                                 val_frac=args.val_frac, c_step=args.c_step)
+        summary = dict(trained.summary, dataset=str(args.dataset), bag_kind=bag_kind)
+        npz, js = save_model(trained.model, spec, args.out, class_names=ds.class_names,
+                             training=summary)
     except (ValueError, OSError) as exc:
         print(f'train: error: {exc}', file=sys.stderr)
         return 2
-    acc = 'n/a' if test_acc is None else f'{100 * test_acc:.1f}%'
-    print(f'train: {spec.name}, C={best_C:g}, held-out accuracy {acc} on {int(test.sum())} '
-          f'observations -> {npz}, {js}')
+    acc = 'n/a' if trained.test_accuracy is None else f'{100 * trained.test_accuracy:.1f}%'
+    print(f'train: {spec.name}, C={trained.best_C:g}, held-out accuracy {acc} on '
+          f'{summary["n_test"]} observations -> {npz}, {js}')
     return 0
 
 

@@ -1,0 +1,306 @@
+"""demo: the live system end to end — simulator -> compressor (SBHE) -> DAGSVM classifier.
+
+1. Builds (or reuses) a cached 64 x 64 dataset and a DAGSVM trained on compressed m = 64
+   measurements of the development + validation perturbations of one split.
+2. Starts simulator_node, compressor_node and classifier_node — in this process on one executor
+   (default) or as three processes (``--processes``) — and streams touches of the held-out test
+   perturbations (fresh sensor noise) through the graph.
+3. Prints each prediction beside the truth, then accuracy, frames per second and latency
+   (p50/p99 from the raw frame's acquisition stamp to its label).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tactile_sim.ros.env import apply_ros_defaults
+
+DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'tactile_skin'
+
+
+@dataclass(frozen=True)
+class DemoSetup:
+    model_path: Path
+    test_perturbations: list[int]   # indices into the paper's 360-pose grid, never trained on
+    phi_seed: int
+    m: int
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog='demo', description=__doc__.split('\n\n')[0])
+    p.add_argument('--processes', action='store_true',
+                   help='run the three nodes as three processes (default: one process, one executor)')
+    p.add_argument('--touches-per-object', type=int, default=20,
+                   help='held-out test touches streamed per object (default 20; 16 objects)')
+    p.add_argument('--rate', type=float, default=100.0, help='simulator frames per second (default 100)')
+    p.add_argument('--m', type=int, default=64, help='SBHE measurements per frame (default 64)')
+    p.add_argument('--seed', type=int, default=0,
+                   help='seed of the dataset, the split, the SBHE matrix and the stream noise (default 0)')
+    p.add_argument('--mesh-dir', default=None,
+                   help='directory with the real YCB meshes (banana.ply, ...); default: built-in stand-ins')
+    p.add_argument('--cache-dir', type=Path, default=DEFAULT_CACHE,
+                   help=f'where the dataset and model are cached (default {DEFAULT_CACHE})')
+    p.add_argument('--json', type=Path, default=None, help='also write the summary as JSON here')
+    p.add_argument('--quiet', action='store_true', help='print only the summary')
+    args = p.parse_args(argv)
+    if args.touches_per_object < 1 or args.rate <= 0 or args.m < 1:
+        p.error('--touches-per-object, --rate and --m must be positive')
+    return args
+
+
+def _cache_tag(args) -> str:
+    mesh = 'ycb' if args.mesh_dir else 'standin'
+    return f'r64_seed{args.seed}_{mesh}'
+
+
+def prepare(args, log) -> DemoSetup:
+    """Dataset and model, from the cache when they are there and valid."""
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import load_model, save_model
+    from tactile_classify.core.splits import perturbation_splits
+    from tactile_classify.core.training import train_on_split
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.dataset import generate_dataset
+    from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
+
+    # the split train_on_split makes of the 360 perturbations: its test set is streamed live
+    split = perturbation_splits(n_splits=1, seed=args.seed)[0]
+    setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}.json',
+                      test_perturbations=split.test.tolist(), phi_seed=args.seed, m=args.m)
+    if setup.model_path.exists():
+        try:
+            load_model(setup.model_path)
+            log(f'reusing model {setup.model_path}')
+            return setup
+        except ValueError as exc:
+            log(f'cached model unusable ({exc}); retraining')
+
+    bag = args.cache_dir / f'dataset_{_cache_tag(args)}'
+    dataset = None
+    if bag.exists():
+        try:
+            dataset = read_dataset_bag(bag, resolutions=(64,))
+            log(f'reusing dataset {bag}')
+        except ValueError as exc:
+            log(f'cached dataset unusable ({exc}); regenerating')
+    if dataset is None:
+        log('simulating the 16 objects x 360 poses at 64 x 64 ...')
+        dataset = generate_dataset(resolutions=(64,), seed=args.seed, mesh_dir=args.mesh_dir,
+                                   progress=not args.quiet)
+        args.cache_dir.mkdir(parents=True, exist_ok=True)
+        write_dataset_bag(dataset, bag, overwrite=True)
+        log(f'cached dataset {bag}')
+
+    operator = make_operator('sbhe', n=4096, m=args.m, block_size=32, seed=setup.phi_seed)
+    log(f'training DAGSVM on compressed m = {args.m} ({operator.spec.fingerprint}) ...')
+    trained = train_on_split(dataset, FeatureSpec.compressed(operator.spec), split_seed=args.seed,
+                             operator=operator)
+    if not np.array_equal(trained.split.test, split.test):
+        raise RuntimeError('the training split differs from the streamed test split')
+    save_model(trained.model, trained.spec, setup.model_path.with_suffix(''),
+               class_names=dataset.class_names, training=dict(trained.summary, dataset=str(bag)))
+    log(f'saved model {setup.model_path} (C = {trained.best_C:g}, held-out accuracy '
+        f'{trained.test_accuracy:.1%} on {trained.summary["n_test"]} observations)')
+    return setup
+
+
+def node_parameters(args, setup: DemoSetup) -> dict[str, dict]:
+    """Parameters of each node, shared by both run modes."""
+    n_objects = 16
+    return {
+        'simulator_node': {'rate_hz': float(args.rate), 'seed': args.seed + 1,   # fresh noise
+                           'perturbations': setup.test_perturbations[:args.touches_per_object],
+                           'max_frames': n_objects * min(args.touches_per_object,
+                                                         len(setup.test_perturbations)),
+                           'wait_for_subscribers': 1, 'mesh_dir': args.mesh_dir or ''},
+        'compressor_node': {'m': setup.m, 'seed': setup.phi_seed},
+        'classifier_node': {'model_path': str(setup.model_path)},
+    }
+
+
+def _printer(quiet: bool):
+    count = [0]
+
+    def on_match(stamp_ns, truth, predicted, latency_ms):
+        count[0] += 1
+        if not quiet:
+            mark = 'ok' if truth == predicted else 'XX'
+            print(f'{count[0]:5d}  truth {truth:<13} predicted {predicted:<13} {mark}  '
+                  f'{latency_ms:6.2f} ms', flush=True)
+    return on_match
+
+
+def make_executor(kind: str, context):
+    """'single': rclpy's SingleThreadedExecutor; 'events': rclpy's C++ EventsExecutor
+    (``rclpy.experimental``, shipped with these Jazzy wheels), far less Python per callback."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='single'):
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from tactile_classify.nodes.classifier_node import ClassifierNode
+    from tactile_classify.nodes.label_monitor import LabelMonitor
+    from tactile_cs.nodes.compressor_node import CompressorNode
+    from tactile_sim.nodes.simulator_node import SimulatorNode
+
+    def overrides(name):
+        return [Parameter(k, value=v) for k, v in params[name].items()]
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = make_executor(executor_kind, context)
+    nodes = []
+    try:
+        monitor = LabelMonitor(on_match=on_match, context=context)
+        compressor = CompressorNode(context=context, parameter_overrides=overrides('compressor_node'))
+        classifier = ClassifierNode(context=context, parameter_overrides=overrides('classifier_node'))
+        nodes += [monitor, compressor, classifier]
+        for node in nodes:
+            executor.add_node(node)
+        # the simulator starts only once the classifier has accepted the spec and the label path
+        # is matched, so no touch is published into a half-built graph
+        deadline = time.monotonic() + 20.0
+        while not (classifier.spec_state == 'matched'
+                   and monitor.count_publishers('/tactile/label') > 0
+                   and classifier.count_subscribers('/tactile/measurements') > 0):
+            if classifier.spec_state == 'mismatch' or time.monotonic() > deadline:
+                raise RuntimeError('the classifier did not accept the compressor\'s measurement spec')
+            executor.spin_once(timeout_sec=0.05)
+        simulator = SimulatorNode(context=context, parameter_overrides=overrides('simulator_node'))
+        nodes.append(simulator)
+        executor.add_node(simulator)
+        _spin_until_done(lambda: executor.spin_once(timeout_sec=0.05), monitor, expected, timeout_s)
+        return monitor.report()
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def _spin_until_done(spin_once, monitor, expected: int, timeout_s: float):
+    """Spin until every expected frame is labelled, or nothing new arrived for 2 s, or timeout."""
+    deadline = time.monotonic() + timeout_s
+    last_count, last_change = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        spin_once()
+        count = monitor.matched
+        if count >= expected:
+            return
+        if count != last_count:
+            last_count, last_change = count, time.monotonic()
+        elif count > 0 and time.monotonic() - last_change > 2.0:
+            return
+
+
+def _ros_args(params: dict) -> list[str]:
+    args = ['--ros-args']
+    for key, value in params.items():
+        if isinstance(value, list):
+            value = '[' + ','.join(str(v) for v in value) + ']'
+        elif isinstance(value, str):
+            value = value if value else "''"
+        args += ['-p', f'{key}:={value}']
+    return args
+
+
+def run_processes(params: dict, expected: int, on_match, timeout_s: float):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from tactile_classify.nodes.label_monitor import LabelMonitor
+
+    bindir = Path(sys.executable).parent
+    procs = []
+
+    def start(name):
+        exe = shutil.which(name, path=str(bindir)) or shutil.which(name)
+        if exe is None:
+            raise RuntimeError(f'executable {name!r} not found next to {sys.executable} or on PATH')
+        procs.append(subprocess.Popen([exe] + _ros_args(params[name])))
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    monitor = LabelMonitor(on_match=on_match, context=context)
+    executor.add_node(monitor)
+    try:
+        start('compressor_node')
+        start('classifier_node')
+        # cross-process discovery can stall for ~3 s; wait for the graph, not a fixed time
+        deadline = time.monotonic() + 30.0
+        while not (monitor.count_publishers('/tactile/label') > 0
+                   and monitor.count_subscribers('/tactile/measurements') > 0):
+            if any(p.poll() is not None for p in procs) or time.monotonic() > deadline:
+                raise RuntimeError('compressor_node / classifier_node did not come up (see their log above)')
+            executor.spin_once(timeout_sec=0.05)
+        start('simulator_node')
+        _spin_until_done(lambda: executor.spin_once(timeout_sec=0.05), monitor, expected, timeout_s)
+        return monitor.report()
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        executor.remove_node(monitor)
+        monitor.destroy_node()
+        context.try_shutdown()
+
+
+def main(argv=None):
+    apply_ros_defaults()
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+
+    def log(text):
+        print(f'[demo] {text}', file=sys.stderr, flush=True)
+
+    started = time.monotonic()
+    try:
+        setup = prepare(args, log)
+    except (ValueError, OSError) as exc:
+        log(f'error: {exc}')
+        return 2
+    params = node_parameters(args, setup)
+    expected = params['simulator_node']['max_frames']
+    mode = 'three processes' if args.processes else 'one process, one executor'
+    log(f'streaming {expected} held-out touches at {args.rate:g} Hz ({mode})')
+    run = run_processes if args.processes else run_in_process
+    timeout_s = 60.0 + 3.0 * expected / args.rate
+    try:
+        report = run(params, expected, _printer(args.quiet), timeout_s)
+    except RuntimeError as exc:
+        log(f'error: {exc}')
+        return 1
+    summary = dict(report.as_dict(), mode=mode, m=setup.m, expected_frames=expected,
+                   rate_hz=args.rate, wall_s=time.monotonic() - started)
+    print(f"\naccuracy {summary['accuracy']:.1%} ({report.correct}/{report.labelled} frames), "
+          f"{summary['missing']} unlabelled, {report.duplicates} duplicate labels\n"
+          f"{summary['frames_per_s']:.1f} frames/s, latency p50 {summary['latency_p50_ms']:.2f} ms, "
+          f"p99 {summary['latency_p99_ms']:.2f} ms (frame stamp -> label), "
+          f"total {summary['wall_s']:.1f} s")
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2) + '\n')
+    return 0 if report.labelled == expected and report.duplicates == 0 else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""label_monitor: matches every predicted label to its frame's ground truth by stamp.
+
+Subscribes ``/tactile/label`` (predictions) and ``/tactile/true_label`` (the simulator's truth),
+both ``std_msgs/Header`` with frame_id = class id and the source frame's acquisition stamp.
+Latency is the receive time of a prediction minus that acquisition stamp (both on the system
+clock of this host). Used by the live demo and the pipeline benchmark.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import Header
+
+from tactile_sim.ros.conversions import stamp_to_ns
+from tactile_sim.ros.qos import SENSOR_SUBSCRIBER_QOS
+
+
+@dataclass
+class LabelRecord:
+    """What arrived for one frame stamp (nanoseconds)."""
+
+    truth: str | None = None
+    predictions: list = field(default_factory=list)   # [(class id, receive time ns), ...]
+
+
+@dataclass
+class LabelReport:
+    """Summary of a run: counts, accuracy, throughput and latency."""
+
+    frames: int             # frames whose truth arrived
+    labelled: int           # of those, frames with at least one prediction
+    duplicates: int         # extra predictions for an already-labelled frame
+    orphans: int            # predictions whose frame's truth never arrived
+    correct: int
+    frames_per_s: float     # frames / (last stamp - first stamp)
+    latency_ms: np.ndarray  # (labelled,) receive - stamp of the first prediction, milliseconds
+
+    @property
+    def accuracy(self) -> float:
+        return self.correct / self.labelled if self.labelled else float('nan')
+
+    def latency_percentile(self, q: float) -> float:
+        return float(np.percentile(self.latency_ms, q)) if self.latency_ms.size else float('nan')
+
+    def as_dict(self) -> dict:
+        return {'frames': self.frames, 'labelled': self.labelled, 'missing': self.frames - self.labelled,
+                'duplicates': self.duplicates, 'orphans': self.orphans, 'correct': self.correct,
+                'accuracy': self.accuracy, 'frames_per_s': self.frames_per_s,
+                'latency_p50_ms': self.latency_percentile(50),
+                'latency_p99_ms': self.latency_percentile(99)}
+
+
+class LabelMonitor(Node):
+    """Collects predictions and truths; ``on_match(stamp_ns, truth, predicted, latency_ms)`` is
+    called once per frame, when both have arrived."""
+
+    def __init__(self, on_match=None, **kwargs):
+        super().__init__('label_monitor', **kwargs)
+        self.records: dict[int, LabelRecord] = {}
+        self.matched = 0   # frames with truth and at least one prediction (kept O(1) per message)
+        self._on_match = on_match
+        self.create_subscription(Header, '/tactile/label', self._on_label, SENSOR_SUBSCRIBER_QOS)
+        self.create_subscription(Header, '/tactile/true_label', self._on_truth, SENSOR_SUBSCRIBER_QOS)
+
+    def _record(self, msg: Header) -> tuple[int, LabelRecord]:
+        stamp = stamp_to_ns(msg.stamp)
+        return stamp, self.records.setdefault(stamp, LabelRecord())
+
+    def _on_label(self, msg: Header):
+        received = time.time_ns()
+        stamp, record = self._record(msg)
+        record.predictions.append((msg.frame_id, received))
+        if record.truth is not None and len(record.predictions) == 1:
+            self._matched(stamp, record)
+
+    def _on_truth(self, msg: Header):
+        stamp, record = self._record(msg)
+        record.truth = msg.frame_id
+        if record.predictions:
+            self._matched(stamp, record)
+
+    def _matched(self, stamp: int, record: LabelRecord):
+        self.matched += 1
+        if self._on_match is not None:
+            predicted, received = record.predictions[0]
+            self._on_match(stamp, record.truth, predicted, (received - stamp) / 1e6)
+
+    def report(self) -> LabelReport:
+        truths = {s: r for s, r in self.records.items() if r.truth is not None}
+        labelled = {s: r for s, r in truths.items() if r.predictions}
+        stamps = sorted(truths)
+        span_s = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) > 1 else 0.0
+        latency = np.array([(r.predictions[0][1] - s) / 1e6 for s, r in labelled.items()])
+        return LabelReport(
+            frames=len(truths), labelled=len(labelled),
+            duplicates=sum(len(r.predictions) - 1 for r in labelled.values()),
+            orphans=sum(len(r.predictions) for r in self.records.values() if r.truth is None),
+            correct=sum(r.predictions[0][0] == r.truth for r in labelled.values()),
+            frames_per_s=(len(stamps) - 1) / span_s if span_s > 0 else float('nan'),
+            latency_ms=latency)
