@@ -20,7 +20,15 @@ FLOAT_ENCODING = '32FC1'
 
 
 class MessageError(ValueError):
-    """A message cannot be converted: wrong encoding, shape, length or values."""
+    """A message cannot be converted: wrong encoding, shape, length or values.
+
+    ``reason`` is a short machine-readable code (``'encoding'``, ``'shape'``, ``'non_finite'``, ...)
+    that nodes use as the drop-counter key; the message text names the problem for humans.
+    """
+
+    def __init__(self, message: str, reason: str = 'invalid'):
+        super().__init__(message)
+        self.reason = reason
 
 
 def stamp_to_ns(stamp: Time) -> int:
@@ -45,7 +53,7 @@ def array_to_image(values: np.ndarray, stamp: Time, frame_id: str) -> Image:
     """
     a = np.ascontiguousarray(values, dtype='<f4')
     if a.ndim != 2:
-        raise MessageError(f'image data must be 2-D, got shape {a.shape}')
+        raise MessageError(f'image data must be 2-D, got shape {a.shape}', 'shape')
     msg = Image()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
@@ -65,21 +73,22 @@ def image_to_array(msg: Image, shape: tuple[int, int] | None = None,
     length, unexpected shape or (with ``finite``) NaN/Inf values.
     """
     if msg.encoding != FLOAT_ENCODING:
-        raise MessageError(f'encoding {msg.encoding!r}, expected {FLOAT_ENCODING!r}')
+        raise MessageError(f'encoding {msg.encoding!r}, expected {FLOAT_ENCODING!r}', 'encoding')
     if msg.is_bigendian:
-        raise MessageError('big-endian image data is not supported')
+        raise MessageError('big-endian image data is not supported', 'encoding')
     h, w = int(msg.height), int(msg.width)
     if h < 1 or w < 1:
-        raise MessageError(f'empty image ({h} x {w})')
+        raise MessageError(f'empty image ({h} x {w})', 'shape')
     if shape is not None and (h, w) != tuple(shape):
-        raise MessageError(f'image is {h} x {w}, expected {shape[0]} x {shape[1]}')
+        raise MessageError(f'image is {h} x {w}, expected {shape[0]} x {shape[1]}', 'shape')
     if msg.step != 4 * w:
-        raise MessageError(f'step {msg.step} does not match width {w} x 4 bytes')
+        raise MessageError(f'step {msg.step} does not match width {w} x 4 bytes', 'layout')
     if len(msg.data) != 4 * h * w:
-        raise MessageError(f'data has {len(msg.data)} bytes, expected {4 * h * w} for {h} x {w} 32FC1')
+        raise MessageError(f'data has {len(msg.data)} bytes, expected {4 * h * w} for {h} x {w} 32FC1',
+                           'layout')
     a = np.frombuffer(msg.data, dtype='<f4').reshape(h, w)
     if finite and not np.isfinite(a).all():
-        raise MessageError('image contains NaN or Inf')
+        raise MessageError('image contains NaN or Inf', 'non_finite')
     return a
 
 

@@ -1,0 +1,254 @@
+"""classifier_node: labels each tactile frame from its compressed measurements (or raw image).
+
+``model_path`` names a model written by ``train`` / ``save_model``. For a ``compressed`` model the
+node waits (``spec_timeout_s``) for the compressor's latched ``/tactile/measurement_spec`` and
+refuses to start (exit code 3) if its Phi is not the one the model was trained on; at runtime a
+foreign spec is reported and measurements whose frame_id is another Phi's fingerprint are dropped.
+For a ``raw`` / ``block_average`` model it classifies ``/tactile/image`` directly.
+
+Publishes ``/tactile/label`` (``std_msgs/Header``: the source frame's acquisition stamp, frame_id =
+predicted class id) and ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header, String
+
+from tactile_classify.core.model_io import load_model
+from tactile_cs.core.spec import MeasurementSpec
+from tactile_sim.core.dataset import block_average
+from tactile_sim.core.objects import CLASS_NAMES
+from tactile_sim.ros.conversions import MessageError, image_to_array
+from tactile_sim.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.params import Param, StartupError, declare
+from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+
+#: Exit code when the compressor's measurement spec is missing or not the model's.
+EXIT_SPEC = 3
+FULL_SIDE = 64  # block_average models average the full 64 x 64 image
+SPEC_FIELDS = ('kind', 'n', 'm', 'block_size', 'seed', 'version', 'checksum')
+
+PARAMS = (
+    Param('model_path', '', 'Model to load (the .npz or .json written by train/save_model). Required.',
+          check=lambda v: None if v else 'is required (path of a model written by train)',
+          read_only=True),
+    Param('spec_timeout_s', 10.0, 'Compressed models: seconds to wait at startup for the latched '
+          '/tactile/measurement_spec before giving up.', range=(0.0, 3600.0), read_only=True),
+)
+
+
+def spec_differences(expected: MeasurementSpec, got: MeasurementSpec) -> str:
+    """``'seed 0 vs 1, checksum 1a2b... vs 3c4d...'`` (model's value first)."""
+    diffs = []
+    for name in SPEC_FIELDS:
+        a, b = getattr(expected, name), getattr(got, name)
+        if a != b:
+            if name == 'checksum':
+                a, b = a[:16] + '...', b[:16] + '...'
+            diffs.append(f'{name} {a} vs {b}')
+    return ', '.join(diffs) or 'none'
+
+
+class SingleFrameDAG:
+    """DAG elimination for ONE feature vector in ~10 us (``DAGSVM.predict`` on a (1, d) batch
+    costs ~0.5 ms: it is vectorised for batches). Uses the fitted model's own arrays; the
+    constructor checks that it agrees with ``model.predict`` and refuses to be used otherwise.
+    """
+
+    def __init__(self, model, rng_seed: int = 0):
+        self.classes = list(model.classes_)
+        self.mean = np.asarray(model.mean_, dtype=np.float64)
+        self.scale = np.asarray(model.scale_, dtype=np.float64)
+        self.coef = np.ascontiguousarray(model.coef_, dtype=np.float64)
+        self.intercept = np.asarray(model.intercept_, dtype=np.float64)
+        m = len(self.classes)
+        table = [[-1] * m for _ in range(m)]
+        for p, (i, j) in enumerate(np.asarray(model.pairs_).tolist()):
+            table[i][j] = p
+        self.table = table
+        # agreement check on points around the training distribution
+        rng = np.random.default_rng(rng_seed)
+        probe = self.mean + self.scale * rng.standard_normal((64, self.mean.size))
+        expected = np.asarray(model.predict(probe))
+        got = [self.predict(x) for x in probe]
+        if any(a != b for a, b in zip(expected.tolist(), got)):
+            raise ValueError('single-frame DAG disagrees with model.predict')
+
+    def predict(self, x: np.ndarray):
+        s = (self.coef @ ((x - self.mean) / self.scale) + self.intercept).tolist()
+        lo, hi, table = 0, len(self.classes) - 1, self.table
+        while lo < hi:
+            if s[table[lo][hi]] > 0:
+                hi -= 1
+            else:
+                lo += 1
+        return self.classes[lo]
+
+
+class ClassifierNode(Node):
+    """Measurements (or images) in, one ``Header`` label per frame out."""
+
+    def __init__(self, **kwargs):
+        super().__init__('classifier_node', **kwargs)
+        self.p = declare(self, PARAMS)
+        try:
+            self.model, self.features = load_model(self.p['model_path'])
+        except (ValueError, OSError) as exc:  # InvalidFileError names the file
+            raise StartupError(f'cannot load model_path {self.p["model_path"]!r}: {exc}') from None
+        try:
+            self._dag = SingleFrameDAG(self.model)
+        except (ValueError, AttributeError) as exc:
+            self.get_logger().warning(f'single-frame predictor unavailable ({exc}); '
+                                      'using model.predict per frame')
+            self._dag = None
+        names = getattr(self.model, 'class_names_', None) or CLASS_NAMES  # saved with the model
+        self._names = {c: names[int(c)] for c in self.model.classes_}
+        self.counter = DropCounter()
+        self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch'
+        self.startup_error = None         # StartupError when the first spec is not the model's
+        self._sub = None
+        self._label_pub = self.create_publisher(Header, '/tactile/label', PUBLISHER_QOS)
+        self._diag = DiagnosticsPublisher(self, self.counter, status_fn=self._status,
+                                          extra_fn=lambda: {'model': self.p['model_path'],
+                                                            'spec_state': self.spec_state})
+        kind = self.features.kind
+        if kind == 'compressed':
+            self.expected = self.features.measurement
+            self.fingerprint = self.expected.fingerprint
+            self._diag.hardware_id = self.fingerprint
+            self.create_subscription(String, '/tactile/measurement_spec', self._on_spec, LATCHED_QOS)
+            self.get_logger().info(f'model {self.p["model_path"]} ({kind}, m={self.expected.m}, '
+                                   f'{self.fingerprint}): waiting for /tactile/measurement_spec')
+        elif kind in ('raw', 'block_average'):
+            self.spec_state, self.fingerprint = 'matched', None
+            side = self.features.n_side  # raw: the input side; block_average: the output side
+            self._block = side if kind == 'block_average' else None
+            if kind == 'block_average':
+                side = FULL_SIDE
+            self._image_shape = (side, side)
+            self._sub = self.create_subscription(Image, '/tactile/image', self._on_image,
+                                                 SENSOR_SUBSCRIBER_QOS)
+            self.get_logger().info(f'model {self.p["model_path"]} ({kind}, {side}x{side} input, '
+                                   f'dim {self.features.dim}): /tactile/image -> /tactile/label')
+        else:
+            raise StartupError(f'model {self.p["model_path"]}: unsupported feature kind {kind!r}')
+
+    def _status(self):
+        if self.spec_state == 'mismatch':
+            return ERROR, f'measurement spec is not the model\'s ({self.fingerprint})'
+        return None
+
+    def _on_spec(self, msg: String):
+        try:
+            spec = MeasurementSpec.from_json(msg.data)
+        except (ValueError, RecursionError) as exc:  # RecursionError: deeply nested JSON
+            count = self.counter.drop('bad_spec')
+            self.get_logger().error(f'ignored invalid /tactile/measurement_spec: {exc} ({count} so far)')
+            return
+        if spec.checksum == self.expected.checksum:
+            if self.spec_state != 'matched':
+                self.get_logger().info(f'measurement spec {spec.fingerprint} matches the model; '
+                                       'classifying /tactile/measurements -> /tactile/label')
+            self.spec_state = 'matched'
+            if self._sub is None:
+                self._sub = self.create_subscription(Image, '/tactile/measurements',
+                                                     self._on_measurement, SENSOR_SUBSCRIBER_QOS)
+            return
+        text = (f'measurement spec mismatch: the compressor publishes {spec.fingerprint}, the model '
+                f'{self.p["model_path"]} was trained on {self.fingerprint} (model vs compressor: '
+                f'{spec_differences(self.expected, spec)})')
+        if self.spec_state == 'waiting':
+            self.startup_error = StartupError(text + '; refusing to start', EXIT_SPEC)
+            self.get_logger().error(text + '; refusing to start')
+        else:
+            self.get_logger().error(text + '; measurements from another Phi will be dropped')
+        self.spec_state = 'mismatch'
+
+    def _on_measurement(self, msg: Image):
+        self.counter.received += 1
+        if msg.header.frame_id != self.fingerprint:
+            count = self.counter.drop('foreign_phi')
+            self.get_logger().warning(
+                f"dropped measurements from another Phi: frame_id '{msg.header.frame_id}', model "
+                f'expects {self.fingerprint} ({count} dropped)', throttle_duration_sec=5.0)
+            return
+        try:
+            y = image_to_array(msg, (1, self.expected.m))
+        except (MessageError, ValueError) as exc:
+            reason = getattr(exc, 'reason', 'invalid')
+            count = self.counter.drop(reason)
+            self.get_logger().warning(f'dropped /tactile/measurements: {exc} ({count} dropped for '
+                                      f'{reason})', throttle_duration_sec=5.0)
+            return
+        self._publish(y, msg.header.stamp)
+
+    def _on_image(self, msg: Image):
+        self.counter.received += 1
+        try:
+            x = image_to_array(msg, self._image_shape)
+        except (MessageError, ValueError) as exc:
+            reason = getattr(exc, 'reason', 'invalid')
+            count = self.counter.drop(reason)
+            self.get_logger().warning(f'dropped /tactile/image: {exc} ({count} dropped for '
+                                      f'{reason})', throttle_duration_sec=5.0)
+            return
+        if self._block is not None:
+            x = block_average(x[None], self._block)[0]
+        self._publish(x.reshape(1, -1), msg.header.stamp)
+
+    def _publish(self, features: np.ndarray, stamp):
+        if self._dag is not None:
+            label = self._dag.predict(features.reshape(-1))
+        else:
+            label = self.model.predict(features)[0]
+        self._label_pub.publish(Header(stamp=stamp, frame_id=self._names[label]))
+        self.counter.published += 1
+
+
+def wait_for_spec(node: ClassifierNode) -> None:
+    """Spin until a compressed-model node has seen the spec; raise StartupError if it is foreign
+    or does not arrive within ``spec_timeout_s``."""
+    deadline = time.monotonic() + node.p['spec_timeout_s']
+    while node.spec_state == 'waiting' and rclpy.ok() and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    if node.startup_error is not None:
+        raise node.startup_error
+    if node.spec_state == 'waiting':
+        raise StartupError(f'no /tactile/measurement_spec within spec_timeout_s = '
+                           f'{node.p["spec_timeout_s"]:g} s (is compressor_node running on this '
+                           f'ROS_DOMAIN_ID?); the model expects {node.fingerprint}', EXIT_SPEC)
+
+
+def main(args=None):
+    apply_ros_defaults()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ClassifierNode()
+        wait_for_spec(node)
+        rclpy.spin(node)
+    except StartupError as exc:
+        if node is None or exc is not node.startup_error:  # the node logged its own already
+            rclpy.logging.get_logger('classifier_node').error(str(exc))
+        code = exc.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""compressor_node: takes the SBHE measurements y = Phi x of each tactile image.
+
+What compressed-sensing skin hardware would report: subscribes ``/tactile/image`` (N x N 32FC1),
+publishes ``/tactile/measurements`` (1 x m 32FC1, stamp copied from the image, frame_id =
+``spec.fingerprint``) and the measurement spec JSON on ``/tactile/measurement_spec`` (latched).
+Changing ``m``/``seed``/``kind``/``block_size``/``resolution`` at runtime rebuilds Phi and
+re-publishes the spec.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+
+from tactile_cs.core.sbhe import make_operator
+from tactile_cs.core.spec import KINDS, validate_parameters
+from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
+from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.params import Param, StartupError, declare, install_validator
+from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+
+INT_MAX = 2 ** 63 - 1
+OPERATOR_PARAMS = ('kind', 'm', 'block_size', 'seed', 'resolution')
+
+PARAMS = (
+    Param('m', 64, 'Number of measurements per frame (signal size), 1 <= m <= resolution^2.',
+          range=(1, 2 ** 20)),
+    Param('block_size', 32, 'SBHE block size B (power of two dividing resolution^2); must equal '
+          'resolution^2 for the dense kinds.', range=(1, 2 ** 20)),
+    Param('seed', 0, 'Seed of Phi (permutation and row selection).', range=(0, INT_MAX)),
+    Param('kind', 'sbhe', 'Measurement operator.', choices=KINDS),
+    Param('resolution', 64, 'Expected input image side N (n = N*N taxels).', range=(1, 1024)),
+)
+
+
+def operator_problem(p: dict) -> str | None:
+    """Why the recipe in ``p`` cannot build an operator (None if it can)."""
+    n = p['resolution'] ** 2
+    try:
+        validate_parameters(p['kind'], n, p['m'], p['block_size'], p['seed'])
+    except ValueError as exc:
+        return f"invalid measurement recipe (resolution {p['resolution']} -> n = {n}): {exc}"
+    return None
+
+
+class CompressorNode(Node):
+    """One image in, one 1 x m measurement vector out."""
+
+    def __init__(self, **kwargs):
+        super().__init__('compressor_node', **kwargs)
+        self.p = declare(self, PARAMS, cross_check=operator_problem)
+        self.counter = DropCounter()
+        self._meas_pub = self.create_publisher(Image, '/tactile/measurements', PUBLISHER_QOS)
+        self._spec_pub = self.create_publisher(String, '/tactile/measurement_spec', LATCHED_QOS)
+        self._diag = DiagnosticsPublisher(self, self.counter,
+                                          extra_fn=lambda: {'fingerprint': self.fingerprint})
+        self._rebuild()
+        self.create_subscription(Image, '/tactile/image', self._on_image, SENSOR_SUBSCRIBER_QOS)
+        install_validator(self, PARAMS, lambda: self.p, cross_check=operator_problem)
+        self.add_post_set_parameters_callback(self._on_params_set)
+
+    def _rebuild(self):
+        p = self.p
+        n_side = p['resolution']
+        self._op = make_operator(p['kind'], n=n_side * n_side, m=p['m'],
+                                 block_size=p['block_size'], seed=p['seed'])
+        self._shape = (n_side, n_side)
+        self.fingerprint = self._op.spec.fingerprint
+        self._diag.hardware_id = self.fingerprint
+        self._spec_pub.publish(String(data=self._op.spec.to_json()))
+        self.get_logger().info(
+            f"/tactile/image ({n_side}x{n_side}) -> /tactile/measurements (1x{p['m']}, "
+            f"{p['kind']} B={p['block_size']} seed={p['seed']}, frame_id {self.fingerprint}); "
+            'spec latched on /tactile/measurement_spec')
+
+    def _on_params_set(self, parameters):
+        changed = False
+        for param in parameters:
+            if param.name in OPERATOR_PARAMS:
+                self.p[param.name] = param.value
+                changed = True
+        if changed:
+            self._rebuild()
+
+    def _on_image(self, msg: Image):
+        self.counter.received += 1
+        try:
+            y = self._op.apply(image_to_array(msg, self._shape).reshape(-1))
+        except (MessageError, ValueError) as exc:
+            reason = getattr(exc, 'reason', 'invalid')
+            count = self.counter.drop(reason)
+            self.get_logger().warning(f'dropped /tactile/image: {exc} ({count} dropped for '
+                                      f'{reason})', throttle_duration_sec=5.0)
+            return
+        self._meas_pub.publish(array_to_image(y.reshape(1, -1), msg.header.stamp, self.fingerprint))
+        self.counter.published += 1
+
+
+def main(args=None):
+    apply_ros_defaults()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = CompressorNode()
+        rclpy.spin(node)
+    except StartupError as exc:
+        rclpy.logging.get_logger('compressor_node').error(str(exc))
+        code = exc.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

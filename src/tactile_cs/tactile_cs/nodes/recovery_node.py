@@ -1,0 +1,133 @@
+"""recovery_node: recovers the full tactile image from its compressed measurements.
+
+Subscribes the latched ``/tactile/measurement_spec`` (rebuilds Phi from it and verifies its
+checksum) and ``/tactile/measurements``; publishes ``/tactile/recovered`` (N x N 32FC1, stamp
+copied) by wavelet-sparse FISTA recovery, warm-started from the previous frame. Measurements
+whose frame_id is not the current spec's fingerprint are dropped and counted.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+
+from tactile_cs.core.recovery import WaveletRecovery
+from tactile_cs.core.spec import MeasurementSpec
+from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
+from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.params import Param, StartupError, declare
+from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+
+PARAMS = (
+    Param('noise_sigma', 0.001, 'Expected taxel noise, newtons (sets the sparsity weight).',
+          range=(0.0, 1.0), read_only=True),
+    Param('max_iter', 300, 'FISTA iteration cap per frame.', range=(1, 100000), read_only=True),
+    Param('warm_start', True, 'Start each recovery from the previous frame.', read_only=True),
+    Param('frame_id', 'tactile_skin', 'frame_id of the recovered images (the skin frame).',
+          check=lambda v: None if v else 'must not be empty', read_only=True),
+    Param('queue_depth', 5, 'Measurement subscription depth; recovery is slower than the stream, '
+          'so a short queue keeps the output recent (older measurements are dropped by DDS).',
+          range=(1, 1000), read_only=True),
+)
+
+
+class RecoveryNode(Node):
+    """Spec in (latched), measurements in, recovered images out."""
+
+    def __init__(self, **kwargs):
+        super().__init__('recovery_node', **kwargs)
+        self.p = declare(self, PARAMS)
+        self.counter = DropCounter()
+        self.fingerprint = None
+        self._recovery = None
+        self._previous = None
+        self._pub = self.create_publisher(Image, '/tactile/recovered', PUBLISHER_QOS)
+        self._diag = DiagnosticsPublisher(self, self.counter,
+                                          extra_fn=lambda: {'fingerprint': self.fingerprint or ''})
+        self.create_subscription(String, '/tactile/measurement_spec', self._on_spec, LATCHED_QOS)
+        qos = QoSProfile(history=SENSOR_SUBSCRIBER_QOS.history, depth=self.p['queue_depth'],
+                         reliability=SENSOR_SUBSCRIBER_QOS.reliability,
+                         durability=SENSOR_SUBSCRIBER_QOS.durability)
+        self.create_subscription(Image, '/tactile/measurements', self._on_measurement, qos)
+        self.get_logger().info('waiting for /tactile/measurement_spec; recovering '
+                               '/tactile/measurements -> /tactile/recovered')
+
+    def _on_spec(self, msg: String):
+        try:
+            spec = MeasurementSpec.from_json(msg.data)  # rebuilds Phi, verifies the checksum
+            side = math.isqrt(spec.n)
+            if side * side != spec.n:
+                raise ValueError(f'n = {spec.n} is not a square image')
+            op = spec.build()
+            recovery = WaveletRecovery(op, shape=(side, side), noise_sigma=self.p['noise_sigma'],
+                                       max_iter=self.p['max_iter'])
+        except (ValueError, RecursionError) as exc:  # RecursionError: deeply nested JSON
+            count = self.counter.drop('bad_spec')
+            self.get_logger().error(f'ignored /tactile/measurement_spec: {exc} ({count} so far)')
+            return
+        if spec.fingerprint != self.fingerprint:
+            self.get_logger().info(f'measurement spec {spec.fingerprint} ({spec.kind}, n={spec.n}, '
+                                   f'm={spec.m}, seed={spec.seed}): recovering {side}x{side} images')
+        self.fingerprint, self._recovery, self._previous = spec.fingerprint, recovery, None
+        self._m, self._shape = spec.m, (side, side)
+
+    def _on_measurement(self, msg: Image):
+        self.counter.received += 1
+        if self._recovery is None or msg.header.frame_id != self.fingerprint:
+            reason = 'no_spec' if self._recovery is None else 'foreign_spec'
+            count = self.counter.drop(reason)
+            self.get_logger().warning(
+                f"dropped measurement with frame_id '{msg.header.frame_id}': current spec is "
+                f'{self.fingerprint} ({count} dropped for {reason})', throttle_duration_sec=5.0)
+            return
+        try:
+            y = image_to_array(msg, (1, self._m)).reshape(-1)
+        except (MessageError, ValueError) as exc:
+            reason = getattr(exc, 'reason', 'invalid')
+            count = self.counter.drop(reason)
+            self.get_logger().warning(f'dropped /tactile/measurements: {exc} ({count} dropped for '
+                                      f'{reason})', throttle_duration_sec=5.0)
+            return
+        x0 = self._previous if self.p['warm_start'] else None
+        try:
+            image = self._recovery.recover(y, x0=x0)
+        except ValueError as exc:
+            count = self.counter.drop('recovery_failed')
+            self.get_logger().warning(f'recovery failed: {exc} ({count} so far)',
+                                      throttle_duration_sec=5.0)
+            return
+        self._previous = image if self.p['warm_start'] else None
+        self._pub.publish(array_to_image(image, msg.header.stamp, self.p['frame_id']))
+        self.counter.published += 1
+
+
+def main(args=None):
+    apply_ros_defaults()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = RecoveryNode()
+        rclpy.spin(node)
+    except StartupError as exc:
+        rclpy.logging.get_logger('recovery_node').error(str(exc))
+        code = exc.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

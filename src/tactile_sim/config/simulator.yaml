@@ -1,0 +1,19 @@
+# simulator_node parameters (ros2 run tactile_sim simulator_node --ros-args --params-file <this>).
+# Installed to share/tactile_sim/config/. Values shown are the defaults unless noted.
+simulator_node:
+  ros__parameters:
+    objects: [banana, cup, drill, large_clamp, mustard_side, mustard_up, cracker_box, cereal_box,
+              jello_box, granola_box, racquetball, volleyball, basketball, gravy_can, tuna_can,
+              salmon_can]
+    resolution: 64          # taxels per side over 256 mm
+    press_depth: 0.010      # m
+    noise_sigma: 0.001      # N per taxel reading
+    seed: 0                 # noise, pose subset and publishing order
+    mesh_dir: ''            # '' = built-in stand-ins for the YCB objects
+    rate_hz: 100.0          # frames per second (runtime-settable)
+    mode: poses             # poses | press_sequence
+    poses_per_object: 0     # 0 = all 360 perturbations of the paper's grid
+    press_steps: 100        # press_sequence mode: frames per press
+    max_frames: 0           # 0 = cycle forever
+    wait_for_subscribers: 0 # hold the first frame until /tactile/image has this many subscribers
+    frame_id: tactile_skin

@@ -1,0 +1,214 @@
+"""simulator_node: publishes simulated tactile images (the skin's raw taxel readings).
+
+All frames are simulated once at startup (``generate_dataset`` / ``press_sequence``, noise
+seeded) and converted to messages; the timer callback only stamps and publishes them, so 1 kHz
+is sustainable.
+
+Publishes ``/tactile/image`` (``sensor_msgs/Image`` 32FC1 N x N newtons), ``/tactile/true_label``
+(``std_msgs/Header``, frame_id = class id) and ``/tactile/true_pose`` (``geometry_msgs/PoseStamped``),
+all three with the same acquisition stamp, plus ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.time import Time
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
+
+from tactile_sim.core.objects import CLASS_NAMES
+from tactile_sim.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
+from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.params import Param, StartupError, declare, install_validator
+from tactile_sim.ros.qos import PUBLISHER_QOS
+
+MODES = ('poses', 'press_sequence')
+INT_MAX = 2 ** 63 - 1
+#: A late timer publishes the missed frames in a burst up to this much backlog; beyond, skips.
+MAX_BACKLOG_S = 0.05
+
+
+def _nonempty(value):
+    return None if value else 'must not be empty'
+
+
+PARAMS = (
+    Param('objects', list(CLASS_NAMES), 'Class ids of the objects to press (labels follow '
+          'tactile_sim.core.objects.CLASS_NAMES).', choices=CLASS_NAMES, check=_nonempty, read_only=True),
+    Param('resolution', 64, 'Taxels per side N of the N x N array over 256 mm.', range=(1, 256), read_only=True),
+    Param('press_depth', 0.010, 'Press depth, metres (the paper: 0.010).', range=(0.0, 0.020), read_only=True),
+    Param('noise_sigma', 0.001, 'Sensor noise standard deviation per taxel, newtons (paper: 0.001).',
+          range=(0.0, 1.0), read_only=True),
+    Param('seed', 0, 'Seed of the sensor noise, the pose subset and the publishing order.',
+          range=(0, INT_MAX), read_only=True),
+    Param('mesh_dir', '', "Directory with the YCB .ply meshes; '' = built-in stand-ins.", read_only=True),
+    Param('rate_hz', 100.0, 'Publishing rate, frames per second (runtime-settable).', range=(0.01, 10000.0)),
+    Param('mode', 'poses', "'poses': every object x pose perturbation in a seeded shuffled order; "
+          "'press_sequence': each object pressed frame by frame at increasing depth.",
+          choices=MODES, read_only=True),
+    Param('poses_per_object', 0, "Mode 'poses': number of perturbations of the paper's 360-pose grid "
+          'per object (seeded subset); 0 = all 360.', range=(0, 360), read_only=True),
+    Param('press_steps', 100, "Mode 'press_sequence': frames per press, depths press_depth/steps .. "
+          'press_depth.', range=(1, 100000), read_only=True),
+    Param('max_frames', 0, 'Stop publishing after this many frames; 0 = cycle forever.',
+          range=(0, INT_MAX), read_only=True),
+    Param('wait_for_subscribers', 0, 'Hold the first frame until /tactile/image has this many '
+          'subscriptions (0 = start at once).', range=(0, 10000), read_only=True),
+    Param('frame_id', 'tactile_skin', 'frame_id of the published images and poses (the skin frame).',
+          check=_nonempty, read_only=True),
+)
+
+
+def simulate_frames(p: dict):
+    """Precompute ``(frames (F, N, N) float32, labels (F,), poses (F, 3) mm/deg, class_names)``
+    in publishing order from the node parameters ``p``."""
+    from tactile_sim.core.dataset import add_noise, generate_dataset, press_sequence
+    from tactile_sim.core.objects import load_object
+    n, mesh_dir = p['resolution'], (p['mesh_dir'] or None)
+    names = tuple(p['objects'])
+    if p['mode'] == 'poses':
+        k = p['poses_per_object']
+        pert = None
+        if 0 < k < 360:
+            rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(1,)))
+            pert = np.sort(rng.choice(360, size=k, replace=False))
+        ds = generate_dataset(names, resolutions=(n,), press_depth=p['press_depth'],
+                              noise_sigma=p['noise_sigma'], seed=p['seed'], mesh_dir=mesh_dir,
+                              perturbations=pert, progress=False)
+        order = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(2,))).permutation(len(ds))
+        return ds.raw[n][order], ds.labels[order], ds.poses[order], ds.class_names
+    steps = p['press_steps']
+    depths = p['press_depth'] * np.arange(1, steps + 1) / steps
+    clean = np.concatenate([press_sequence(load_object(name, mesh_dir), n, depths) for name in names])
+    rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(3,)))
+    frames = add_noise(clean, p['noise_sigma'], (0.0, 0.020), rng)
+    labels = np.repeat(np.arange(len(names)), steps)
+    return frames, labels, np.zeros((len(frames), 3)), names
+
+
+class SimulatorNode(Node):
+    """Cycles through precomputed frames on a timer; one image + label + pose per frame."""
+
+    def __init__(self, **kwargs):
+        super().__init__('simulator_node', **kwargs)
+        self.p = declare(self, PARAMS)
+        try:
+            frames, labels, poses, class_names = simulate_frames(self.p)
+        except (ValueError, OSError) as exc:
+            raise StartupError(f'cannot simulate the frames: {exc}') from None
+        # One message triple per frame, built once: the timer only stamps and publishes them
+        # (rclpy serialises on publish, so reusing a message object is safe).
+        frame_id = self.p['frame_id']
+        zero = Time().to_msg()
+        self._messages = [
+            (array_to_image(frame, zero, frame_id), label_header(zero, class_names[label]),
+             pose_stamped(zero, frame_id, dx / 1000.0, dy / 1000.0, math.radians(rot)))
+            for frame, label, (dx, dy, rot) in zip(frames, labels, poses)]
+        del frames
+        self._index = 0
+        self._t0_ns = self._k = None
+        self._started = self.p['wait_for_subscribers'] == 0
+        self.counter = DropCounter()
+        self._image_pub = self.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
+        self._label_pub = self.create_publisher(Header, '/tactile/true_label', PUBLISHER_QOS)
+        self._pose_pub = self.create_publisher(PoseStamped, '/tactile/true_pose', PUBLISHER_QOS)
+        self._diag = DiagnosticsPublisher(self, self.counter, hardware_id=frame_id,
+                                          extra_fn=lambda: {'frames_cached': len(self._messages),
+                                                            'rate_hz': self.p['rate_hz']})
+        self._timer = self.create_timer(1.0 / self.p['rate_hz'], self._tick)
+        install_validator(self, PARAMS, lambda: self.p)
+        self.add_post_set_parameters_callback(self._on_params_set)
+        n = self.p['resolution']
+        self.get_logger().info(
+            f"publishing /tactile/image (sensor_msgs/Image 32FC1 {n}x{n} N, frame_id '{frame_id}'), "
+            f'/tactile/true_label, /tactile/true_pose at {self.p["rate_hz"]:g} Hz: {len(self._messages)} '
+            f"precomputed frames (mode {self.p['mode']}, {len(set(labels))} object(s), "
+            f"seed {self.p['seed']}), max_frames {self.p['max_frames'] or 'unlimited'}")
+
+    def _on_params_set(self, parameters):
+        for param in parameters:
+            if param.name == 'rate_hz':
+                self.p['rate_hz'] = param.value
+                self._timer.cancel()
+                self.destroy_timer(self._timer)
+                self._timer = self.create_timer(1.0 / param.value, self._tick)
+                self._t0_ns = None  # restart the sampling schedule at the new rate
+                self.get_logger().info(f'rate_hz set to {param.value:g}')
+
+    def _tick(self):
+        """Publish the frames due on the schedule t0 + k / rate_hz (to the nearest half period).
+
+        Each frame is stamped with the node clock when it is taken (published). A late timer (a
+        busy executor or CPU) publishes the missed frames in one burst, so the average rate holds;
+        a backlog beyond MAX_BACKLOG_S is skipped (counted as ``overrun`` on /diagnostics).
+        """
+        if not self._started:
+            wanted = self.p['wait_for_subscribers']
+            if self._image_pub.get_subscription_count() < wanted:
+                self.get_logger().info(f'waiting for {wanted} subscriber(s) on /tactile/image',
+                                       throttle_duration_sec=5.0)
+                return
+            self._started = True
+        now_ns = self.get_clock().now().nanoseconds
+        rate = self.p['rate_hz']
+        if self._t0_ns is None:
+            self._t0_ns, self._k = now_ns, 0
+        due = int((now_ns - self._t0_ns) * rate * 1e-9 + 0.5) + 1 - self._k
+        if due > max(1.0, MAX_BACKLOG_S * rate):
+            skipped = due - 1
+            self._k += skipped
+            self.counter.drop('overrun', skipped)
+            self.get_logger().warning(f'{skipped} frame slot(s) skipped: the timer ran '
+                                      f'{skipped / rate * 1000:.0f} ms late', throttle_duration_sec=5.0)
+            due = 1
+        max_frames = self.p['max_frames']
+        for _ in range(due):
+            if max_frames and self.counter.published >= max_frames:
+                self._timer.cancel()
+                self.get_logger().info(f'published {self.counter.published} frames (max_frames); '
+                                       'stopped')
+                return
+            k = self._index
+            self._index = (k + 1) % len(self._messages)
+            image, label, pose = self._messages[k]
+            # acquisition time, shared by the three messages (one clock read per frame)
+            stamp = ns_to_stamp(now_ns) if now_ns else self.get_clock().now().to_msg()
+            now_ns = 0
+            self._k += 1
+            image.header.stamp = label.stamp = pose.header.stamp = stamp
+            self._image_pub.publish(image)
+            self._label_pub.publish(label)
+            self._pose_pub.publish(pose)
+            self.counter.published += 1
+
+
+def main(args=None):
+    apply_ros_defaults()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimulatorNode()
+        rclpy.spin(node)
+    except StartupError as exc:
+        rclpy.logging.get_logger('simulator_node').error(str(exc))
+        code = exc.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

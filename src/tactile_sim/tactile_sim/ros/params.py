@@ -1,0 +1,130 @@
+"""Declare node parameters with descriptors, ranges and validation in one table per node.
+
+Each node lists its parameters as :class:`Param` rows. :func:`declare` declares them with a
+``ParameterDescriptor`` (description, integer/floating-point range, read-only flag), so
+``ros2 param describe`` shows the contract, ``--ros-args -p`` / ``--params-file`` overrides are
+range-checked by rclpy, and the extra checks (choices, per-value checks, a node-level cross check)
+run once at startup. :func:`install_validator` runs the same checks on runtime
+``set_parameters`` calls and rejects bad values with ``SetParametersResult(successful=False,
+reason=...)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+
+#: Exit code of an entry point whose configuration (parameters, files) is invalid.
+EXIT_BAD_CONFIG = 2
+
+
+class StartupError(ValueError):
+    """A node cannot start; the message says why. ``exit_code`` is what ``main`` returns."""
+
+    def __init__(self, message: str, exit_code: int = EXIT_BAD_CONFIG):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name, default (its type is the parameter's type), description, checks.
+
+    ``range`` is inclusive ``(lo, hi)`` (int for integer, float for double parameters) and is
+    enforced by rclpy itself. ``choices`` and ``check`` (``value -> reason or None``) are
+    enforced by :func:`declare` and :func:`install_validator`. ``read_only`` parameters can only
+    be set at startup.
+    """
+
+    name: str
+    default: Any
+    description: str
+    range: tuple | None = None
+    choices: tuple | None = None
+    check: Callable[[Any], str | None] | None = None
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        text = self.description
+        if self.choices:
+            text += ' One of: ' + ', '.join(map(str, self.choices)) + '.'
+        d = ParameterDescriptor(description=text, read_only=self.read_only)
+        if self.range is not None:
+            lo, hi = self.range
+            if isinstance(self.default, bool):
+                raise TypeError(f'{self.name}: a bool parameter cannot have a range')
+            if isinstance(self.default, int):
+                d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+            else:
+                d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                             to_value=float(hi), step=0.0)]
+        return d
+
+    def problem(self, value) -> str | None:
+        """The reason ``value`` is not acceptable (beyond type and range), or None."""
+        if self.choices is not None:
+            items = value if isinstance(value, (list, tuple)) else [value]
+            bad = [v for v in items if v not in self.choices]
+            if bad:
+                return (f'parameter {self.name}: {", ".join(map(repr, bad))} not allowed; '
+                        f'expected one of {", ".join(map(str, self.choices))}')
+        if self.check is not None:
+            reason = self.check(value)
+            if reason:
+                return f'parameter {self.name}: {reason}'
+        return None
+
+
+def declare(node, params: Sequence[Param],
+            cross_check: Callable[[dict], str | None] | None = None) -> dict[str, Any]:
+    """Declare ``params`` on ``node``, validate the effective values, return them by name.
+
+    Raises :class:`StartupError` naming the parameter and the reason (wrong type, out of range,
+    not a choice, failed check, failed ``cross_check(values)``).
+    """
+    values = {}
+    for p in params:
+        try:
+            value = node.declare_parameter(p.name, p.default, p.descriptor()).value
+        except ParameterException as exc:
+            raise StartupError(f'invalid parameter {p.name}: {exc}') from None
+        reason = p.problem(value)
+        if reason:
+            raise StartupError(reason)
+        values[p.name] = list(value) if isinstance(value, (list, tuple)) else value
+    if cross_check is not None:
+        reason = cross_check(values)
+        if reason:
+            raise StartupError(reason)
+    return values
+
+
+def install_validator(node, params: Sequence[Param], current: Callable[[], dict],
+                      cross_check: Callable[[dict], str | None] | None = None) -> None:
+    """Reject runtime ``set_parameters`` calls whose values fail the checks of :func:`declare`.
+
+    ``current()`` returns the node's present values; the proposed ones are merged into it before
+    ``cross_check`` runs (so e.g. ``m`` is checked against the proposed resolution).
+    """
+    by_name = {p.name: p for p in params}
+
+    def on_set(parameters) -> SetParametersResult:
+        merged = dict(current())
+        for param in parameters:
+            spec = by_name.get(param.name)
+            if spec is None:
+                continue
+            reason = spec.problem(param.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            merged[param.name] = param.value
+        if cross_check is not None:
+            reason = cross_check(merged)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
