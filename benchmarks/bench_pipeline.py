@@ -28,8 +28,8 @@ def main(argv=None):
     p.add_argument('--seconds', type=float, default=60.0, help='stream duration per mode (default 60)')
     p.add_argument('--modes', nargs='+', default=['inprocess', 'processes'],
                    choices=['inprocess', 'processes'])
-    p.add_argument('--executor', choices=['single', 'events'], default='single',
-                   help='in-process executor (default single)')
+    p.add_argument('--executor', choices=['single', 'events'], default='events',
+                   help="in-process executor (default events: rclpy's C++ EventsExecutor)")
     p.add_argument('--json', default=None, help='also write the results as JSON')
     args = p.parse_args(argv)
 

@@ -19,10 +19,6 @@ DECLARED = {
 }
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: demo.node_parameters passes 'perturbations' (the "
-                   "held-out test poses) to simulator_node, which declares no such parameter: rclpy "
-                   'ignores it, so the demo streams random poses of the full 360-pose grid, '
-                   'including the training poses, and its "held-out" accuracy is not held out')
 def test_demo_passes_only_declared_parameters():
     args = demo.parse_args(['--quiet'])
     setup = demo.DemoSetup(model_path=demo.Path('m.json'), test_perturbations=[1, 2, 3], phi_seed=0, m=64)

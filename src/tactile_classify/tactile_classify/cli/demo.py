@@ -40,6 +40,9 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog='demo', description=__doc__.split('\n\n')[0])
     p.add_argument('--processes', action='store_true',
                    help='run the three nodes as three processes (default: one process, one executor)')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help="one-process mode: rclpy's C++ EventsExecutor (default) or the "
+                        'SingleThreadedExecutor')
     p.add_argument('--touches-per-object', type=int, default=20,
                    help='held-out test touches streamed per object (default 20; 16 objects)')
     p.add_argument('--rate', type=float, default=100.0, help='simulator frames per second (default 100)')
@@ -150,7 +153,7 @@ def make_executor(kind: str, context):
     return SingleThreadedExecutor(context=context)
 
 
-def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='single'):
+def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='events'):
     import rclpy
     from rclpy.parameter import Parameter
 
@@ -281,12 +284,14 @@ def main(argv=None):
         return 2
     params = node_parameters(args, setup)
     expected = params['simulator_node']['max_frames']
-    mode = 'three processes' if args.processes else 'one process, one executor'
+    mode = 'three processes' if args.processes else f'one process, one {args.executor} executor'
     log(f'streaming {expected} held-out touches at {args.rate:g} Hz ({mode})')
-    run = run_processes if args.processes else run_in_process
     timeout_s = 60.0 + 3.0 * expected / args.rate
     try:
-        report = run(params, expected, _printer(args.quiet), timeout_s)
+        if args.processes:
+            report = run_processes(params, expected, _printer(args.quiet), timeout_s)
+        else:
+            report = run_in_process(params, expected, _printer(args.quiet), timeout_s, args.executor)
     except RuntimeError as exc:
         log(f'error: {exc}')
         return 1

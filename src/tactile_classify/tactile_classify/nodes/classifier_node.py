@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import rclpy
@@ -29,7 +30,8 @@ from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.ros.conversions import MessageError, image_to_array
 from tactile_sim.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter
 from tactile_sim.ros.env import apply_ros_defaults
-from tactile_sim.ros.params import Param, StartupError, declare
+from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, StartupError, declare,
+                                    force_limits_problem)
 from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 #: Exit code when the compressor's measurement spec is missing or not the model's.
@@ -43,7 +45,7 @@ PARAMS = (
           read_only=True),
     Param('spec_timeout_s', 10.0, 'Compressed models: seconds to wait at startup for the latched '
           '/tactile/measurement_spec before giving up.', range=(0.0, 3600.0), read_only=True),
-)
+) + tuple(replace(p, read_only=True) for p in FORCE_LIMIT_PARAMS)  # raw models read /tactile/image
 
 
 def spec_differences(expected: MeasurementSpec, got: MeasurementSpec) -> str:
@@ -99,7 +101,7 @@ class ClassifierNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('classifier_node', **kwargs)
-        self.p = declare(self, PARAMS)
+        self.p = declare(self, PARAMS, cross_check=force_limits_problem)
         try:
             self.model, self.features = load_model(self.p['model_path'])
         except (ValueError, OSError) as exc:  # InvalidFileError names the file
@@ -194,7 +196,8 @@ class ClassifierNode(Node):
     def _on_image(self, msg: Image):
         self.counter.received += 1
         try:
-            x = image_to_array(msg, self._image_shape)
+            x = image_to_array(msg, self._image_shape,
+                               value_range=(self.p['min_force'], self.p['max_force']))
         except (MessageError, ValueError) as exc:
             reason = getattr(exc, 'reason', 'invalid')
             count = self.counter.drop(reason)

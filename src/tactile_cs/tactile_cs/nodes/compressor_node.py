@@ -22,7 +22,8 @@ from tactile_cs.core.spec import KINDS, validate_parameters
 from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
 from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
 from tactile_sim.ros.env import apply_ros_defaults
-from tactile_sim.ros.params import Param, StartupError, declare, install_validator
+from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, StartupError, declare,
+                                    force_limits_problem, install_validator)
 from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 INT_MAX = 2 ** 63 - 1
@@ -36,11 +37,14 @@ PARAMS = (
     Param('seed', 0, 'Seed of Phi (permutation and row selection).', range=(0, INT_MAX)),
     Param('kind', 'sbhe', 'Measurement operator.', choices=KINDS),
     Param('resolution', 64, 'Expected input image side N (n = N*N taxels).', range=(1, 1024)),
-)
+) + FORCE_LIMIT_PARAMS
 
 
-def operator_problem(p: dict) -> str | None:
-    """Why the recipe in ``p`` cannot build an operator (None if it can)."""
+def config_problem(p: dict) -> str | None:
+    """Why the recipe in ``p`` cannot build an operator or the force limits are inconsistent."""
+    reason = force_limits_problem(p)
+    if reason:
+        return reason
     n = p['resolution'] ** 2
     try:
         validate_parameters(p['kind'], n, p['m'], p['block_size'], p['seed'])
@@ -54,7 +58,7 @@ class CompressorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('compressor_node', **kwargs)
-        self.p = declare(self, PARAMS, cross_check=operator_problem)
+        self.p = declare(self, PARAMS, cross_check=config_problem)
         self.counter = DropCounter()
         self._meas_pub = self.create_publisher(Image, '/tactile/measurements', PUBLISHER_QOS)
         self._spec_pub = self.create_publisher(String, '/tactile/measurement_spec', LATCHED_QOS)
@@ -62,7 +66,7 @@ class CompressorNode(Node):
                                           extra_fn=lambda: {'fingerprint': self.fingerprint})
         self._rebuild()
         self.create_subscription(Image, '/tactile/image', self._on_image, SENSOR_SUBSCRIBER_QOS)
-        install_validator(self, PARAMS, lambda: self.p, cross_check=operator_problem)
+        install_validator(self, PARAMS, lambda: self.p, cross_check=config_problem)
         self.add_post_set_parameters_callback(self._on_params_set)
 
     def _rebuild(self):
@@ -82,16 +86,18 @@ class CompressorNode(Node):
     def _on_params_set(self, parameters):
         changed = False
         for param in parameters:
-            if param.name in OPERATOR_PARAMS:
+            if param.name in self.p:
                 self.p[param.name] = param.value
-                changed = True
+                changed = changed or param.name in OPERATOR_PARAMS
         if changed:
             self._rebuild()
 
     def _on_image(self, msg: Image):
         self.counter.received += 1
         try:
-            y = self._op.apply(image_to_array(msg, self._shape).reshape(-1))
+            x = image_to_array(msg, self._shape,
+                               value_range=(self.p['min_force'], self.p['max_force']))
+            y = self._op.apply(x.reshape(-1))
         except (MessageError, ValueError) as exc:
             reason = getattr(exc, 'reason', 'invalid')
             count = self.counter.drop(reason)

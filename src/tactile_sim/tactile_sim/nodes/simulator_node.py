@@ -40,6 +40,14 @@ def _nonempty(value):
     return None if value else 'must not be empty'
 
 
+def _pose_indices_problem(value):
+    if list(value) == [-1]:
+        return None
+    if not value or any(not 0 <= v < 360 for v in value) or len(set(value)) != len(value):
+        return 'must be [-1] or distinct indices in 0..359'
+    return None
+
+
 PARAMS = (
     Param('objects', list(CLASS_NAMES), 'Class ids of the objects to press (labels follow '
           'tactile_sim.core.objects.CLASS_NAMES).', choices=CLASS_NAMES, check=_nonempty, read_only=True),
@@ -56,6 +64,9 @@ PARAMS = (
           choices=MODES, read_only=True),
     Param('poses_per_object', 0, "Mode 'poses': number of perturbations of the paper's 360-pose grid "
           'per object (seeded subset); 0 = all 360.', range=(0, 360), read_only=True),
+    Param('perturbations', [-1], "Mode 'poses': explicit indices 0..359 into the paper's pose grid "
+          '(dx outer, dy, rotation inner), e.g. the test set of a split; [-1] = not set, use '
+          'poses_per_object.', check=_pose_indices_problem, read_only=True),
     Param('press_steps', 100, "Mode 'press_sequence': frames per press, depths press_depth/steps .. "
           'press_depth.', range=(1, 100000), read_only=True),
     Param('max_frames', 0, 'Stop publishing after this many frames; 0 = cycle forever.',
@@ -77,7 +88,9 @@ def simulate_frames(p: dict):
     if p['mode'] == 'poses':
         k = p['poses_per_object']
         pert = None
-        if 0 < k < 360:
+        if list(p['perturbations']) != [-1]:
+            pert = np.asarray(p['perturbations'], dtype=np.int64)
+        elif 0 < k < 360:
             rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(1,)))
             pert = np.sort(rng.choice(360, size=k, replace=False))
         ds = generate_dataset(names, resolutions=(n,), press_depth=p['press_depth'],

@@ -66,11 +66,13 @@ def array_to_image(values: np.ndarray, stamp: Time, frame_id: str) -> Image:
 
 
 def image_to_array(msg: Image, shape: tuple[int, int] | None = None,
-                   finite: bool = True) -> np.ndarray:
+                   finite: bool = True,
+                   value_range: tuple[float, float] | None = None) -> np.ndarray:
     """``sensor_msgs/Image`` ``32FC1`` -> ``(height, width)`` float32 view of the message data.
 
     Raises :class:`MessageError` naming the problem for a wrong encoding, endianness, step, data
-    length, unexpected shape or (with ``finite``) NaN/Inf values.
+    length, unexpected shape, (with ``finite``) NaN/Inf values or (with ``value_range`` = (lo, hi))
+    values outside [lo, hi].
     """
     if msg.encoding != FLOAT_ENCODING:
         raise MessageError(f'encoding {msg.encoding!r}, expected {FLOAT_ENCODING!r}', 'encoding')
@@ -89,6 +91,12 @@ def image_to_array(msg: Image, shape: tuple[int, int] | None = None,
     a = np.frombuffer(msg.data, dtype='<f4').reshape(h, w)
     if finite and not np.isfinite(a).all():
         raise MessageError('image contains NaN or Inf', 'non_finite')
+    if value_range is not None:
+        lo, hi = value_range
+        a_min, a_max = float(a.min()), float(a.max())
+        if a_min < lo or a_max > hi:
+            raise MessageError(f'values span [{a_min:g}, {a_max:g}], outside the plausible range '
+                               f'[{lo:g}, {hi:g}]', 'out_of_range')
     return a
 
 

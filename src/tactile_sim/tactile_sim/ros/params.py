@@ -128,3 +128,23 @@ def install_validator(node, params: Sequence[Param], current: Callable[[], dict]
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
+
+
+#: Plausible per-taxel forces, newtons. The simulated skin reads 0 .. 0.02 N (20 mm travel at
+#: 1 N/m); a reading far outside (-5 N, 1e6 N) is a unit or driver fault, not a touch, so image
+#: consumers drop such frames as ``out_of_range`` instead of classifying garbage.
+FORCE_LIMIT_PARAMS = (
+    Param('min_force', -0.02, 'Frames with any taxel below this force (N) are dropped as '
+          'out_of_range (noise may dip slightly below 0; far below is a fault).',
+          range=(-1e9, 0.0)),
+    Param('max_force', 0.2, 'Frames with any taxel above this force (N) are dropped as '
+          'out_of_range (the simulated skin saturates at 0.02 N).', range=(0.0, 1e9)),
+)
+
+
+def force_limits_problem(p: dict) -> str | None:
+    """Cross check of :data:`FORCE_LIMIT_PARAMS`."""
+    if p['min_force'] >= p['max_force']:
+        return f"min_force ({p['min_force']:g}) must be below max_force ({p['max_force']:g})"
+    return None
+
