@@ -253,9 +253,6 @@ def test_compressor_survives_a_real_4096x4096_image(graph, compressor_graph):
 
 
 @pytest.mark.parametrize('force', [-5.0, 1e6], ids=['minus_5N', 'plus_1e6N'])
-@pytest.mark.xfail(strict=True, reason='BUG: compressor_node accepts physically impossible forces '
-                   '(-5 N, 1e6 N; the simulated skin saturates at 0.02 N) silently: no drop, no '
-                   'counter, measurements published')
 def test_compressor_flags_physically_impossible_forces(graph, compressor_graph, force):
     p, comp, pub = compressor_graph
     a = np.zeros((64, 64), np.float32)
@@ -374,9 +371,6 @@ def test_classifier_ignores_garbage_spec_and_keeps_classifying(graph, classifier
     assert stamp_to_ns(labels[0].stamp) == GOOD_SEC * 10 ** 9
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: MeasurementSpec.from_json lets json.loads RecursionError '
-                   '(not a ValueError) escape on deeply nested JSON; ClassifierNode._on_spec only '
-                   'catches ValueError, so the callback raises and rclpy.spin dies')
 def test_classifier_survives_deeply_nested_spec_json(graph, classifier_graph):
     p, clf, pub, spec_pub, spec = classifier_graph
     spec_pub.publish(String(data='[' * 100_000))
@@ -498,8 +492,6 @@ def test_recovery_ignores_garbage_spec_and_keeps_recovering(graph, recovery_grap
     assert stamp_to_ns(out[0].header.stamp) == GOOD_SEC * 10 ** 9
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: deeply nested spec JSON raises RecursionError out of '
-                   'MeasurementSpec.from_json; RecoveryNode._on_spec only catches ValueError')
 def test_recovery_survives_deeply_nested_spec_json(graph, recovery_graph):
     p, rec, pub, spec_pub, op = recovery_graph
     spec_pub.publish(String(data='{"a":' * 50_000))

@@ -142,9 +142,6 @@ def test_model_files_larger_than_the_cap_are_refused_without_reading(model_copy)
 
 @pytest.mark.parametrize('field,value', [('tol', [1]), ('max_iter', None), ('tol', 'abc'),
                                          ('standardize', 'yes'), ('max_iter', 1.5)])
-@pytest.mark.xfail(strict=True, reason='BUG: model_io.load_model does not validate tol / max_iter / '
-                   'standardize; float([1]) / int(None) raise TypeError (not InvalidFileError) and '
-                   "'abc' gives a bare ValueError without the file name")
 def test_model_json_hyperparameters_of_the_wrong_type(model_copy, field, value):
     npz, js = model_copy
     meta = json.loads(js.read_text())
@@ -153,8 +150,6 @@ def test_model_json_hyperparameters_of_the_wrong_type(model_copy, field, value):
     expect_invalid(load_model, js, field)
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: deeply nested JSON in <model>.json raises RecursionError '
-                   'from model_io._load_json (it catches only UnicodeDecodeError/JSONDecodeError)')
 def test_model_json_deeply_nested(model_copy):
     npz, js = model_copy
     js.write_text('[' * 200_000)
@@ -174,9 +169,6 @@ def _npz_declaring(shape) -> bytes:
     return buf.getvalue()
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: an .npy member whose header declares shape (1e7, 1e7) '
-                   '(consistent npz_sha256) makes np.load try an 800 TB allocation; MemoryError is '
-                   'not caught by model_io._load_arrays (no header-shape check before reading)')
 def test_npz_member_declaring_an_absurd_shape(model_copy):
     npz, js = model_copy
     data = _npz_declaring((10 ** 7, 10 ** 7))
@@ -245,8 +237,6 @@ def test_huge_spec_file_is_refused_without_reading(spec_file):
     expect_invalid(load_spec, spec_file, 'larger')
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: load_spec lets RecursionError escape for deeply nested '
-                   'JSON (MeasurementSpec.from_json does not catch it)')
 def test_spec_file_deeply_nested_json(spec_file):
     spec_file.write_text('[' * 60_000)
     expect_invalid(load_spec, spec_file, 'json')
@@ -321,10 +311,6 @@ def test_dataset_bag_of_a_future_format_version(dataset_bag, tmp_path):
     expect_invalid(read_dataset_bag, dst, 'format_version')
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: read_dataset_bag trusts n_observations / message_count '
-                   'and preallocates K x N x N float32 arrays (np.full) before reading a message; a bag '
-                   'declaring 10^9 observations ends in MemoryError (wrapped as "corrupt bag") instead '
-                   'of a size check against the storage file')
 def test_dataset_bag_declaring_absurd_observation_count(dataset_bag, tmp_path):
     dst = tmp_path / 'huge'
     k = 10 ** 9
@@ -356,9 +342,6 @@ def _flip_inside_image_payload(bag: Path, ds) -> None:
     f.write_bytes(bytes(data))
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: a flipped bit inside an image payload of a dataset bag '
-                   'loads silently as different forces (rosbags writes MCAP chunk CRC = 0 and the '
-                   '/dataset/info message carries no content hash)')
 def test_dataset_bag_bit_flip_in_image_data_is_detected(bag_copy):
     from tactile_sim.io.dataset_bag import read_dataset_bag
     bag, ds = bag_copy
@@ -425,9 +408,7 @@ def recorded_bag(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize('keep', [0, pytest.param(8, marks=pytest.mark.xfail(
-    strict=True, reason='BUG: an 8-byte recorded bag (magic only) raises TypeError out of rosbags '
-    '(read_recorded_bag does not wrap it in InvalidFileError)')), 0.5, -1])
+@pytest.mark.parametrize('keep', [0, 8, 0.5, -1])
 def test_truncated_recorded_bag(recorded_bag, tmp_path, keep):
     from tactile_sim.io.recorded_bag import read_recorded_bag
     bag = tmp_path / 'rec'
@@ -439,9 +420,6 @@ def test_truncated_recorded_bag(recorded_bag, tmp_path, keep):
     expect_invalid(read_recorded_bag, bag)
 
 
-@pytest.mark.xfail(strict=True, reason='BUG: read_recorded_bag catches only ReaderError/AnyReaderError/'
-                   'OSError: a corrupt bag raises KeyError, struct.error, MemoryError or a bare '
-                   'UnicodeDecodeError (no file name) out of rosbags deserialization')
 def test_recorded_bag_mutations_only_raise_invalidfileerror(recorded_bag, tmp_path):
     from tactile_sim.io.recorded_bag import read_recorded_bag
     bag = tmp_path / 'rec'

@@ -109,6 +109,8 @@ class FeatureSpec:
             obj = json.loads(text)
         except (TypeError, json.JSONDecodeError) as exc:
             raise ValueError(f'feature spec is not valid JSON: {exc}') from None
+        except RecursionError:  # e.g. '[' * 10**5: callers catch ValueError only
+            raise ValueError('feature spec is not valid JSON: nested too deeply') from None
         return cls.from_dict(obj)
 
     def require_compatible(self, other: 'FeatureSpec | MeasurementSpec') -> None:

@@ -20,6 +20,7 @@ import json
 import math
 import os
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -107,11 +108,23 @@ def _read_capped(path: Path, cap: int) -> bytes:
         raise InvalidFileError(path, f'cannot read ({exc.strerror or exc})') from None
 
 
+def _check_hyperparameters(path: Path, meta: dict) -> None:
+    """tol: finite real > 0; max_iter: int >= 1; standardize: bool (bool is not a number here)."""
+    tol, max_iter, standardize = meta['tol'], meta['max_iter'], meta['standardize']
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
+        raise InvalidFileError(path, f'tol must be a positive finite number, got {tol!r}')
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise InvalidFileError(path, f'max_iter must be an integer >= 1, got {max_iter!r}')
+    if not isinstance(standardize, bool):
+        raise InvalidFileError(path, f'standardize must be true or false, got {standardize!r}')
+
+
 def _load_json(path: Path) -> dict:
     raw = _read_capped(path, MAX_JSON_BYTES)
     try:
         meta = json.loads(raw.decode('utf-8'))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    # RecursionError: deeply nested input such as '[' * 10**5
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise InvalidFileError(path, f'not valid UTF-8 JSON (truncated or corrupt?): {exc}') from None
     if not isinstance(meta, dict):
         raise InvalidFileError(path, 'top level must be a JSON object')
@@ -126,6 +139,7 @@ def _load_json(path: Path) -> dict:
     C = meta['C']
     if isinstance(C, bool) or not isinstance(C, (int, float)) or not math.isfinite(C) or C <= 0:
         raise InvalidFileError(path, f'C must be a positive finite number, got {C!r}')
+    _check_hyperparameters(path, meta)
     names = meta['class_names']
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names) \
             or not 2 <= len(names) <= MAX_CLASSES:
@@ -135,22 +149,53 @@ def _load_json(path: Path) -> dict:
     return meta
 
 
-def _load_arrays(path: Path, data: bytes) -> dict:
-    try:
-        with zipfile.ZipFile(io.BytesIO(data)) as zf:
-            infos = {i.filename: i for i in zf.infolist()}
-    except zipfile.BadZipFile as exc:
-        raise InvalidFileError(path, f'not a valid npz archive (truncated or corrupt?): {exc}') from None
+def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[np.dtype, int, int]:
+    """(dtype, bytes of data its .npy header declares = prod(shape) * itemsize, bytes after the header)."""
+    with zf.open(info) as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise ValueError(f'unsupported .npy format version {version}')
+        return dtype, math.prod(shape) * dtype.itemsize, info.file_size - f.tell()
+
+
+def _check_members(path: Path, zf: zipfile.ZipFile) -> None:
+    """Check the member names, total size and each .npy header before np.load allocates anything
+    (a consistent-sha256 header saying (10**7, 10**7) float64 would otherwise ask for 800 TB)."""
+    infos = {i.filename: i for i in zf.infolist()}
     expected = {k + '.npy' for k in _ARRAYS}
     if set(infos) != expected:
         raise InvalidFileError(path, f'archive members {sorted(infos)} != expected {sorted(expected)}')
     total = sum(i.file_size for i in infos.values())
     if total > MAX_NPZ_BYTES:
         raise InvalidFileError(path, f'arrays would take {total} bytes, over the {MAX_NPZ_BYTES} limit')
+    for name, info in sorted(infos.items()):
+        try:
+            dtype, declared, held = _member_header(zf, info)
+        except (ValueError, OSError, EOFError, RuntimeError, NotImplementedError, zipfile.BadZipFile,
+                zlib.error) as exc:
+            raise InvalidFileError(path, f'cannot read arrays: {name} has a bad .npy header: {exc}') from None
+        if dtype.hasobject:
+            raise InvalidFileError(path, f'cannot read arrays: {name} has object dtype (loading it would '
+                                         'unpickle)')
+        if declared < 0 or declared > held:
+            raise InvalidFileError(path, f'cannot read arrays: {name} header declares {declared} bytes of '
+                                         f'data but the member holds only {held} (corrupt or hostile file)')
+
+
+def _load_arrays(path: Path, data: bytes) -> dict:
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            _check_members(path, zf)
+    except zipfile.BadZipFile as exc:
+        raise InvalidFileError(path, f'not a valid npz archive (truncated or corrupt?): {exc}') from None
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in _ARRAYS}
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError, MemoryError) as exc:
         raise InvalidFileError(path, f'cannot read arrays: {exc}') from None
     for key, dtype in _ARRAYS.items():
         if arrays[key].dtype != dtype:

@@ -166,6 +166,8 @@ class MeasurementSpec:
             obj = json.loads(text)
         except (TypeError, json.JSONDecodeError) as exc:
             raise ValueError(f'measurement spec is not valid JSON: {exc}') from None
+        except RecursionError:  # e.g. '[' * 10**5: callers catch ValueError only
+            raise ValueError('measurement spec is not valid JSON: nested too deeply') from None
         if not isinstance(obj, dict):
             raise ValueError(f'measurement spec must be a JSON object, got {type(obj).__name__}')
         missing = [k for k in _FIELDS if k not in obj]

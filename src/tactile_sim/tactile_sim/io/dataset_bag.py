@@ -9,7 +9,8 @@ topic                         type                         content
 ``/dataset/info``             ``std_msgs/msg/String``      one JSON message (stamp of obs. 0):
                                                            format + version, class names,
                                                            resolutions, K, exact poses and
-                                                           perturbation indices, meta
+                                                           perturbation indices, meta, sha256
+                                                           of the content (see below)
 ``/dataset/label``            ``std_msgs/msg/Header``      ``frame_id`` = class id
 ``/dataset/pose``             ``geometry_msgs/msg/         position x, y (m), yaw quaternion;
                               PoseStamped``                ``frame_id`` = ``tactile_skin``
@@ -18,10 +19,17 @@ topic                         type                         content
 ============================  ===========================  ==================================
 
 The bag is written into a hidden sibling directory and renamed into place only when complete.
+
+rosbags writes MCAP chunk CRCs of 0, so the info message carries its own checksums: ``sha256`` maps
+each image topic to the sha256 hex of its ``(K, N, N)`` '<f4' C-order array, ``/dataset/label`` to
+that of the ``(K,)`` '<i8' label indices, ``poses`` / ``perturbation`` to those of the ``(K, 3)``
+'<f8' / ``(K,)`` '<i8' arrays and ``meta`` to that of ``json.dumps(meta, sort_keys=True)``. The
+reader recomputes them, so a flipped bit in the payload is an error, not different forces.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -36,7 +44,9 @@ from tactile_sim.core.dataset import TactileDataset
 from tactile_sim.core.errors import InvalidFileError
 
 FORMAT = 'tactile_sim.dataset'
-FORMAT_VERSION = 1
+# 1: no content checksums (refused: cannot be verified). 2 was never written: the reliability
+# tests use it as the "future version" probe. 3: info carries the 'sha256' dict.
+FORMAT_VERSION = 3
 FRAME_ID = 'tactile_skin'
 STAMP_BASE_NS = 1_000_000_000 * 1_000_000_000   # 1e9 s: a fixed, clearly synthetic epoch
 STAMP_STEP_NS = 10_000_000                       # 10 ms between observations
@@ -46,6 +56,7 @@ POSE_TOPIC = '/dataset/pose'
 STRING, HEADER, POSE, IMAGE = ('std_msgs/msg/String', 'std_msgs/msg/Header',
                                'geometry_msgs/msg/PoseStamped', 'sensor_msgs/msg/Image')
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+_MIN_CDR_BYTES = 16  # no serialized Header / PoseStamped / Image is shorter
 
 
 def image_topic(n: int, clean: bool = False) -> str:
@@ -56,6 +67,28 @@ def image_topic(n: int, clean: bool = False) -> str:
 def _stamp(ns: int):
     sec, nanosec = divmod(ns, 1_000_000_000)
     return _TYPESTORE.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
+
+
+def _array_sha256(a, dtype: str) -> str:
+    """sha256 hex of ``a`` as C-order bytes of ``dtype`` (e.g. '<f4' for (K, N, N) images)."""
+    return hashlib.sha256(np.ascontiguousarray(a, dtype=dtype)).hexdigest()
+
+
+def _json_sha256(obj) -> str:
+    """sha256 hex of ``json.dumps(obj, sort_keys=True)`` (``obj`` as decoded from JSON)."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode('utf-8')).hexdigest()
+
+
+def _content_sha256(ds: TactileDataset) -> dict:
+    """The ``sha256`` dict of the info message: content name -> hex digest (see module doc)."""
+    sums = {image_topic(n, clean): _array_sha256((ds.clean if clean else ds.raw)[n], '<f4')
+            for n in ds.resolutions for clean in (False, True)}
+    sums[LABEL_TOPIC] = _array_sha256(ds.labels, '<i8')
+    sums['poses'] = _array_sha256(ds.poses, '<f8')
+    sums['perturbation'] = _array_sha256(ds.perturbation, '<i8')
+    # hash meta as the reader will see it (e.g. tuples become lists, int keys strings)
+    sums['meta'] = _json_sha256(json.loads(json.dumps(ds.meta)))
+    return sums
 
 
 def _info_json(ds: TactileDataset) -> str:
@@ -70,6 +103,7 @@ def _info_json(ds: TactileDataset) -> str:
         'poses': ds.poses.tolist(),
         'perturbation': ds.perturbation.tolist(),
         'meta': ds.meta,
+        'sha256': _content_sha256(ds),
     }, sort_keys=True)
 
 
@@ -159,12 +193,38 @@ def _decode_info(bag: Path, reader: Reader) -> dict:
         raise InvalidFileError(bag, f'{INFO_TOPIC}: format is not {FORMAT!r}')
     if info.get('format_version') != FORMAT_VERSION:
         raise InvalidFileError(bag, f'{INFO_TOPIC}: format_version {info.get("format_version")!r} is not supported '
-                                    f'(this reader handles {FORMAT_VERSION})')
+                                    f'(this reader handles {FORMAT_VERSION} only; older bags carry no '
+                                    'content checksums: regenerate them)')
     for key in ('class_names', 'resolutions', 'n_observations', 'stamp_base_ns', 'stamp_step_ns',
-                'poses', 'perturbation', 'meta'):
+                'poses', 'perturbation', 'meta', 'sha256'):
         if key not in info:
             raise InvalidFileError(bag, f'{INFO_TOPIC}: missing key {key!r}')
+    if not isinstance(info['sha256'], dict):
+        raise InvalidFileError(bag, f'{INFO_TOPIC}: sha256 must be a JSON object')
     return info
+
+
+def _check_sha256(bag: Path, info: dict, name: str, digest: str) -> None:
+    """Compare the recomputed ``digest`` of content ``name`` with the one the info message holds."""
+    if name not in info['sha256']:
+        raise InvalidFileError(bag, f'{INFO_TOPIC}: no sha256 for {name}')
+    if info['sha256'][name] != digest:
+        raise InvalidFileError(bag, f'{name}: content checksum mismatch (the bag is corrupt)')
+
+
+def _check_storage_size(bag: Path, k: int, sizes) -> None:
+    """Refuse a declared K the storage cannot hold, before K-sized arrays are allocated.
+
+    Lower bound, in bytes: every observation has a label and a pose message and, per loaded side
+    ``n``, two images of ``4 n^2`` bytes of float32; each CDR message is >= 16 bytes (encapsulation,
+    stamp, string length). The storage is every file of the bag directory but metadata.yaml; this
+    holds because dataset bags are written uncompressed.
+    """
+    need = k * (2 * _MIN_CDR_BYTES + sum(2 * (_MIN_CDR_BYTES + 4 * n * n) for n in sizes))
+    size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file() and f.name != 'metadata.yaml')
+    if need > size:
+        raise InvalidFileError(bag, f'declares {k} observations but the storage holds only {size} bytes '
+                                    f'(at least {need} needed)')
 
 
 def _observation_index(bag, topic, ns, base, step, k) -> int:
@@ -184,7 +244,8 @@ def read_dataset_bag(path, resolutions=None) -> TactileDataset:
     Raises:
         InvalidFileError: naming the bag, for a missing/unreadable bag, missing topics or wrong
             types, an unknown info format version, inconsistent message counts or stamps, images
-            of the wrong encoding/shape, or requested resolutions the bag lacks.
+            of the wrong encoding/shape, requested resolutions the bag lacks, more declared
+            observations than the storage can hold, or content that fails its sha256.
     """
     bag = Path(path)
     if not (bag / 'metadata.yaml').is_file():
@@ -228,6 +289,7 @@ def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
         if conn.msgcount != k:
             raise InvalidFileError(bag, f'{topic} has {conn.msgcount} messages, expected {k} (one per observation)')
 
+    _check_storage_size(bag, k, wanted)
     labels = np.full(k, -1, dtype=np.int64)
     yaw_xy = np.full((k, 3), np.nan)
     arrays = {topic: np.full((k, n, n), np.nan, dtype=np.float32)
@@ -269,10 +331,15 @@ def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
     for topic, a in arrays.items():
         if np.isnan(a).any():
             raise InvalidFileError(bag, f'{topic}: missing observations or NaN values')
+        _check_sha256(bag, info, topic, _array_sha256(a, '<f4'))
+    perturbation = np.asarray(info['perturbation'], dtype=np.int64)
+    _check_sha256(bag, info, LABEL_TOPIC, _array_sha256(labels, '<i8'))
+    _check_sha256(bag, info, 'poses', _array_sha256(poses, '<f8'))
+    _check_sha256(bag, info, 'perturbation', _array_sha256(perturbation, '<i8'))
+    _check_sha256(bag, info, 'meta', _json_sha256(info['meta']))
     try:
         return TactileDataset(
-            class_names=class_names, labels=labels, poses=poses,
-            perturbation=np.asarray(info['perturbation'], dtype=np.int64),
+            class_names=class_names, labels=labels, poses=poses, perturbation=perturbation,
             raw={n: arrays[image_topic(n)] for n in wanted},
             clean={n: arrays[image_topic(n, clean=True)] for n in wanted},
             meta=info['meta'])

@@ -93,8 +93,12 @@ def read_recorded_bag(path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
                              math.degrees(2.0 * math.atan2(q.z, q.w)))
                 duplicates += stamp in target
                 target[stamp] = value
+    except InvalidFileError:
+        raise
     except (ReaderError, AnyReaderError, OSError) as exc:
         raise InvalidFileError(bag, f'not a readable rosbag2 bag ({exc})') from None
+    except Exception as exc:  # rosbags' decoders raise KeyError, struct.error, MemoryError... on damage
+        raise InvalidFileError(bag, f'corrupt bag ({type(exc).__name__}: {exc})') from None
 
     sizes = {a.shape[0] for a in images.values()}
     if len(sizes) > 1:
