@@ -1,6 +1,6 @@
 """Simulator speed: JIT warm-up, one 64 x 64 drill press, the full paper dataset, its bag.
 
-Run:  .venv/bin/python benchmarks/bench_simulator.py [--mesh-dir /work/shared/ycb] [--repeats 3]
+Run:  .venv/bin/python benchmarks/bench_simulator.py [--mesh-dir ../shared/ycb] [--repeats 3]
 
 Prints medians; the baseline (a plain vectorised-numpy press over all taxels x spheres) is measured
 in the same run. Timings on a shared machine are noisy: compare ratios, rerun before quoting.
@@ -24,7 +24,8 @@ from tactile_sim.core.dataset import generate_dataset, perturbation_grid
 from tactile_sim.core.objects import CLASS_NAMES, load_objects
 from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
 
-DEFAULT_MESH_DIR = '/work/shared/ycb'
+# the real YCB meshes where the project's shared folder has them (beside the checkout)
+DEFAULT_MESH_DIR = str(Path(__file__).resolve().parents[2] / 'shared' / 'ycb')
 WARMUP_SNIPPET = """
 import time
 t = time.perf_counter()

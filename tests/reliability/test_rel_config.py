@@ -4,7 +4,6 @@ turns into a silently different run)."""
 
 from __future__ import annotations
 
-import pytest
 
 from tactile_classify.cli import demo
 from tactile_classify.nodes import classifier_node

@@ -19,7 +19,6 @@ segments are identified from /proc/<pid>/maps before the kill); a later run stil
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys

@@ -45,9 +45,12 @@ def load_or_generate(args):
     tag = hashlib.sha256(mesh.encode()).hexdigest()[:8]
     cache = Path(args.out) / 'cache' / f'dataset_seed{args.seed}_{tag}'
     if cache.exists():
-        ds = read_dataset_bag(cache)
-        if ds.meta.get('seed') == args.seed:
-            return ds, f'cached bag {cache}'
+        try:
+            ds = read_dataset_bag(cache)
+            if ds.meta.get('seed') == args.seed:
+                return ds, f'cached bag {cache}'
+        except ValueError as exc:  # an older format or a damaged cache: simulate again
+            print(f'reproduce: cached dataset unusable ({exc}); regenerating', file=sys.stderr)
     from tactile_sim.core.dataset import generate_dataset
     ds = generate_dataset(seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet)
     write_dataset_bag(ds, cache, overwrite=True)

@@ -18,7 +18,6 @@ from dataclasses import replace
 
 import numpy as np
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
@@ -29,7 +28,7 @@ from tactile_sim.core.dataset import block_average
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.ros.conversions import MessageError, image_to_array
 from tactile_sim.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter
-from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.node_main import run_node
 from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, StartupError, declare,
                                     force_limits_problem)
 from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
@@ -169,7 +168,7 @@ class ClassifierNode(Node):
                 f'{self.p["model_path"]} was trained on {self.fingerprint} (model vs compressor: '
                 f'{spec_differences(self.expected, spec)})')
         if self.spec_state == 'waiting':
-            self.startup_error = StartupError(text + '; refusing to start', EXIT_SPEC)
+            self.startup_error = StartupError(text + '; refusing to start', EXIT_SPEC, logged=True)
             self.get_logger().error(text + '; refusing to start')
         else:
             self.get_logger().error(text + '; measurements from another Phi will be dropped')
@@ -232,25 +231,7 @@ def wait_for_spec(node: ClassifierNode) -> None:
 
 
 def main(args=None):
-    apply_ros_defaults()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ClassifierNode()
-        wait_for_spec(node)
-        rclpy.spin(node)
-    except StartupError as exc:
-        if node is None or exc is not node.startup_error:  # the node logged its own already
-            rclpy.logging.get_logger('classifier_node').error(str(exc))
-        code = exc.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(lambda: ClassifierNode(), 'classifier_node', args, before_spin=wait_for_spec)
 
 
 if __name__ == '__main__':

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
@@ -21,9 +19,9 @@ from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import KINDS, validate_parameters
 from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
 from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
-from tactile_sim.ros.env import apply_ros_defaults
-from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, StartupError, declare,
-                                    force_limits_problem, install_validator)
+from tactile_sim.ros.node_main import run_node
+from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, declare, force_limits_problem,
+                                    install_validator)
 from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 INT_MAX = 2 ** 63 - 1
@@ -109,23 +107,7 @@ class CompressorNode(Node):
 
 
 def main(args=None):
-    apply_ros_defaults()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = CompressorNode()
-        rclpy.spin(node)
-    except StartupError as exc:
-        rclpy.logging.get_logger('compressor_node').error(str(exc))
-        code = exc.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(lambda: CompressorNode(), 'compressor_node', args)
 
 
 if __name__ == '__main__':

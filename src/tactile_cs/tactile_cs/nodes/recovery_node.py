@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image
@@ -22,8 +20,8 @@ from tactile_cs.core.recovery import WaveletRecovery
 from tactile_cs.core.spec import MeasurementSpec
 from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
 from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
-from tactile_sim.ros.env import apply_ros_defaults
-from tactile_sim.ros.params import Param, StartupError, declare
+from tactile_sim.ros.node_main import run_node
+from tactile_sim.ros.params import Param, declare
 from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 PARAMS = (
@@ -110,23 +108,7 @@ class RecoveryNode(Node):
 
 
 def main(args=None):
-    apply_ros_defaults()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = RecoveryNode()
-        rclpy.spin(node)
-    except StartupError as exc:
-        rclpy.logging.get_logger('recovery_node').error(str(exc))
-        code = exc.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(lambda: RecoveryNode(), 'recovery_node', args)
 
 
 if __name__ == '__main__':

@@ -15,9 +15,7 @@ import math
 import sys
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import Image
@@ -26,7 +24,7 @@ from std_msgs.msg import Header
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
-from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.node_main import run_node
 from tactile_sim.ros.params import Param, StartupError, declare, install_validator
 from tactile_sim.ros.qos import PUBLISHER_QOS
 
@@ -204,23 +202,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None):
-    apply_ros_defaults()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except StartupError as exc:
-        rclpy.logging.get_logger('simulator_node').error(str(exc))
-        code = exc.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(lambda: SimulatorNode(), 'simulator_node', args)
 
 
 if __name__ == '__main__':

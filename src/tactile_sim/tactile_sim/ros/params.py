@@ -24,9 +24,10 @@ EXIT_BAD_CONFIG = 2
 class StartupError(ValueError):
     """A node cannot start; the message says why. ``exit_code`` is what ``main`` returns."""
 
-    def __init__(self, message: str, exit_code: int = EXIT_BAD_CONFIG):
+    def __init__(self, message: str, exit_code: int = EXIT_BAD_CONFIG, logged: bool = False):
         super().__init__(message)
         self.exit_code = exit_code
+        self.logged = logged   # the node has logged it already
 
 
 @dataclass(frozen=True)
