@@ -111,7 +111,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     import rclpy
     from rclpy.parameter import Parameter
 
-    from tactile_classify.cli.demo import make_executor
+    from tactile_sim.ros.node_main import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
     from tactile_cs.nodes.compressor_node import CompressorNode

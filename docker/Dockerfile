@@ -11,14 +11,12 @@ ENV PIP_BREAK_SYSTEM_PACKAGES=1 \
 WORKDIR /ws
 COPY src/ /ws/src/
 
-# apt packages through the package.xml keys. python3-pywt is not a rosdep key (not in
-# ros/rosdistro rosdep/python.yaml), so it is skipped and installed by its Ubuntu name, as is
-# numba (its rosdep key python3-numba resolves on Ubuntu bionic/focal only). rosbags, mcap and
-# trimesh come from pip.
+# apt packages through the package.xml keys. PyWavelets has no rosdep key (not in
+# ros/rosdistro rosdep/python.yaml) and python3-numba resolves on Ubuntu bionic/focal only, so
+# both are installed by their Ubuntu names; rosbags, mcap and trimesh come from pip.
 RUN apt-get update \
  && rosdep update --rosdistro "$ROS_DISTRO" \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "$ROS_DISTRO" \
-        --skip-keys python3-pywt \
  && apt-get install -y --no-install-recommends python3-pip python3-pywt python3-numba \
  && pip install --no-cache-dir rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0 \
         trimesh==5.2.4 \

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from tactile_sim.ros.env import apply_ros_defaults
+from tactile_sim.ros.node_main import make_executor
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'tactile_skin'
 
@@ -143,16 +144,6 @@ def _printer(quiet: bool):
     return on_match
 
 
-def make_executor(kind: str, context):
-    """'single': rclpy's SingleThreadedExecutor; 'events': rclpy's C++ EventsExecutor
-    (``rclpy.experimental``, shipped with these Jazzy wheels), far less Python per callback."""
-    if kind == 'events':
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    from rclpy.executors import SingleThreadedExecutor
-    return SingleThreadedExecutor(context=context)
-
-
 def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='events'):
     import rclpy
     from rclpy.parameter import Parameter
@@ -225,7 +216,6 @@ def _ros_args(params: dict) -> list[str]:
 
 def run_processes(params: dict, expected: int, on_match, timeout_s: float):
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
 
@@ -240,7 +230,7 @@ def run_processes(params: dict, expected: int, on_match, timeout_s: float):
 
     context = rclpy.Context()
     rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor('events', context)   # the monitor takes two messages per frame
     monitor = LabelMonitor(on_match=on_match, context=context)
     executor.add_node(monitor)
     try:

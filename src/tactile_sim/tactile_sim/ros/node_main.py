@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from typing import Callable
 
 import rclpy
@@ -15,6 +16,7 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
              before_spin: Callable[['rclpy.node.Node'], None] | None = None) -> int:
     """Build the node with ``make_node()``, run ``before_spin(node)`` (may raise StartupError),
     spin until Ctrl-C or shutdown; return the process exit code (0, or the StartupError's code).
+    The executor is ``$TACTILE_EXECUTOR`` (``events``, the default, or ``single``).
 
     A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
     """
@@ -26,7 +28,12 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         node = make_node()
         if before_spin is not None:
             before_spin(node)
-        rclpy.spin(node)
+        executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), node.context)
+        executor.add_node(node)
+        # spin_once in a loop: EventsExecutor.spin() in these wheels never returns to Python
+        # (its timers stall and Ctrl-C is not seen); spin_once hands control back every 0.1 s
+        while rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=0.1)
     except StartupError as exc:
         if not exc.logged:
             rclpy.logging.get_logger(name).error(str(exc))
@@ -38,3 +45,16 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def make_executor(kind: str, context=None):
+    """``'events'``: rclpy's C++ EventsExecutor (``rclpy.experimental``, shipped in the Jazzy
+    wheels), which sustains 1 kHz through the graph on 2 cores; ``'single'``: the Python
+    SingleThreadedExecutor of ``rclpy.spin``."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"unknown executor {kind!r}: expected 'events' or 'single'")

@@ -13,7 +13,7 @@ PUBLISHER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 
 #: Subscribers of sensor streams: best effort like ``qos_profile_sensor_data`` but with a deeper
 #: queue so that a 1 kHz stream survives the executor's scheduling jitter.
-SENSOR_SUBSCRIBER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+SENSOR_SUBSCRIBER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                                    reliability=qos_profile_sensor_data.reliability,
                                    durability=qos_profile_sensor_data.durability)
 
