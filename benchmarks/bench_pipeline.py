@@ -5,7 +5,7 @@ one process (one executor) and as three processes, and prints dropped frames and
 each frame's acquisition stamp to its label (p50/p99).
 
     .venv/bin/python benchmarks/bench_pipeline.py                 # 1,000 frames/s for 60 s, both modes
-    .venv/bin/python benchmarks/bench_pipeline.py --seconds 10 --modes inprocess
+    .venv/bin/python benchmarks/bench_pipeline.py --seconds 10 --modes inprocess --executors events
 """
 
 from __future__ import annotations
@@ -28,8 +28,9 @@ def main(argv=None):
     p.add_argument('--seconds', type=float, default=60.0, help='stream duration per mode (default 60)')
     p.add_argument('--modes', nargs='+', default=['inprocess', 'processes'],
                    choices=['inprocess', 'processes'])
-    p.add_argument('--executor', choices=['single', 'events'], default='events',
-                   help="in-process executor (default events: rclpy's C++ EventsExecutor)")
+    p.add_argument('--executors', nargs='+', choices=['events', 'single'], default=['events', 'single'],
+                   help="in-process executors to compare (default: rclpy's C++ EventsExecutor, then "
+                        'the Python SingleThreadedExecutor as the baseline)')
     p.add_argument('--json', default=None, help='also write the results as JSON')
     args = p.parse_args(argv)
 
@@ -40,20 +41,23 @@ def main(argv=None):
     # cycle the held-out touches for the whole run; every frame still gets its own stamp
     params['simulator_node']['perturbations'] = setup.test_perturbations
     params['simulator_node']['max_frames'] = frames
+    runs = [(f'inprocess/{ex}', ex) for ex in args.executors if 'inprocess' in args.modes]
+    if 'processes' in args.modes:
+        runs.append(('processes', None))
     results = {}
-    for mode in args.modes:
+    for name, executor in runs:
         started = time.monotonic()
-        if mode == 'inprocess':
-            report = demo.run_in_process(params, frames, None, args.seconds * 3 + 60.0, args.executor)
+        if executor is not None:
+            report = demo.run_in_process(params, frames, None, args.seconds * 3 + 60.0, executor)
         else:
             report = demo.run_processes(params, frames, None, args.seconds * 3 + 60.0)
-        results[mode] = dict(report.as_dict(), target_rate_hz=args.rate, frames_sent=frames,
+        results[name] = dict(report.as_dict(), target_rate_hz=args.rate, frames_sent=frames,
                              wall_s=time.monotonic() - started)
-        r = results[mode]
-        print(f"{mode:10s} {r['frames']:7d} frames at {r['frames_per_s']:7.1f}/s (target "
+        r = results[name]
+        print(f"{name:17s} {r['frames']:7d} frames at {r['frames_per_s']:7.1f}/s (target "
               f"{args.rate:g}), dropped {frames - r['labelled']:5d}, duplicates {r['duplicates']}, "
               f"latency p50 {r['latency_p50_ms']:.3f} ms p99 {r['latency_p99_ms']:.3f} ms, "
-              f"accuracy {r['accuracy']:.1%}")
+              f"accuracy {r['accuracy']:.1%}", flush=True)
     if args.json:
         with open(args.json, 'w') as f:
             json.dump(results, f, indent=2)
