@@ -111,6 +111,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     import rclpy
     from rclpy.parameter import Parameter
 
+    from tactile_classify.cli.demo import wait_for_label_path
     from tactile_sim.ros.node_main import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
@@ -135,13 +136,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
         nodes += [monitor, compressor, classifier]
         for node in nodes:
             executor.add_node(node)
-        deadline = time.monotonic() + 20.0
-        while not (classifier.spec_state == 'matched'
-                   and monitor.count_publishers('/tactile/label') > 0
-                   and classifier.count_subscribers('/tactile/measurements') > 0):
-            if classifier.spec_state == 'mismatch' or time.monotonic() > deadline:
-                raise RuntimeError('the classifier did not accept the compressor\'s measurement spec')
-            executor.spin_once(timeout_sec=0.05)
+        wait_for_label_path(executor, classifier, monitor)
         simulator = SimulatorNode(context=context, parameter_overrides=overrides(sim_params))
         nodes.append(simulator)
         executor.add_node(simulator)

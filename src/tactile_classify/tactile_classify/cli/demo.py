@@ -144,6 +144,19 @@ def _printer(quiet: bool):
     return on_match
 
 
+def wait_for_label_path(executor, classifier, monitor, timeout_s: float = 20.0):
+    """Spin until the classifier has accepted the compressor's spec and the measurement and label
+    topics are matched, so that the simulator, started next, publishes no touch into a half-built
+    graph. Raises RuntimeError on a foreign spec or after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while not (classifier.spec_state == 'matched'
+               and monitor.count_publishers('/tactile/label') > 0
+               and classifier.count_subscribers('/tactile/measurements') > 0):
+        if classifier.spec_state == 'mismatch' or time.monotonic() > deadline:
+            raise RuntimeError('the classifier did not accept the compressor\'s measurement spec')
+        executor.spin_once(timeout_sec=0.05)
+
+
 def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='events'):
     import rclpy
     from rclpy.parameter import Parameter
@@ -167,15 +180,7 @@ def run_in_process(params: dict, expected: int, on_match, timeout_s: float, exec
         nodes += [monitor, compressor, classifier]
         for node in nodes:
             executor.add_node(node)
-        # the simulator starts only once the classifier has accepted the spec and the label path
-        # is matched, so no touch is published into a half-built graph
-        deadline = time.monotonic() + 20.0
-        while not (classifier.spec_state == 'matched'
-                   and monitor.count_publishers('/tactile/label') > 0
-                   and classifier.count_subscribers('/tactile/measurements') > 0):
-            if classifier.spec_state == 'mismatch' or time.monotonic() > deadline:
-                raise RuntimeError('the classifier did not accept the compressor\'s measurement spec')
-            executor.spin_once(timeout_sec=0.05)
+        wait_for_label_path(executor, classifier, monitor)
         simulator = SimulatorNode(context=context, parameter_overrides=overrides('simulator_node'))
         nodes.append(simulator)
         executor.add_node(simulator)
