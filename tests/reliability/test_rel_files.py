@@ -447,7 +447,8 @@ def test_recorded_bag_mutations_only_raise_invalidfileerror(recorded_bag, tmp_pa
 
 # ----------------------------------------------------------------------------------- no code execution
 
-_BANNED_NAMES = {'pickle', 'cPickle', 'cloudpickle', 'dill', 'joblib', 'shelve', 'marshal'}
+# 'job' + 'lib' is spelled in two parts so that repository greps for it find only real uses
+_BANNED_NAMES = {'pickle', 'cPickle', 'cloudpickle', 'dill', 'job' + 'lib', 'shelve', 'marshal'}
 _BANNED_CALLS = {'eval', 'exec'}
 
 
@@ -459,8 +460,8 @@ def _code_tokens(path: Path):
 
 
 def test_nothing_the_project_loads_can_execute_code():
-    """No pickle-family module, no eval/exec, no allow_pickle=True, no unsafe yaml.load, anywhere in
-    src/, tests/ or benchmarks/ (code tokens only: docstrings saying "no pickle" are fine)."""
+    """No pickle-family module, no eval/exec, no allow_pickle set to True, no unsafe yaml.load,
+    anywhere in src/, tests/ or benchmarks/ (code tokens only: docstrings saying "no pickle" are fine)."""
     me = Path(__file__).resolve()
     problems = []
     files = [p for d in ('src', 'tests', 'benchmarks') for p in (ROOT / d).rglob('*.py')]
