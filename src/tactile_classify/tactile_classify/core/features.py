@@ -21,6 +21,7 @@ import numpy as np
 
 from tactile_cs.core.spec import MeasurementSpec
 from tactile_sim.core.dataset import block_average
+from tactile_sim.core.errors import parse_json
 
 KINDS = ('compressed', 'raw', 'block_average')
 FORMAT = 'tactile_classify.feature_spec'
@@ -105,13 +106,7 @@ class FeatureSpec:
 
     @classmethod
     def from_json(cls, text: str) -> 'FeatureSpec':
-        try:
-            obj = json.loads(text)
-        except (TypeError, json.JSONDecodeError) as exc:
-            raise ValueError(f'feature spec is not valid JSON: {exc}') from None
-        except RecursionError:  # e.g. '[' * 10**5: callers catch ValueError only
-            raise ValueError('feature spec is not valid JSON: nested too deeply') from None
-        return cls.from_dict(obj)
+        return cls.from_dict(parse_json(text, 'feature spec'))
 
     def require_compatible(self, other: 'FeatureSpec | MeasurementSpec') -> None:
         """Raise ValueError unless ``other`` produces the inputs this spec expects.

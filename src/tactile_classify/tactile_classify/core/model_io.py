@@ -27,7 +27,7 @@ import numpy as np
 
 from tactile_classify.core.dagsvm import DAGSVM, pair_list
 from tactile_classify.core.features import FeatureSpec
-from tactile_sim.core.errors import InvalidFileError
+from tactile_sim.core.errors import InvalidFileError, parse_json
 
 FORMAT = 'tactile_classify.dagsvm'
 FORMAT_VERSION = 1
@@ -122,9 +122,8 @@ def _check_hyperparameters(path: Path, meta: dict) -> None:
 def _load_json(path: Path) -> dict:
     raw = _read_capped(path, MAX_JSON_BYTES)
     try:
-        meta = json.loads(raw.decode('utf-8'))
-    # RecursionError: deeply nested input such as '[' * 10**5
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        meta = parse_json(raw.decode('utf-8'), 'model metadata')
+    except (UnicodeDecodeError, ValueError) as exc:
         raise InvalidFileError(path, f'not valid UTF-8 JSON (truncated or corrupt?): {exc}') from None
     if not isinstance(meta, dict):
         raise InvalidFileError(path, 'top level must be a JSON object')

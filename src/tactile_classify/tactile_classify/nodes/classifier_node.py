@@ -27,7 +27,7 @@ from tactile_cs.core.spec import MeasurementSpec
 from tactile_sim.core.dataset import block_average
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.ros.conversions import MessageError, image_to_array
-from tactile_sim.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_sim.ros.node_main import run_node
 from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, StartupError, declare,
                                     force_limits_problem)
@@ -151,7 +151,7 @@ class ClassifierNode(Node):
     def _on_spec(self, msg: String):
         try:
             spec = MeasurementSpec.from_json(msg.data)
-        except (ValueError, RecursionError) as exc:  # RecursionError: deeply nested JSON
+        except ValueError as exc:
             count = self.counter.drop('bad_spec')
             self.get_logger().error(f'ignored invalid /tactile/measurement_spec: {exc} ({count} so far)')
             return
@@ -185,10 +185,7 @@ class ClassifierNode(Node):
         try:
             y = image_to_array(msg, (1, self.expected.m))
         except (MessageError, ValueError) as exc:
-            reason = getattr(exc, 'reason', 'invalid')
-            count = self.counter.drop(reason)
-            self.get_logger().warning(f'dropped /tactile/measurements: {exc} ({count} dropped for '
-                                      f'{reason})', throttle_duration_sec=5.0)
+            warn_drop(self.get_logger(), self.counter, '/tactile/measurements', exc)
             return
         self._publish(y, msg.header.stamp)
 
@@ -198,10 +195,7 @@ class ClassifierNode(Node):
             x = image_to_array(msg, self._image_shape,
                                value_range=(self.p['min_force'], self.p['max_force']))
         except (MessageError, ValueError) as exc:
-            reason = getattr(exc, 'reason', 'invalid')
-            count = self.counter.drop(reason)
-            self.get_logger().warning(f'dropped /tactile/image: {exc} ({count} dropped for '
-                                      f'{reason})', throttle_duration_sec=5.0)
+            warn_drop(self.get_logger(), self.counter, '/tactile/image', exc)
             return
         if self._block is not None:
             x = block_average(x[None], self._block)[0]

@@ -21,7 +21,7 @@ import re
 
 import numpy as np
 
-from tactile_sim.core.errors import InvalidFileError
+from tactile_sim.core.errors import InvalidFileError, parse_json
 
 FORMAT = 'tactile_cs.measurement_spec'
 VERSION = 1
@@ -162,12 +162,7 @@ class MeasurementSpec:
             format/version, or ``checksum mismatch: spec does not describe the matrix its seed
             builds``.
         """
-        try:
-            obj = json.loads(text)
-        except (TypeError, json.JSONDecodeError) as exc:
-            raise ValueError(f'measurement spec is not valid JSON: {exc}') from None
-        except RecursionError:  # e.g. '[' * 10**5: callers catch ValueError only
-            raise ValueError('measurement spec is not valid JSON: nested too deeply') from None
+        obj = parse_json(text, 'measurement spec')
         if not isinstance(obj, dict):
             raise ValueError(f'measurement spec must be a JSON object, got {type(obj).__name__}')
         missing = [k for k in _FIELDS if k not in obj]

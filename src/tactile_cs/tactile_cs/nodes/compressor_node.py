@@ -18,7 +18,7 @@ from std_msgs.msg import String
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import KINDS, validate_parameters
 from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
-from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_sim.ros.node_main import run_node
 from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, declare, force_limits_problem,
                                     install_validator)
@@ -97,10 +97,7 @@ class CompressorNode(Node):
                                value_range=(self.p['min_force'], self.p['max_force']))
             y = self._op.apply(x.reshape(-1))
         except (MessageError, ValueError) as exc:
-            reason = getattr(exc, 'reason', 'invalid')
-            count = self.counter.drop(reason)
-            self.get_logger().warning(f'dropped /tactile/image: {exc} ({count} dropped for '
-                                      f'{reason})', throttle_duration_sec=5.0)
+            warn_drop(self.get_logger(), self.counter, '/tactile/image', exc)
             return
         self._meas_pub.publish(array_to_image(y.reshape(1, -1), msg.header.stamp, self.fingerprint))
         self.counter.published += 1

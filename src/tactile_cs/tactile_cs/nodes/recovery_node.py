@@ -19,7 +19,7 @@ from std_msgs.msg import String
 from tactile_cs.core.recovery import WaveletRecovery
 from tactile_cs.core.spec import MeasurementSpec
 from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
-from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
+from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_sim.ros.node_main import run_node
 from tactile_sim.ros.params import Param, declare
 from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
@@ -67,7 +67,7 @@ class RecoveryNode(Node):
             op = spec.build()
             recovery = WaveletRecovery(op, shape=(side, side), noise_sigma=self.p['noise_sigma'],
                                        max_iter=self.p['max_iter'])
-        except (ValueError, RecursionError) as exc:  # RecursionError: deeply nested JSON
+        except ValueError as exc:
             count = self.counter.drop('bad_spec')
             self.get_logger().error(f'ignored /tactile/measurement_spec: {exc} ({count} so far)')
             return
@@ -89,10 +89,7 @@ class RecoveryNode(Node):
         try:
             y = image_to_array(msg, (1, self._m)).reshape(-1)
         except (MessageError, ValueError) as exc:
-            reason = getattr(exc, 'reason', 'invalid')
-            count = self.counter.drop(reason)
-            self.get_logger().warning(f'dropped /tactile/measurements: {exc} ({count} dropped for '
-                                      f'{reason})', throttle_duration_sec=5.0)
+            warn_drop(self.get_logger(), self.counter, '/tactile/measurements', exc)
             return
         x0 = self._previous if self.p['warm_start'] else None
         try:

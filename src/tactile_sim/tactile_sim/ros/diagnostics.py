@@ -49,6 +49,15 @@ class DropCounter:
         return out
 
 
+def warn_drop(logger, counter: DropCounter, topic: str, exc: Exception) -> None:
+    """Count a message of ``topic`` dropped because of ``exc`` under its ``reason`` code
+    (``MessageError.reason``, else ``'invalid'``) and warn, at most every 5 s per node."""
+    reason = getattr(exc, 'reason', 'invalid')
+    count = counter.drop(reason)
+    logger.warning(f'dropped {topic}: {exc} ({count} dropped for {reason})',
+                   throttle_duration_sec=5.0)
+
+
 def diagnostic_status(name: str, counter: DropCounter, *, hardware_id: str = '',
                       level: int | None = None, message: str | None = None,
                       extra: dict | None = None, new_drops: int = 0) -> DiagnosticStatus:
