@@ -15,7 +15,7 @@ import json
 import sys
 import time
 
-from tactile_sim.ros.env import apply_ros_defaults
+from tactile_common.ros.env import apply_ros_defaults
 
 apply_ros_defaults()
 

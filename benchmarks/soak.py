@@ -25,7 +25,7 @@ import json
 import sys
 import time
 
-from tactile_sim.ros.env import apply_ros_defaults
+from tactile_common.ros.env import apply_ros_defaults
 
 apply_ros_defaults()
 
@@ -112,7 +112,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     from rclpy.parameter import Parameter
 
     from tactile_classify.cli.demo import wait_for_label_path
-    from tactile_sim.ros.node_main import make_executor
+    from tactile_common.ros.node_main import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
     from tactile_cs.nodes.compressor_node import CompressorNode

@@ -32,12 +32,12 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   # (grep drops pip's warnings about this machine's absent local mirror folders)
   quiet_pip() { "$venv/bin/python" -m pip --disable-pip-version-check "$@" 2>&1 | { grep -v "' is ignored: it is neither a file nor a directory" || true; } >&2; }
   quiet_pip install --quiet -r "$root/requirements.txt"
-  for pkg in tactile_sim tactile_cs tactile_classify; do
+  for pkg in tactile_common tactile_sim tactile_cs tactile_classify; do
     quiet_pip install --quiet --no-deps --no-build-isolation -e "$root/src/$pkg"
   done
   # setup.cfg sends console scripts to <prefix>/lib/<pkg>/ (where `ros2 run` looks); link them
   # into the venv's bin/ too so each node and command runs by name.
-  for pkg in tactile_sim tactile_cs tactile_classify; do
+  for pkg in tactile_common tactile_sim tactile_cs tactile_classify; do
     for exe in "$venv/lib/$pkg"/*; do
       [ -f "$exe" ] && [ -x "$exe" ] && ln -sf "$exe" "$venv/bin/$(basename "$exe")"
     done

@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>tactile_common</exec_depend>
   <exec_depend>tactile_sim</exec_depend>
   <exec_depend>tactile_cs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

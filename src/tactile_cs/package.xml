@@ -11,7 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>tactile_sim</exec_depend>
+  <exec_depend>tactile_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <!-- PyWavelets, numba, trimesh, rosbags have no rosdep keys for noble: docker/Dockerfile installs them by apt/pip name. -->

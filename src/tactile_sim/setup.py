@@ -23,9 +23,6 @@ setup(
         'console_scripts': [
             'simulator_node = tactile_sim.nodes.simulator_node:main',
             'generate = tactile_sim.cli.generate:main',
-            'record = tactile_sim.cli.record:main',
-            'replay = tactile_sim.cli.replay:main',
-            'inspect = tactile_sim.cli.inspect_graph:main',
         ],
     },
 )

@@ -8,7 +8,7 @@ import pytest
 
 from tactile_cs.core.sbhe import KINDS, make_operator
 from tactile_cs.core.spec import MeasurementSpec, load_spec, save_spec
-from tactile_sim.core.errors import InvalidFileError
+from tactile_common.core.errors import InvalidFileError
 
 
 def spec_dict(**changes):

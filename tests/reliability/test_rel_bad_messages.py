@@ -35,8 +35,8 @@ from tactile_cs.core.sbhe import make_operator
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_cs.nodes.recovery_node import RecoveryNode
 from tactile_sim.core.objects import CLASS_NAMES
-from tactile_sim.ros.conversions import array_to_image, image_to_array, stamp_to_ns
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_common.ros.conversions import array_to_image, image_to_array, stamp_to_ns
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)
@@ -392,7 +392,7 @@ def test_classifier_diagnostics_report_the_drops(graph, classifier_graph):
     def status():
         for arr in reversed(p.got['/diagnostics']):
             for s in arr.status:
-                if s.name.startswith('classifier_node'):
+                if s.name.startswith('/classifier_node'):
                     return {kv.key: kv.value for kv in s.values}
         return {}
 
@@ -504,7 +504,7 @@ def test_recovery_survives_deeply_nested_spec_json(graph, recovery_graph):
 def test_classifier_refuses_to_start_on_a_damaged_model(graph, compressed_model, tmp_path, damage):
     import shutil
 
-    from tactile_sim.ros.params import StartupError
+    from tactile_common.ros.params import StartupError
     src = __import__('pathlib').Path(compressed_model[0])
     for suffix in ('.npz', '.json'):
         shutil.copy(src.with_suffix(suffix), tmp_path / ('m' + suffix))

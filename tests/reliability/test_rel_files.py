@@ -31,7 +31,7 @@ from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import load_model, save_model
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import load_spec, save_spec
-from tactile_sim.core.errors import InvalidFileError
+from tactile_common.core.errors import InvalidFileError
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
@@ -178,7 +178,7 @@ def test_npz_member_declaring_an_absurd_shape(model_copy):
     js.write_text(json.dumps(meta))
     r = run_limited(f'''
         from tactile_classify.core.model_io import load_model
-        from tactile_sim.core.errors import InvalidFileError
+        from tactile_common.core.errors import InvalidFileError
         try:
             load_model({str(js)!r})
         except InvalidFileError as e:
@@ -320,7 +320,7 @@ def test_dataset_bag_declaring_absurd_observation_count(dataset_bag, tmp_path):
     r = run_limited(f'''
         import time
         from tactile_sim.io.dataset_bag import read_dataset_bag
-        from tactile_sim.core.errors import InvalidFileError
+        from tactile_common.core.errors import InvalidFileError
         try:
             read_dataset_bag({str(dst)!r})
         except InvalidFileError as e:

@@ -27,8 +27,8 @@ from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import load_model, save_model
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import MeasurementSpec
-from tactile_sim.core.errors import InvalidFileError
-from tactile_sim.ros.conversions import MessageError, image_to_array
+from tactile_common.core.errors import InvalidFileError
+from tactile_common.ros.conversions import MessageError, image_to_array
 
 settings.register_profile('rel-ci', max_examples=200, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

@@ -41,7 +41,7 @@ WRAPPER = textwrap.dedent('''
     sys.exit(main())
 ''')
 
-DISTS = ('tactile_sim', 'tactile_cs', 'tactile_classify')
+DISTS = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify')
 #: console scripts that never start rclpy (pure offline tools)
 OFFLINE = {'generate', 'train', 'reproduce'}
 
@@ -135,7 +135,7 @@ def test_entry_point_defaults_to_localhost_and_keeps_a_user_value(name, effectiv
 
 
 def test_apply_ros_defaults_unit():
-    from tactile_sim.ros.env import apply_ros_defaults
+    from tactile_common.ros.env import apply_ros_defaults
     env = {}
     assert apply_ros_defaults(env) == {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'OFF'}

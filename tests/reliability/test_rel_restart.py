@@ -38,8 +38,8 @@ from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import save_model
 from tactile_cs.core.sbhe import make_operator
 from tactile_sim.core.objects import CLASS_NAMES
-from tactile_sim.ros.conversions import stamp_to_ns
-from tactile_sim.ros.qos import LATCHED_QOS
+from tactile_common.ros.conversions import stamp_to_ns
+from tactile_common.ros.qos import LATCHED_QOS
 
 BIN = Path(sys.executable).parent
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -136,7 +136,7 @@ def labels_after(node, t_ns):
 def classifier_status(node):
     for arr in reversed(node.diags):
         for s in arr.status:
-            if s.name.startswith('classifier_node'):
+            if s.name.startswith('/classifier_node'):
                 return {kv.key: kv.value for kv in s.values}, s
     return {}, None
 

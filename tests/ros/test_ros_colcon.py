@@ -22,13 +22,13 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from tactile_cs.core.spec import MeasurementSpec
-from tactile_sim.ros.conversions import array_to_image
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_common.ros.conversions import array_to_image
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 REPO = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / 'colcon'
 # tactile_cs and what it depends on (colcon-package-selection, i.e. --packages-up-to, is not installed)
-PACKAGES = ('tactile_sim', 'tactile_cs')
+PACKAGES = ('tactile_common', 'tactile_sim', 'tactile_cs')
 
 
 def ros2_run_lookup(package: str, executable: str, ament_prefix_path: str) -> Path:

@@ -26,8 +26,8 @@ from tactile_cs.nodes.recovery_node import RecoveryNode
 from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.nodes.simulator_node import SimulatorNode
-from tactile_sim.ros.conversions import array_to_image, image_to_array, pose_yaw, stamp_to_ns
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_common.ros.conversions import array_to_image, image_to_array, pose_yaw, stamp_to_ns
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 OBJECTS = ['banana', 'mustard_up', 'cracker_box', 'jello_box', 'racquetball', 'tuna_can']
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -190,11 +190,11 @@ def test_bad_messages_are_dropped_counted_and_the_next_one_processed(graph, mode
                     return {kv.key: kv.value for kv in s.values}
         return None
 
-    graph.spin_until(lambda: (status('compressor_node') or {}).get('dropped.shape') == '1'
-                     and (status('classifier_node') or {}).get('dropped.foreign_phi') == '1',
+    graph.spin_until(lambda: (status('/compressor_node') or {}).get('dropped.shape') == '1'
+                     and (status('/classifier_node') or {}).get('dropped.foreign_phi') == '1',
                      5.0, 'diagnostics with the drop counts')
-    assert status('compressor_node')['dropped'] == '3'
-    assert status('classifier_node')['published'] == '2'
+    assert status('/compressor_node')['dropped'] == '3'
+    assert status('/classifier_node')['published'] == '2'
 
 
 def test_latched_spec_reaches_a_subscriber_created_later(graph):

@@ -26,7 +26,7 @@ from tactile_classify.core.model_io import load_model, save_model
 from tactile_cs.core.sbhe import make_operator
 from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
-from tactile_sim.ros.conversions import image_to_array, stamp_to_ns
+from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 
 BIN = Path(sys.executable).parent
 OBJECTS = ['cup', 'drill', 'cereal_box', 'volleyball', 'gravy_can']

@@ -22,9 +22,9 @@ from tactile_cs.core.spec import MeasurementSpec
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_cs.nodes.recovery_node import RecoveryNode
 from tactile_sim.nodes.simulator_node import SimulatorNode
-from tactile_sim.ros.conversions import array_to_image
-from tactile_sim.ros.params import StartupError
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_common.ros.conversions import array_to_image
+from tactile_common.ros.params import StartupError
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 SRC = Path(__file__).resolve().parents[2] / 'src'
 BIN = Path(sys.executable).parent

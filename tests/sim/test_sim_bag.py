@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from tactile_sim.cli import generate
 from tactile_sim.core.dataset import generate_dataset
-from tactile_sim.core.errors import InvalidFileError
+from tactile_common.core.errors import InvalidFileError
 from tactile_sim.core.spheres import SphereObject
 from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
 from tactile_sim.io.figures import object_figure

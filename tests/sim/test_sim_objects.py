@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from tactile_sim.core import objects, shapes
-from tactile_sim.core.errors import InvalidFileError
+from tactile_common.core.errors import InvalidFileError
 from tactile_sim.core.meshes import mesh_spheres
 
 REPO_ROOT = Path(__file__).resolve().parents[2]

@@ -22,9 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from tactile_sim.ros.env import apply_ros_defaults
-from tactile_sim.ros.node_main import make_executor
+from tactile_common.ros.env import apply_ros_defaults
+from tactile_common.ros.node_main import make_executor
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'tactile_skin'
 
@@ -69,13 +68,14 @@ def _cache_tag(args) -> str:
 
 def prepare(args, log) -> DemoSetup:
     """Dataset and model, from the cache when they are there and valid."""
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.dataset import generate_dataset
+    from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
+
     from tactile_classify.core.features import FeatureSpec
     from tactile_classify.core.model_io import load_model, save_model
     from tactile_classify.core.splits import perturbation_splits
     from tactile_classify.core.training import train_on_split
-    from tactile_cs.core.sbhe import make_operator
-    from tactile_sim.core.dataset import generate_dataset
-    from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
 
     # the split train_on_split makes of the 360 perturbations: its test set is streamed live
     split = perturbation_splits(n_splits=1, seed=args.seed)[0]
@@ -160,11 +160,11 @@ def wait_for_label_path(executor, classifier, monitor, timeout_s: float = 20.0):
 def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='events'):
     import rclpy
     from rclpy.parameter import Parameter
+    from tactile_cs.nodes.compressor_node import CompressorNode
+    from tactile_sim.nodes.simulator_node import SimulatorNode
 
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
-    from tactile_cs.nodes.compressor_node import CompressorNode
-    from tactile_sim.nodes.simulator_node import SimulatorNode
 
     def overrides(name):
         return [Parameter(k, value=v) for k, v in params[name].items()]

@@ -38,8 +38,7 @@ def _parser() -> argparse.ArgumentParser:
 def read_any_bag(path):
     """Dispatch on the bag's topics. -> (dataset, 'dataset' | 'recorded')."""
     from rosbags.highlevel import AnyReader
-
-    from tactile_sim.core.errors import InvalidFileError
+    from tactile_common.core.errors import InvalidFileError
 
     try:
         with AnyReader([Path(path)]) as reader:

@@ -18,10 +18,9 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
-
+from tactile_common.core.errors import parse_json
+from tactile_common.core.images import block_average
 from tactile_cs.core.spec import MeasurementSpec
-from tactile_sim.core.dataset import block_average
-from tactile_sim.core.errors import parse_json
 
 KINDS = ('compressed', 'raw', 'block_average')
 FORMAT = 'tactile_classify.feature_spec'

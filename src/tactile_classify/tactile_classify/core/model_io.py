@@ -24,10 +24,10 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+from tactile_common.core.errors import InvalidFileError, parse_json
 
 from tactile_classify.core.dagsvm import DAGSVM, pair_list
 from tactile_classify.core.features import FeatureSpec
-from tactile_sim.core.errors import InvalidFileError, parse_json
 
 FORMAT = 'tactile_classify.dagsvm'
 FORMAT_VERSION = 1

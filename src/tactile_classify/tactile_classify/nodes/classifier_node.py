@@ -21,17 +21,26 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
+from tactile_common.core.images import block_average
+from tactile_common.ros import topics
+from tactile_common.ros.conversions import MessageError, image_to_array
+from tactile_common.ros.diagnostics import (
+    ERROR,
+    DiagnosticsPublisher,
+    DropCounter,
+    warn_drop,
+)
+from tactile_common.ros.node_main import run_node
+from tactile_common.ros.params import (
+    FORCE_LIMIT_PARAMS,
+    Param,
+    StartupError,
+    declare,
+    force_limits_problem,
+)
+from tactile_cs.core.spec import MeasurementSpec
 
 from tactile_classify.core.model_io import load_model
-from tactile_cs.core.spec import MeasurementSpec
-from tactile_sim.core.dataset import block_average
-from tactile_sim.core.objects import CLASS_NAMES
-from tactile_sim.ros.conversions import MessageError, image_to_array
-from tactile_sim.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter, warn_drop
-from tactile_sim.ros.node_main import run_node
-from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, StartupError, declare,
-                                    force_limits_problem)
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 #: Exit code when the compressor's measurement spec is missing or not the model's.
 EXIT_SPEC = 3
@@ -43,7 +52,7 @@ PARAMS = (
           check=lambda v: None if v else 'is required (path of a model written by train)',
           read_only=True),
     Param('spec_timeout_s', 10.0, 'Compressed models: seconds to wait at startup for the latched '
-          '/tactile/measurement_spec before giving up.', range=(0.0, 3600.0), read_only=True),
+          'tactile/measurement_spec before giving up.', range=(0.0, 3600.0), read_only=True),
 ) + tuple(replace(p, read_only=True) for p in FORCE_LIMIT_PARAMS)  # raw models read /tactile/image
 
 
@@ -111,13 +120,13 @@ class ClassifierNode(Node):
             self.get_logger().warning(f'single-frame predictor unavailable ({exc}); '
                                       'using model.predict per frame')
             self._dag = None
-        names = getattr(self.model, 'class_names_', None) or CLASS_NAMES  # saved with the model
+        names = self.model.class_names_  # saved with the model (load_model validates them)
         self._names = {c: names[int(c)] for c in self.model.classes_}
         self.counter = DropCounter()
         self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch'
         self.startup_error = None         # StartupError when the first spec is not the model's
         self._sub = None
-        self._label_pub = self.create_publisher(Header, '/tactile/label', PUBLISHER_QOS)
+        self._label_pub = topics.LABEL.publisher(self)
         self._diag = DiagnosticsPublisher(self, self.counter, status_fn=self._status,
                                           extra_fn=lambda: {'model': self.p['model_path'],
                                                             'spec_state': self.spec_state})
@@ -126,9 +135,9 @@ class ClassifierNode(Node):
             self.expected = self.features.measurement
             self.fingerprint = self.expected.fingerprint
             self._diag.hardware_id = self.fingerprint
-            self.create_subscription(String, '/tactile/measurement_spec', self._on_spec, LATCHED_QOS)
+            self._spec_sub = topics.MEASUREMENT_SPEC.subscription(self, self._on_spec)
             self.get_logger().info(f'model {self.p["model_path"]} ({kind}, m={self.expected.m}, '
-                                   f'{self.fingerprint}): waiting for /tactile/measurement_spec')
+                                   f'{self.fingerprint}): waiting for {self._spec_sub.topic_name}')
         elif kind in ('raw', 'block_average'):
             self.spec_state, self.fingerprint = 'matched', None
             side = self.features.n_side  # raw: the input side; block_average: the output side
@@ -136,10 +145,10 @@ class ClassifierNode(Node):
             if kind == 'block_average':
                 side = FULL_SIDE
             self._image_shape = (side, side)
-            self._sub = self.create_subscription(Image, '/tactile/image', self._on_image,
-                                                 SENSOR_SUBSCRIBER_QOS)
+            self._sub = topics.IMAGE.subscription(self, self._on_image)
             self.get_logger().info(f'model {self.p["model_path"]} ({kind}, {side}x{side} input, '
-                                   f'dim {self.features.dim}): /tactile/image -> /tactile/label')
+                                   f'dim {self.features.dim}): {self._sub.topic_name} -> '
+                                   f'{self._label_pub.topic_name}')
         else:
             raise StartupError(f'model {self.p["model_path"]}: unsupported feature kind {kind!r}')
 
@@ -153,16 +162,16 @@ class ClassifierNode(Node):
             spec = MeasurementSpec.from_json(msg.data)
         except ValueError as exc:
             count = self.counter.drop('bad_spec')
-            self.get_logger().error(f'ignored invalid /tactile/measurement_spec: {exc} ({count} so far)')
+            self.get_logger().error(f'ignored invalid {self._spec_sub.topic_name}: {exc} ({count} so far)')
             return
         if spec.checksum == self.expected.checksum:
             if self.spec_state != 'matched':
-                self.get_logger().info(f'measurement spec {spec.fingerprint} matches the model; '
-                                       'classifying /tactile/measurements -> /tactile/label')
+                self.get_logger().info(
+                    f'measurement spec {spec.fingerprint} matches the model; classifying '
+                    f'{self.resolve_topic_name(topics.MEASUREMENTS.name)} -> {self._label_pub.topic_name}')
             self.spec_state = 'matched'
             if self._sub is None:
-                self._sub = self.create_subscription(Image, '/tactile/measurements',
-                                                     self._on_measurement, SENSOR_SUBSCRIBER_QOS)
+                self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement)
             return
         text = (f'measurement spec mismatch: the compressor publishes {spec.fingerprint}, the model '
                 f'{self.p["model_path"]} was trained on {self.fingerprint} (model vs compressor: '
@@ -185,7 +194,7 @@ class ClassifierNode(Node):
         try:
             y = image_to_array(msg, (1, self.expected.m))
         except (MessageError, ValueError) as exc:
-            warn_drop(self.get_logger(), self.counter, '/tactile/measurements', exc)
+            warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
         self._publish(y, msg.header.stamp)
 
@@ -195,7 +204,7 @@ class ClassifierNode(Node):
             x = image_to_array(msg, self._image_shape,
                                value_range=(self.p['min_force'], self.p['max_force']))
         except (MessageError, ValueError) as exc:
-            warn_drop(self.get_logger(), self.counter, '/tactile/image', exc)
+            warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
         if self._block is not None:
             x = block_average(x[None], self._block)[0]
@@ -219,7 +228,7 @@ def wait_for_spec(node: ClassifierNode) -> None:
     if node.startup_error is not None:
         raise node.startup_error
     if node.spec_state == 'waiting':
-        raise StartupError(f'no /tactile/measurement_spec within spec_timeout_s = '
+        raise StartupError(f'no {node._spec_sub.topic_name} within spec_timeout_s = '
                            f'{node.p["spec_timeout_s"]:g} s (is compressor_node running on this '
                            f'ROS_DOMAIN_ID?); the model expects {node.fingerprint}', EXIT_SPEC)
 

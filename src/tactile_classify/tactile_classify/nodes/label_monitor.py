@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Header
-
-from tactile_sim.ros.conversions import stamp_to_ns
-from tactile_sim.ros.qos import SENSOR_SUBSCRIBER_QOS
+from tactile_common.ros import topics
+from tactile_common.ros.conversions import stamp_to_ns
 
 
 @dataclass
@@ -63,8 +62,8 @@ class LabelMonitor(Node):
         self.records: dict[int, LabelRecord] = {}
         self.matched = 0   # frames with truth and at least one prediction (kept O(1) per message)
         self._on_match = on_match
-        self.create_subscription(Header, '/tactile/label', self._on_label, SENSOR_SUBSCRIBER_QOS)
-        self.create_subscription(Header, '/tactile/true_label', self._on_truth, SENSOR_SUBSCRIBER_QOS)
+        topics.LABEL.subscription(self, self._on_label)
+        topics.TRUE_LABEL.subscription(self, self._on_truth)
 
     def _record(self, msg: Header) -> tuple[int, LabelRecord]:
         stamp = stamp_to_ns(msg.stamp)

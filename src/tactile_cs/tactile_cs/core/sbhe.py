@@ -50,8 +50,13 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg
 
-from tactile_cs.core.spec import (KINDS, VERSION, MeasurementSpec, compute_checksum,
-                                  validate_parameters)
+from tactile_cs.core.spec import (
+    KINDS,
+    VERSION,
+    MeasurementSpec,
+    compute_checksum,
+    validate_parameters,
+)
 
 __all__ = ['KINDS', 'MeasurementOperator', 'as_signal_batch', 'make_operator']
 

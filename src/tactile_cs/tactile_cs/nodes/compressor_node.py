@@ -14,15 +14,20 @@ import sys
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
+from tactile_common.ros import topics
+from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
+from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
+from tactile_common.ros.node_main import run_node
+from tactile_common.ros.params import (
+    FORCE_LIMIT_PARAMS,
+    Param,
+    declare,
+    force_limits_problem,
+    install_validator,
+)
 
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import KINDS, validate_parameters
-from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
-from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
-from tactile_sim.ros.node_main import run_node
-from tactile_sim.ros.params import (FORCE_LIMIT_PARAMS, Param, declare, force_limits_problem,
-                                    install_validator)
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 INT_MAX = 2 ** 63 - 1
 OPERATOR_PARAMS = ('kind', 'm', 'block_size', 'seed', 'resolution')
@@ -58,12 +63,13 @@ class CompressorNode(Node):
         super().__init__('compressor_node', **kwargs)
         self.p = declare(self, PARAMS, cross_check=config_problem)
         self.counter = DropCounter()
-        self._meas_pub = self.create_publisher(Image, '/tactile/measurements', PUBLISHER_QOS)
-        self._spec_pub = self.create_publisher(String, '/tactile/measurement_spec', LATCHED_QOS)
+        self._meas_pub = topics.MEASUREMENTS.publisher(self)
+        self._spec_pub = topics.MEASUREMENT_SPEC.publisher(self)
+        self._image_topic = self.resolve_topic_name(topics.IMAGE.name)
         self._diag = DiagnosticsPublisher(self, self.counter,
                                           extra_fn=lambda: {'fingerprint': self.fingerprint})
         self._rebuild()
-        self.create_subscription(Image, '/tactile/image', self._on_image, SENSOR_SUBSCRIBER_QOS)
+        self._sub = topics.IMAGE.subscription(self, self._on_image)
         install_validator(self, PARAMS, lambda: self.p, cross_check=config_problem)
         self.add_post_set_parameters_callback(self._on_params_set)
 
@@ -77,9 +83,9 @@ class CompressorNode(Node):
         self._diag.hardware_id = self.fingerprint
         self._spec_pub.publish(String(data=self._op.spec.to_json()))
         self.get_logger().info(
-            f"/tactile/image ({n_side}x{n_side}) -> /tactile/measurements (1x{p['m']}, "
+            f"{self._image_topic} ({n_side}x{n_side}) -> {self._meas_pub.topic_name} (1x{p['m']}, "
             f"{p['kind']} B={p['block_size']} seed={p['seed']}, frame_id {self.fingerprint}); "
-            'spec latched on /tactile/measurement_spec')
+            f'spec latched on {self._spec_pub.topic_name}')
 
     def _on_params_set(self, parameters):
         changed = False
@@ -97,7 +103,7 @@ class CompressorNode(Node):
                                value_range=(self.p['min_force'], self.p['max_force']))
             y = self._op.apply(x.reshape(-1))
         except (MessageError, ValueError) as exc:
-            warn_drop(self.get_logger(), self.counter, '/tactile/image', exc)
+            warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
         self._meas_pub.publish(array_to_image(y.reshape(1, -1), msg.header.stamp, self.fingerprint))
         self.counter.published += 1

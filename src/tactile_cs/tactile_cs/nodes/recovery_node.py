@@ -15,14 +15,15 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
+from tactile_common.ros import topics
+from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
+from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
+from tactile_common.ros.node_main import run_node
+from tactile_common.ros.params import Param, declare
+from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
 from tactile_cs.core.recovery import WaveletRecovery
 from tactile_cs.core.spec import MeasurementSpec
-from tactile_sim.ros.conversions import MessageError, array_to_image, image_to_array
-from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
-from tactile_sim.ros.node_main import run_node
-from tactile_sim.ros.params import Param, declare
-from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 PARAMS = (
     Param('noise_sigma', 0.001, 'Expected taxel noise, newtons (sets the sparsity weight).',
@@ -47,16 +48,16 @@ class RecoveryNode(Node):
         self.fingerprint = None
         self._recovery = None
         self._previous = None
-        self._pub = self.create_publisher(Image, '/tactile/recovered', PUBLISHER_QOS)
+        self._pub = topics.RECOVERED.publisher(self)
         self._diag = DiagnosticsPublisher(self, self.counter,
                                           extra_fn=lambda: {'fingerprint': self.fingerprint or ''})
-        self.create_subscription(String, '/tactile/measurement_spec', self._on_spec, LATCHED_QOS)
+        self._spec_sub = topics.MEASUREMENT_SPEC.subscription(self, self._on_spec)
         qos = QoSProfile(history=SENSOR_SUBSCRIBER_QOS.history, depth=self.p['queue_depth'],
                          reliability=SENSOR_SUBSCRIBER_QOS.reliability,
                          durability=SENSOR_SUBSCRIBER_QOS.durability)
-        self.create_subscription(Image, '/tactile/measurements', self._on_measurement, qos)
-        self.get_logger().info('waiting for /tactile/measurement_spec; recovering '
-                               '/tactile/measurements -> /tactile/recovered')
+        self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement, qos)
+        self.get_logger().info(f'waiting for {self._spec_sub.topic_name}; recovering '
+                               f'{self._sub.topic_name} -> {self._pub.topic_name}')
 
     def _on_spec(self, msg: String):
         try:
@@ -69,7 +70,7 @@ class RecoveryNode(Node):
                                        max_iter=self.p['max_iter'])
         except ValueError as exc:
             count = self.counter.drop('bad_spec')
-            self.get_logger().error(f'ignored /tactile/measurement_spec: {exc} ({count} so far)')
+            self.get_logger().error(f'ignored {self._spec_sub.topic_name}: {exc} ({count} so far)')
             return
         if spec.fingerprint != self.fingerprint:
             self.get_logger().info(f'measurement spec {spec.fingerprint} ({spec.kind}, n={spec.n}, '
@@ -89,7 +90,7 @@ class RecoveryNode(Node):
         try:
             y = image_to_array(msg, (1, self._m)).reshape(-1)
         except (MessageError, ValueError) as exc:
-            warn_drop(self.get_logger(), self.counter, '/tactile/measurements', exc)
+            warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
         x0 = self._previous if self.p['warm_start'] else None
         try:

@@ -14,9 +14,16 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+from tactile_common.core.images import block_average  # noqa: F401  (re-exported: part of the dataset API)
 from tqdm import tqdm
 
-from tactile_sim.core.contact import ARRAY_SIZE, PRESS_DEPTH, TRAVEL, press_batch, press_sequence
+from tactile_sim.core.contact import (
+    ARRAY_SIZE,
+    PRESS_DEPTH,
+    TRAVEL,
+    press_batch,
+    press_sequence,
+)
 from tactile_sim.core.spheres import SphereObject
 
 __all__ = ['RESOLUTIONS', 'DATASET_VERSION', 'ICRA17_DEPTHS', 'TactileDataset', 'perturbation_grid',
@@ -110,26 +117,6 @@ def add_noise(clean: np.ndarray, sigma: float, force_range, rng: np.random.Gener
         raise ValueError(f'noise sigma must be a finite number >= 0 N, got {sigma!r}')
     c = np.asarray(clean, dtype=np.float64)
     return np.clip(c + rng.normal(0.0, float(sigma), size=c.shape), lo, hi).astype(np.float32)
-
-
-def block_average(images_64: np.ndarray, n_side: int) -> np.ndarray:
-    """Coarse signal by averaging blocks of a fine array (alternative to simulating a coarse array).
-
-    Args:
-        images_64: ``(K, S, S)`` forces (S = 64 for the paper), S divisible by ``n_side``.
-        n_side: output side N.
-
-    Returns:
-        ``(K, N, N)`` float32, each entry the mean of its ``(S/N) x (S/N)`` block.
-    """
-    a = np.asarray(images_64)
-    if a.ndim != 3 or a.shape[1] != a.shape[2]:
-        raise ValueError(f'images must have shape (K, S, S), got {a.shape}')
-    s = a.shape[1]
-    if isinstance(n_side, bool) or not isinstance(n_side, numbers.Integral) or n_side < 1 or s % n_side:
-        raise ValueError(f'n_side must be an integer >= 1 dividing {s}, got {n_side!r}')
-    b = s // n_side
-    return a.reshape(a.shape[0], n_side, b, n_side, b).mean(axis=(2, 4), dtype=np.float64).astype(np.float32)
 
 
 def _check_range(force_range) -> tuple[float, float]:

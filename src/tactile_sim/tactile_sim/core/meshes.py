@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
-
-from tactile_sim.core.errors import InvalidFileError
+from tactile_common.core.errors import InvalidFileError
 
 MESH_SUFFIXES = ('.ply', '.obj', '.stl')
 # YCB objects are all well under 1 m; a larger extent almost always means millimetre units.

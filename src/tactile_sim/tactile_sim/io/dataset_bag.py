@@ -39,9 +39,9 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
+from tactile_common.core.errors import InvalidFileError
 
 from tactile_sim.core.dataset import TactileDataset
-from tactile_sim.core.errors import InvalidFileError
 
 FORMAT = 'tactile_sim.dataset'
 # 1: no content checksums (refused: cannot be verified). 2 was never written: the reliability

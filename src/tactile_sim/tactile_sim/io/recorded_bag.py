@@ -12,8 +12,7 @@ import os
 from pathlib import Path
 
 import numpy as np
-
-from tactile_sim.core.errors import InvalidFileError
+from tactile_common.core.errors import InvalidFileError
 
 IMAGE_TOPIC = '/tactile/image'
 LABEL_TOPIC = '/tactile/true_label'

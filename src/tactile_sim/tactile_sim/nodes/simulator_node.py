@@ -15,18 +15,20 @@ import math
 import sys
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.time import Time
-from sensor_msgs.msg import Image
-from std_msgs.msg import Header
+from tactile_common.ros import topics
+from tactile_common.ros.conversions import (
+    array_to_image,
+    label_header,
+    ns_to_stamp,
+    pose_stamped,
+)
+from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter
+from tactile_common.ros.node_main import run_node
+from tactile_common.ros.params import Param, StartupError, declare, install_validator
 
 from tactile_sim.core.objects import CLASS_NAMES
-from tactile_sim.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
-from tactile_sim.ros.diagnostics import DiagnosticsPublisher, DropCounter
-from tactile_sim.ros.node_main import run_node
-from tactile_sim.ros.params import Param, StartupError, declare, install_validator
-from tactile_sim.ros.qos import PUBLISHER_QOS
 
 MODES = ('poses', 'press_sequence')
 INT_MAX = 2 ** 63 - 1
@@ -128,9 +130,9 @@ class SimulatorNode(Node):
         self._t0_ns = self._k = None
         self._started = self.p['wait_for_subscribers'] == 0
         self.counter = DropCounter()
-        self._image_pub = self.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
-        self._label_pub = self.create_publisher(Header, '/tactile/true_label', PUBLISHER_QOS)
-        self._pose_pub = self.create_publisher(PoseStamped, '/tactile/true_pose', PUBLISHER_QOS)
+        self._image_pub = topics.IMAGE.publisher(self)
+        self._label_pub = topics.TRUE_LABEL.publisher(self)
+        self._pose_pub = topics.TRUE_POSE.publisher(self)
         self._diag = DiagnosticsPublisher(self, self.counter, hardware_id=frame_id,
                                           extra_fn=lambda: {'frames_cached': len(self._messages),
                                                             'rate_hz': self.p['rate_hz']})
@@ -139,8 +141,9 @@ class SimulatorNode(Node):
         self.add_post_set_parameters_callback(self._on_params_set)
         n = self.p['resolution']
         self.get_logger().info(
-            f"publishing /tactile/image (sensor_msgs/Image 32FC1 {n}x{n} N, frame_id '{frame_id}'), "
-            f'/tactile/true_label, /tactile/true_pose at {self.p["rate_hz"]:g} Hz: {len(self._messages)} '
+            f"publishing {self._image_pub.topic_name} (sensor_msgs/Image 32FC1 {n}x{n} N, frame_id "
+            f"'{frame_id}'), {self._label_pub.topic_name}, {self._pose_pub.topic_name} at "
+            f'{self.p["rate_hz"]:g} Hz: {len(self._messages)} '
             f"precomputed frames (mode {self.p['mode']}, {len(set(labels))} object(s), "
             f"seed {self.p['seed']}), max_frames {self.p['max_frames'] or 'unlimited'}")
 
@@ -164,7 +167,7 @@ class SimulatorNode(Node):
         if not self._started:
             wanted = self.p['wait_for_subscribers']
             if self._image_pub.get_subscription_count() < wanted:
-                self.get_logger().info(f'waiting for {wanted} subscriber(s) on /tactile/image',
+                self.get_logger().info(f'waiting for {wanted} subscriber(s) on {self._image_pub.topic_name}',
                                        throttle_duration_sec=5.0)
                 return
             self._started = True

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import (
+                       DurabilityPolicy,
+                       HistoryPolicy,
+                       QoSProfile,
+                       ReliabilityPolicy,
+                       qos_profile_sensor_data,
+)
 
 #: Publishers of sensor streams and results (SystemDefaults-like: reliable, volatile). The depth
 #: absorbs short stalls of a subscriber at 1 kHz without overwriting unread samples.

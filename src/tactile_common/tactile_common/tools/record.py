@@ -66,8 +66,14 @@ def subscription_qos(publisher_profiles, *, lossless: bool = True):
 
 def bag_qos(profile):
     """rclpy ``QoSProfile`` (as reported by the graph) -> rosbags ``Qos`` for the metadata."""
-    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                    QosReliability, QosTime)
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     def t(duration):
         sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
@@ -90,7 +96,7 @@ class GraphRecorder:
         bag_path: bag directory, created at the first subscription.
         topics: topic names to record, or None for every topic with a publisher.
         max_messages: stop accepting messages after this many in total (None: no limit).
-        flush_interval_s: see :class:`tactile_sim.io.bag_record.BagRecorder`.
+        flush_interval_s: see :class:`tactile_common.io.bag_record.BagRecorder`.
     """
 
     def __init__(self, node, bag_path: Path, topics: list[str] | None,
@@ -114,7 +120,7 @@ class GraphRecorder:
 
     def poll(self) -> None:
         """Subscribe to wanted topics that now have publishers."""
-        from tactile_sim.io.bag_record import BagRecorder, BagWriteError
+        from tactile_common.io.bag_record import BagRecorder, BagWriteError
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self._subscriptions:
@@ -207,7 +213,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def _recover(args: argparse.Namespace) -> int:
-    from tactile_sim.io.bag_record import BagWriteError, recover_bag
+    from tactile_common.io.bag_record import BagWriteError, recover_bag
 
     try:
         counts = recover_bag(args.recover, args.output)
@@ -240,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.recover:
         return _recover(args)
 
-    from tactile_sim.ros.env import apply_ros_defaults
+    from tactile_common.ros.env import apply_ros_defaults
     apply_ros_defaults()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

@@ -8,8 +8,8 @@ from typing import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from tactile_sim.ros.env import apply_ros_defaults
-from tactile_sim.ros.params import StartupError
+from tactile_common.ros.env import apply_ros_defaults
+from tactile_common.ros.params import StartupError
 
 
 def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,

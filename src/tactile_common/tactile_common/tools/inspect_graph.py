@@ -22,7 +22,7 @@ import sys
 import time
 from collections import OrderedDict, deque
 
-from tactile_sim.cli.record import UsageError, message_class, subscription_qos
+from tactile_common.tools.record import UsageError, message_class, subscription_qos
 
 #: Own-node topics hidden from ``list`` unless --all.
 OWN_TOPICS = ('/rosout', '/parameter_events')
@@ -116,7 +116,7 @@ def render_view(image, predicted: str | None, truth: str | None, stamp: str, *,
     """Heat map lines with a label panel on the right."""
     import numpy as np
 
-    from tactile_sim.io.heatmap import HALF_BLOCK, render_heatmap
+    from tactile_common.io.heatmap import HALF_BLOCK, render_heatmap
 
     panel_w = 28
     heat = render_heatmap(image, max_cols=max(8, cols - panel_w - 2), max_rows=max(4, rows - 1),
@@ -173,7 +173,7 @@ def _cmd_echo(node, executor, args, stop) -> int:
 
 
 def _cmd_hz(node, executor, args, stop) -> int:
-    from tactile_sim.ros.qos import SENSOR_SUBSCRIBER_QOS
+    from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     meter = RateMeter(args.window)
@@ -198,8 +198,8 @@ def _cmd_view(node, executor, args, stop) -> int:
     from sensor_msgs.msg import Image
     from std_msgs.msg import Header
 
-    from tactile_sim.ros.conversions import MessageError, image_to_array, stamp_to_ns
-    from tactile_sim.ros.qos import SENSOR_SUBSCRIBER_QOS
+    from tactile_common.ros.conversions import MessageError, image_to_array, stamp_to_ns
+    from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
     latest = {}                                    # 'image', 'label', 'truth' -> newest
     labels = {'label': OrderedDict(), 'truth': OrderedDict()}   # stamp ns -> class id
@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
 
-    from tactile_sim.ros.env import apply_ros_defaults
+    from tactile_common.ros.env import apply_ros_defaults
     apply_ros_defaults()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from tactile_sim.cli.record import UsageError, message_class
+from tactile_common.tools.record import UsageError, message_class
 
 #: Final wait for reliable subscribers' acknowledgements (Fast DDS heartbeats every 3 s).
 ACK_TIMEOUT_S = 5.0
@@ -120,7 +120,7 @@ class Player:
                  keep_all: bool = False):
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from tactile_sim.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+        from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
         # keep_all (--rate 0): queue every unacknowledged sample instead of overwriting it.
         stream_qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL,
@@ -216,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'replay: error: {exc}', file=sys.stderr)
         return 2
 
-    from tactile_sim.ros.env import apply_ros_defaults
+    from tactile_common.ros.env import apply_ros_defaults
     apply_ros_defaults()
     import rclpy
     from rclpy.signals import SignalHandlerOptions

@@ -1,7 +1,7 @@
 """Per-node message counters and their ``/diagnostics`` report.
 
 Every node counts what it received, what it published and what it dropped, per reason (the
-``reason`` code of :class:`tactile_sim.ros.conversions.MessageError`, or a node-specific one such
+``reason`` code of :class:`tactile_common.ros.conversions.MessageError`, or a node-specific one such
 as ``'foreign_spec'``). :class:`DiagnosticsPublisher` publishes the counts as one
 ``diagnostic_msgs/DiagnosticStatus`` (key/value pairs) at 1 Hz, the way ``diagnostic_updater``
 does for C++ drivers, so ``ros2 topic echo /diagnostics`` (or rqt_runtime_monitor) shows them.
@@ -14,9 +14,9 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from tactile_sim.ros.qos import PUBLISHER_QOS
+from tactile_common.ros.qos import PUBLISHER_QOS
 
-DIAGNOSTICS_TOPIC = '/diagnostics'
+DIAGNOSTICS_TOPIC = '/diagnostics'  # absolute: one aggregator for every namespace
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
@@ -99,7 +99,7 @@ class DiagnosticsPublisher:
         self._status_fn = status_fn
         self._extra_fn = extra_fn
         self._last_dropped = 0
-        self._name = f'{node.get_name()}: messages'
+        self._name = f'{node.get_fully_qualified_name()}: messages'
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS)
         self._timer = node.create_timer(period_s, self.publish)
 

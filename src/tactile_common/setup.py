@@ -1,0 +1,27 @@
+from setuptools import find_packages, setup
+
+package_name = 'tactile_common'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='Tactile Skin Maintainers',
+    maintainer_email='maintainers@tactile-skin.dev',
+    description='Shared ROS 2 glue of the tactile skin stack: the topic contract, QoS, message '
+                'conversions, parameters, diagnostics, the node main; bag and graph tools.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'record = tactile_common.tools.record:main',
+            'replay = tactile_common.tools.replay:main',
+            'inspect = tactile_common.tools.inspect_graph:main',
+        ],
+    },
+)

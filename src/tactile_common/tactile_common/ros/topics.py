@@ -1,0 +1,71 @@
+"""The topic contract of the tactile skin graph: every topic's name, type and QoS, in one place.
+
+Names are *relative* (no leading ``/``), so they resolve inside the node's namespace:
+``simulator_node --ros-args -r __ns:=/left`` publishes ``/left/tactile/image``, and a remap
+(``-r tactile/image:=palm/image``) moves one topic. Only ``/diagnostics`` is absolute, as in every
+ROS 2 driver: one aggregator listens to all nodes there; each status names its node's fully
+qualified name. Nodes and tools import the :class:`Topic` constants instead of spelling names.
+
+QoS per REP 2003: publishers reliable (volatile, depth 100 to absorb a subscriber's stall at
+1 kHz); sensor-stream subscribers best effort; the measurement spec is latched (reliable +
+transient local, depth 1) on both sides so a late joiner gets it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header, String
+
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the contract: ``name`` (relative unless it starts with ``/``), message type,
+    the QoS its publisher offers and the QoS its subscribers ask for."""
+    name: str
+    msg_type: type
+    publisher_qos: QoSProfile
+    subscriber_qos: QoSProfile
+    description: str
+
+    def publisher(self, node):
+        """``node.create_publisher`` for this topic (resolved in the node's namespace)."""
+        return node.create_publisher(self.msg_type, self.name, self.publisher_qos)
+
+    def subscription(self, node, callback, qos: QoSProfile | None = None, **kwargs):
+        """``node.create_subscription`` for this topic; ``qos`` overrides the contract's
+        subscriber QoS (e.g. a reliable input for lossless replay)."""
+        return node.create_subscription(self.msg_type, self.name, callback,
+                                        qos if qos is not None else self.subscriber_qos, **kwargs)
+
+
+def _stream(name: str, msg_type: type, description: str) -> Topic:
+    return Topic(name, msg_type, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS, description)
+
+
+IMAGE = _stream('tactile/image', Image,
+                'taxel forces, 32FC1 N x N newtons; stamp = acquisition time, frame_id = skin frame')
+TRUE_LABEL = _stream('tactile/true_label', Header,
+                     "ground truth of a simulated frame: the frame's stamp, frame_id = class name")
+TRUE_POSE = _stream('tactile/true_pose', PoseStamped,
+                    "pose perturbation of a simulated frame (m, yaw quaternion), the frame's stamp")
+MEASUREMENTS = _stream('tactile/measurements', Image,
+                       'y = Phi x, 32FC1 1 x m; stamp copied, frame_id = Phi fingerprint')
+MEASUREMENT_SPEC = Topic('tactile/measurement_spec', String, LATCHED_QOS, LATCHED_QOS,
+                         'the measurement matrix recipe as checksummed JSON (latched)')
+LABEL = _stream('tactile/label', Header,
+                "predicted class: the source frame's stamp, frame_id = class name")
+RECOVERED = _stream('tactile/recovered', Image,
+                    'image recovered from the measurements, 32FC1 N x N newtons; stamp copied')
+DIAGNOSTICS = _stream('/diagnostics', DiagnosticArray,
+                      'per-node counts (received, published, dropped.<reason>) at 1 Hz')
+
+#: Every topic of the contract, in graph order.
+ALL = (IMAGE, TRUE_LABEL, TRUE_POSE, MEASUREMENTS, MEASUREMENT_SPEC, LABEL, RECOVERED, DIAGNOSTICS)
+BY_NAME = {t.name: t for t in ALL}
