@@ -29,4 +29,4 @@ RUN . "/opt/ros/$ROS_DISTRO/setup.sh" \
 COPY docker/ros_entrypoint.sh /ros_entrypoint.sh
 RUN chmod +x /ros_entrypoint.sh
 ENTRYPOINT ["/ros_entrypoint.sh"]
-CMD ["ros2", "run", "tactile_classify", "demo"]
+CMD ["ros2", "run", "tactile_common", "tactile", "demo"]

@@ -37,6 +37,8 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   done
   # setup.cfg sends console scripts to <prefix>/lib/<pkg>/ (where `ros2 run` looks); link them
   # into the venv's bin/ too so each node and command runs by name.
+  # (links left by renamed or removed console scripts dangle: drop them first)
+  find "$venv/bin" -maxdepth 1 -xtype l -delete
   for pkg in tactile_common tactile_sim tactile_cs tactile_classify; do
     for exe in "$venv/lib/$pkg"/*; do
       [ -f "$exe" ] && [ -x "$exe" ] && ln -sf "$exe" "$venv/bin/$(basename "$exe")"

@@ -22,9 +22,6 @@ setup(
     entry_points={
         'console_scripts': [
             'classifier_node = tactile_classify.nodes.classifier_node:main',
-            'train = tactile_classify.cli.train:main',
-            'reproduce = tactile_classify.cli.reproduce:main',
-            'demo = tactile_classify.cli.demo:main',
         ],
     },
 )

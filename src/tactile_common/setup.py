@@ -19,9 +19,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'record = tactile_common.tools.record:main',
-            'replay = tactile_common.tools.replay:main',
-            'inspect = tactile_common.tools.inspect_graph:main',
+            # the one user command: tactile <verb> (verbs in tactile_common/cli/main.py)
+            'tactile = tactile_common.cli.main:main',
         ],
     },
 )

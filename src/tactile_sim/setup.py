@@ -22,7 +22,6 @@ setup(
     entry_points={
         'console_scripts': [
             'simulator_node = tactile_sim.nodes.simulator_node:main',
-            'generate = tactile_sim.cli.generate:main',
         ],
     },
 )

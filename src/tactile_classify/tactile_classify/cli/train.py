@@ -17,7 +17,7 @@ from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='train', description=__doc__,
+    p = argparse.ArgumentParser(prog='tactile train', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--dataset', required=True, metavar='BAG', help='dataset bag or recorded bag')
     p.add_argument('--out', required=True, metavar='STEM', help='output path without suffix')

@@ -234,7 +234,8 @@ def wait_for_spec(node: ClassifierNode) -> None:
 
 
 def main(args=None):
-    return run_node(lambda: ClassifierNode(), 'classifier_node', args, before_spin=wait_for_spec)
+    return run_node(lambda: ClassifierNode(), 'classifier_node', args, before_spin=wait_for_spec,
+                    params=PARAMS)
 
 
 if __name__ == '__main__':

@@ -3,23 +3,30 @@
 from __future__ import annotations
 
 import os
+import sys
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
 from tactile_common.ros.env import apply_ros_defaults
-from tactile_common.ros.params import StartupError
+from tactile_common.ros.params import StartupError, format_params, wants_help
 
 
 def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
-             before_spin: Callable[['rclpy.node.Node'], None] | None = None) -> int:
+             before_spin: Callable[['rclpy.node.Node'], None] | None = None,
+             params=None) -> int:
     """Build the node with ``make_node()``, run ``before_spin(node)`` (may raise StartupError),
     spin until Ctrl-C or shutdown; return the process exit code (0, or the StartupError's code).
     The executor is ``$TACTILE_EXECUTOR`` (``events``, the default, or ``single``).
 
     A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
+    With ``params`` (the node's Param table), ``-h``/``--help`` prints them and returns 0 before
+    rclpy starts.
     """
+    if params is not None and wants_help(sys.argv if args is None else args):
+        sys.stdout.write(format_params(name, params))
+        return 0
     apply_ros_defaults()           # before rclpy.init: the RMW reads it when the participant starts
     rclpy.init(args=args)
     node = None

@@ -154,3 +154,48 @@ def force_limits_problem(p: dict) -> str | None:
         return f"min_force ({p['min_force']:g}) must be below max_force ({p['max_force']:g})"
     return None
 
+
+
+def _type_name(value) -> str:
+    """The ROS parameter type of a default value (``ros2 param describe`` spelling)."""
+    if isinstance(value, bool):
+        return 'bool'
+    if isinstance(value, int):
+        return 'integer'
+    if isinstance(value, float):
+        return 'double'
+    if isinstance(value, str):
+        return 'string'
+    if isinstance(value, (list, tuple)):
+        inner = _type_name(value[0]) if value else 'string'
+        return f'{inner} array'
+    return type(value).__name__
+
+
+def format_params(name: str, params: Sequence[Param]) -> str:
+    """``<node> --help`` text: usage, then one block per parameter with type, default, range,
+    choices, read-only flag and description (what ``ros2 param describe`` would show)."""
+    lines = [f'usage: {name} [--help] [--ros-args -p NAME:=VALUE ... | --params-file FILE]', '',
+             f'ROS 2 node {name}. Parameters (set with --ros-args -p name:=value; read-only ones '
+             'only at startup):', '']
+    for p in params:
+        facts = [_type_name(p.default), f'default {p.default!r}']
+        if p.range is not None:
+            facts.append(f'range [{p.range[0]}, {p.range[1]}]')
+        facts.append('read-only' if p.read_only else 'settable at runtime')
+        lines.append(f'  {p.name}  ({", ".join(facts)})')
+        text = p.description
+        if p.choices:
+            text += ' One of: ' + ', '.join(map(str, p.choices)) + '.'
+        lines.append(f'      {text}')
+    return '\n'.join(lines) + '\n'
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """True if ``-h``/``--help`` comes before any ``--ros-args`` (ROS arguments are not ours)."""
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            return False
+        if arg in ('-h', '--help'):
+            return True
+    return False

@@ -174,7 +174,7 @@ class GraphRecorder:
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog='record',
+        prog='tactile record',
         description='Write live topics into a rosbag2 MCAP bag, like ros2 bag record.')
     p.add_argument('-o', '--output', required=True, type=Path,
                    help='bag directory to create (must not exist)')

@@ -61,7 +61,7 @@ def parse_remaps(items: list[str]) -> dict[str, str]:
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog='replay',
+        prog='tactile replay',
         description='Publish the messages of a rosbag2 bag onto their topics, like ros2 bag play.')
     p.add_argument('bag', type=Path, help='rosbag2 directory (metadata.yaml + .mcap)')
     p.add_argument('--rate', type=float, default=1.0,

@@ -110,7 +110,7 @@ class CompressorNode(Node):
 
 
 def main(args=None):
-    return run_node(lambda: CompressorNode(), 'compressor_node', args)
+    return run_node(lambda: CompressorNode(), 'compressor_node', args, params=PARAMS)
 
 
 if __name__ == '__main__':

@@ -106,7 +106,7 @@ class RecoveryNode(Node):
 
 
 def main(args=None):
-    return run_node(lambda: RecoveryNode(), 'recovery_node', args)
+    return run_node(lambda: RecoveryNode(), 'recovery_node', args, params=PARAMS)
 
 
 if __name__ == '__main__':

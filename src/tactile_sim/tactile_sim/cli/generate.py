@@ -17,7 +17,7 @@ from tactile_sim.core.dataset import RESOLUTIONS, generate_dataset
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='generate', description=__doc__.splitlines()[0].split(': ', 1)[1])
+    p = argparse.ArgumentParser(prog='tactile generate', description=__doc__.splitlines()[0].split(': ', 1)[1])
     p.add_argument('--out', default='data/icra17_dataset', help='bag directory to create (default: %(default)s)')
     p.add_argument('--objects', nargs='+', default=None, metavar='ID',
                    help='class ids (default: all 16 of tactile_sim.core.objects.CLASS_NAMES)')

@@ -205,7 +205,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None):
-    return run_node(lambda: SimulatorNode(), 'simulator_node', args)
+    return run_node(lambda: SimulatorNode(), 'simulator_node', args, params=PARAMS)
 
 
 if __name__ == '__main__':
