@@ -1,6 +1,6 @@
 """Reliability: every rclpy entry point keeps DDS discovery on localhost unless the user chose.
 
-Each console script is run in a subprocess through a tiny wrapper that replaces ``rclpy.init``
+Each node executable and each ``tactile`` verb is run in a subprocess through a tiny wrapper that replaces ``rclpy.init``
 (and ``Context.init``) by a function printing the effective ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and
 exiting at once, so no DDS participant is ever created -- in particular never with SUBNET.
 """
@@ -31,8 +31,12 @@ WRAPPER = textwrap.dedent('''
     rclpy.context.Context.init = fake_init
     from importlib.metadata import entry_points
     name = sys.argv[1]
-    ep = [e for e in entry_points(group='console_scripts') if e.name == name][0]
-    main = ep.load()
+    eps = [e for e in entry_points(group='console_scripts') if e.name == name]
+    if eps:                                   # a node executable
+        main = eps[0].load()
+    else:                                     # a verb of the one user command
+        from tactile_common.cli.main import main as tactile
+        main = lambda: tactile([name] + sys.argv[2:])
     if name == 'demo':  # skip dataset simulation + training: straight to the graph start-up
         import tactile_classify.cli.demo as demo
         from pathlib import Path
@@ -42,7 +46,7 @@ WRAPPER = textwrap.dedent('''
 ''')
 
 DISTS = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify')
-#: console scripts that never start rclpy (pure offline tools)
+#: tactile verbs that never start rclpy (pure offline tools)
 OFFLINE = {'generate', 'train', 'reproduce'}
 
 
@@ -71,15 +75,19 @@ def _args(name, tmp_path, bag):
     return {'record': ['-o', str(tmp_path / 'rec'), '--topics', '/x'],
             'replay': [str(bag)],
             'inspect': ['list'],
+            'view': ['--web', '--port', '0'],
             'demo': ['--quiet', '--cache-dir', str(tmp_path / 'cache')]}.get(name, [])
 
 
 RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifier_node', 'record',
-                 'replay', 'inspect', 'demo']
+                 'replay', 'inspect', 'demo', 'view']
 
 
-def test_the_checked_list_covers_every_rclpy_console_script():
+def test_the_checked_list_covers_every_rclpy_console_script_and_verb():
+    from tactile_common.cli.main import VERBS
     scripts = _console_scripts()
+    assert scripts.pop('tactile') == 'tactile_common.cli.main:main'
+    scripts.update({verb: target for verb, (target, _) in VERBS.items()})
     root = Path(__file__).resolve().parents[2] / 'src'
     uses_rclpy = set()
     for name, target in scripts.items():

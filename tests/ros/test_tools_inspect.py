@@ -57,15 +57,17 @@ def graph():
 def test_commands_against_a_live_publisher(graph):
     commands = {
         'list': ['list', '--wait', '20'],
-        'echo_image': ['echo', '/ti/image', '--count', '3'],
-        'echo_label': ['echo', '/ti/label', '--count', '2'],
-        'echo_text': ['echo', '/ti/text', '--count', '1'],
-        'echo_diag': ['echo', '/ti/diag', '--count', '1'],
+        'echo_image': ['echo', '/ti/image', '--count', '3', '--summary'],
+        'echo_label': ['echo', '/ti/label', '--count', '2', '--summary'],
+        'echo_text': ['echo', '/ti/text', '--count', '1', '--summary'],
+        'echo_diag': ['echo', '/ti/diag', '--count', '1', '--summary'],
         'hz': ['hz', '/ti/image', '--duration', '4', '--window', '2'],
         'view_plain': ['view', '--image', '/ti/image', '--label', '/ti/label',
                        '--truth', '/ti/truth', '--once', '--plain'],
+        'view_auto': ['view', '--image', '/ti/image', '--label', '/ti/label',
+                      '--truth', '/ti/truth', '--once'],
         'view_colour': ['view', '--image', '/ti/image', '--label', '/ti/label',
-                        '--truth', '/ti/truth', '--once'],
+                        '--truth', '/ti/truth', '--once', '--colour', 'always'],
     }
     env = dict(os.environ, COLUMNS='80', LINES='30')
     procs = {k: subprocess.Popen([sys.executable, '-m', 'tactile_common.tools.inspect_graph', *a],
@@ -87,9 +89,9 @@ def test_commands_against_a_live_publisher(graph):
                 p.kill()
             p.wait(timeout=10)
 
-    assert re.search(r'^/ti/image  sensor_msgs/msg/Image  publishers=1 subscribers=\d+$',
-                     out['list'], re.M), out['list']
-    assert '/ti/diag  diagnostic_msgs/msg/DiagnosticArray  publishers=1' in out['list']
+    assert re.search(r'^  /ti/image  sensor_msgs/msg/Image  publishers=1 subscribers=\d+\n'
+                     r'    publishers:  /inspect_test_pub$', out['list'], re.M), out['list']
+    assert '  /ti/diag  diagnostic_msgs/msg/DiagnosticArray  publishers=1' in out['list']
     assert '/rosout' not in out['list']
 
     lines = out['echo_image'].splitlines()
@@ -109,6 +111,8 @@ def test_commands_against_a_live_publisher(graph):
     assert any('correct' in ln for ln in view)
     assert sum('@' in ln for ln in view) == 4       # the 4 x 4 pressed patch at full scale
     assert '\x1b[38;5;231m' in out['view_colour']   # brightest palette colour present
+    # stdout is a pipe here: no ANSI escapes unless asked for (the issue: colour in pipes)
+    assert '\x1b' not in out['view_auto'] and sum('@' in ln for ln in out['view_auto'].splitlines()) == 4
 
 
 def test_topic_errors_are_reported_without_traceback():
@@ -140,8 +144,24 @@ def test_summaries_of_tactile_message_types():
 
 def test_rate_meter_window():
     meter = RateMeter(window_s=1.0)
-    assert meter.report() is None
+    assert meter.report() == 'no message yet'
     for i in range(300):                  # 100 Hz for 3 s; only the last second counts
         meter.add(i * 10_000_000)
     assert len(meter.times) == 101
     assert meter.report().startswith('average rate: 100.000 Hz')
+
+
+def test_rate_meter_reports_silence_not_the_stale_average():
+    meter = RateMeter(window_s=2.0, silence_s=1.0)
+    assert meter.report(0) == 'no message yet'
+    for i in range(100):                  # 50 Hz for 2 s, then nothing
+        meter.add(i * 20_000_000)
+    last = 99 * 20_000_000
+    assert meter.report(last + 500_000_000).startswith('average rate: 50.000 Hz')
+    assert meter.report(last + 1_500_000_000) == 'no message for 1.5 s'
+    assert meter.report(last + 10_000_000_000) == 'no message for 10.0 s'
+    slow = RateMeter(window_s=30.0, silence_s=1.0)   # 0.5 Hz: silent only after 3 periods
+    for i in range(5):
+        slow.add(i * 2_000_000_000)
+    assert slow.report(8_000_000_000 + 5_000_000_000).startswith('average rate: 0.500 Hz')
+    assert slow.report(8_000_000_000 + 6_500_000_000) == 'no message for 6.5 s'

@@ -1,67 +1,50 @@
-"""``inspect``: look at the live graph without ros2cli (which is not on PyPI).
+"""``tactile inspect``: look at the live graph without ros2cli (which is not on PyPI).
 
-    inspect list [--wait S]
-    inspect echo TOPIC [--count N] [--timeout S]
-    inspect hz TOPIC [--window S] [--duration S] [--timeout S]
-    inspect view [--image T] [--label T] [--truth T] [--once] [--vmax F] [--plain] [--timeout S]
+    tactile inspect list [--settle S] [--wait S] [--all]    topics with their publishers and subscribers, nodes
+    tactile inspect node list | node info NODE
+    tactile inspect topic info TOPIC                         type, every endpoint with its node and QoS
+    tactile inspect param list NODE | get NODE NAME | set NODE NAME VALUE | describe NODE NAME
+    tactile inspect echo TOPIC [--count N] [--truncate N | --full-length | --no-arr | --summary]
+    tactile inspect hz TOPIC [--window S] [--duration S]
+    tactile inspect view [--image T] [--label T] [--truth T] [--once] [--vmax F] [--colour WHEN]
 
-``echo`` prints one compact line per message (Image: stamp, frame, encoding, shape, min/max/sum;
-Header labels: stamp and class id; String: the text; DiagnosticArray: names and key=values).
-``hz`` subscribes best effort (sensor-data QoS, like ``ros2 topic hz``) and prints the rate over
-the last ``--window`` seconds once a second. ``view`` draws the live tactile image as a terminal
-heat map next to the predicted and the true label.
+``list`` waits until discovery settles (the graph unchanged for ``--settle`` seconds and
+self-consistent, at most ``--wait``) and prints every topic with the nodes publishing and
+subscribing it, then the nodes. ``echo`` prints every field (arrays cut to ``--truncate`` items);
+``--summary`` gives one line per message for the tactile types. ``hz`` subscribes best effort
+(sensor-data QoS, like ``ros2 topic hz``), reports the rate over the last ``--window`` seconds once
+a second and ``no message for X s`` once the topic is silent. ``param`` uses the standard
+rcl_interfaces parameter services. Colour only when stdout is a terminal (``--colour``).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import signal
 import sys
 import time
-from collections import OrderedDict, deque
+from collections import OrderedDict
 
+from tactile_common.tools.graph_snapshot import (
+    DEFAULT_SETTLE_S,
+    OWN_TOPICS,
+    format_graph,
+    qos_text,
+    wait_settled,
+)
+from tactile_common.tools.msg_text import _stamp, summarize, to_text
+from tactile_common.tools.rate import RateMeter
 from tactile_common.tools.record import UsageError, message_class, subscription_qos
 
-#: Own-node topics hidden from ``list`` unless --all.
-OWN_TOPICS = ('/rosout', '/parameter_events')
+__all__ = ['OWN_TOPICS', 'RateMeter', 'summarize', 'to_text', 'render_view', 'use_colour', 'main']
 
 
-def _stamp(header) -> str:
-    return f'{int(header.stamp.sec)}.{int(header.stamp.nanosec):09d}'
-
-
-def summarize(msg) -> str:
-    """One human-readable line for a message (tactile types in detail, others abbreviated)."""
-    name = type(msg).__name__
-    if name == 'Image':
-        text = (f'stamp={_stamp(msg.header)} frame_id={msg.header.frame_id} '
-                f'encoding={msg.encoding} shape={msg.height}x{msg.width}')
-        if msg.encoding == '32FC1' and len(msg.data) == 4 * msg.height * msg.width:
-            import numpy as np
-            a = np.frombuffer(msg.data, dtype='<f4')
-            if a.size:
-                text += f' min={a.min():.6g} max={a.max():.6g} sum={a.sum(dtype=np.float64):.6g}'
-        return text
-    if name == 'Header':
-        return f'stamp={_stamp(msg)} class={msg.frame_id}'
-    if name == 'String':
-        return msg.data
-    if name == 'PoseStamped':
-        p, q = msg.pose.position, msg.pose.orientation
-        yaw = math.degrees(2.0 * math.atan2(q.z, q.w))
-        return (f'stamp={_stamp(msg.header)} frame_id={msg.header.frame_id} '
-                f'x={p.x * 1e3:.3f}mm y={p.y * 1e3:.3f}mm yaw={yaw:.2f}deg')
-    if name == 'DiagnosticArray':
-        parts = []
-        for st in msg.status:
-            level = st.level if isinstance(st.level, int) else int.from_bytes(st.level, 'little')
-            kv = ' '.join(f'{v.key}={v.value}' for v in st.values)
-            parts.append(f'{st.name} [{level}] {st.message} {kv}'.rstrip())
-        return f'stamp={_stamp(msg.header)} ' + ' | '.join(parts)
-    text = repr(msg)
-    return text if len(text) <= 200 else text[:197] + '...'
+def use_colour(when: str, stream) -> bool:
+    """``'always'``, ``'never'``, or ``'auto'``: colour only if ``stream`` is a terminal."""
+    if when == 'auto':
+        return bool(getattr(stream, 'isatty', lambda: False)())
+    return when == 'always'
 
 
 def wait_for_topic(node, executor, topic: str, timeout_s: float, stop) -> str:
@@ -77,38 +60,6 @@ def wait_for_topic(node, executor, topic: str, timeout_s: float, stop) -> str:
             raise UsageError(f'no publisher on {topic} after {timeout_s:g} s')
         executor.spin_once(timeout_sec=0.05)
     raise KeyboardInterrupt
-
-
-def topic_table(node) -> list[str]:
-    """``name  type  pubs=N subs=M`` lines, sorted by name (this node's own endpoints excluded)."""
-    lines = []
-    for name, types in sorted(node.get_topic_names_and_types()):
-        pubs = node.count_publishers(name)
-        subs = node.count_subscribers(name)
-        lines.append(f'{name}  {",".join(types)}  publishers={pubs} subscribers={subs}')
-    return lines
-
-
-class RateMeter:
-    """Message rate over a sliding time window, from arrival times in ns."""
-
-    def __init__(self, window_s: float):
-        self.window_ns = int(window_s * 1e9)
-        self.times: deque[int] = deque()
-
-    def add(self, t_ns: int) -> None:
-        self.times.append(t_ns)
-        while self.times and t_ns - self.times[0] > self.window_ns:
-            self.times.popleft()
-
-    def report(self) -> str | None:
-        """``average rate: ... Hz`` with period min/max/std, or None with < 2 messages."""
-        if len(self.times) < 2:
-            return None
-        import numpy as np
-        dt = np.diff(np.fromiter(self.times, dtype=np.int64)) / 1e9
-        return (f'average rate: {1.0 / dt.mean():.3f} Hz  min: {dt.min():.5f} s  '
-                f'max: {dt.max():.5f} s  std dev: {dt.std():.5f} s  window: {len(self.times)}')
 
 
 def render_view(image, predicted: str | None, truth: str | None, stamp: str, *,
@@ -138,21 +89,90 @@ def render_view(image, predicted: str | None, truth: str | None, stamp: str, *,
     return out
 
 
+
+def _spin(executor):
+    return lambda t: executor.spin_once(timeout_sec=t)
+
+
+def _settled(node, executor, args):
+    graph, ok = wait_settled(node, _spin(executor), settle_s=args.settle, deadline_s=args.wait,
+                             min_nodes=args.nodes)
+    if not ok:
+        why = '; '.join(graph.problems) or (f'fewer than {args.nodes} nodes'
+                                            if len(graph.nodes) < args.nodes else 'still changing')
+        print(f'inspect: warning: discovery had not settled after {args.wait:g} s ({why}); '
+              'the listing may be incomplete', file=sys.stderr)
+    return graph
+
+
 def _cmd_list(node, executor, args, stop) -> int:
-    # Discovery delivers a participant's endpoints together; wait for the first foreign topic,
-    # then until the table stops changing for 0.5 s.
-    deadline = time.monotonic() + args.wait
-    table, stable_since = None, time.monotonic()
-    while not stop[0] and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-        new = topic_table(node)
-        if new != table:
-            table, stable_since = new, time.monotonic()
-        foreign = any(not line.startswith(OWN_TOPICS) for line in table)
-        if foreign and time.monotonic() - stable_since >= 0.5:
-            break
-    lines = [ln for ln in table or [] if args.all or not ln.split()[0] in OWN_TOPICS]
-    print('\n'.join(lines) if lines else '(no topics)')
+    print('\n'.join(format_graph(_settled(node, executor, args), show_all=args.all)))
+    return 0
+
+
+def _cmd_node(node, executor, args, stop) -> int:
+    graph = _settled(node, executor, args)
+    if args.action == 'list':
+        print('\n'.join(graph.nodes) if graph.nodes else '(no nodes)')
+        return 0
+    target = args.name
+    if target not in graph.nodes:
+        raise UsageError(f'no node {target} (nodes: {", ".join(graph.nodes) or "none"})')
+    print(target)
+    for title, key in (('publishers', 'publishers'), ('subscribers', 'subscribers')):
+        print(f'  {title}:')
+        for t in graph.topics:
+            if target in getattr(t, key) and (args.all or t.name not in OWN_TOPICS):
+                print(f'    {t.name}: {",".join(t.types)}')
+    ns, _, name = target.rpartition('/')
+    ns = ns or '/'
+    print('  services:')
+    for srv, types in sorted(node.get_service_names_and_types_by_node(name, ns)):
+        print(f'    {srv}: {",".join(types)}')
+    return 0
+
+
+def _cmd_topic(node, executor, args, stop) -> int:
+    graph = _settled(node, executor, args)
+    t = graph.topic(args.topic)
+    if t is None:
+        raise UsageError(f'no topic {args.topic} in the graph')
+    print(f'topic: {t.name}')
+    print(f'type: {",".join(t.types)}')
+    me = node.get_fully_qualified_name()
+    for title, infos in (('publishers', node.get_publishers_info_by_topic(t.name)),
+                         ('subscribers', node.get_subscriptions_info_by_topic(t.name))):
+        infos = [i for i in infos
+                 if (i.node_namespace.rstrip('/') + '/' + i.node_name) != me]
+        print(f'{title}: {len(infos)}')
+        for i in sorted(infos, key=lambda i: (i.node_namespace, i.node_name)):
+            fqn = i.node_namespace.rstrip('/') + '/' + i.node_name
+            print(f'  {fqn}  {qos_text(i.qos_profile)}')
+    return 0
+
+
+def _cmd_param(node, executor, args, stop) -> int:
+    from tactile_common.tools.param_client import ParamClient, describe_line, parse_value, value_of
+
+    client = ParamClient(node, _spin(executor), args.node, args.timeout)
+    if args.action == 'list':
+        names = client.list()
+        for d in client.describe(names):
+            print(describe_line(d) if args.describe else d.name)
+        return 0
+    if args.action == 'describe':
+        print(describe_line(client.describe([args.name])[0]))
+        return 0
+    if args.action == 'get':
+        if args.name not in client.list():
+            raise UsageError(f'node {args.node} has no parameter {args.name}')
+        print(repr(value_of(client.get([args.name])[0])))
+        return 0
+    ok, reason = client.set(args.name, parse_value(args.value))
+    if not ok:
+        print(f'inspect: setting {args.name} failed: {reason}', file=sys.stderr)
+        return 1
+    print(f'set {args.name} = {parse_value(args.value)!r}')
     return 0
 
 
@@ -160,11 +180,14 @@ def _cmd_echo(node, executor, args, stop) -> int:
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     profiles = [i.qos_profile for i in node.get_publishers_info_by_topic(args.topic)]
     seen = [0]
+    max_items = None if args.full_length else args.truncate
 
     def on_message(msg):
         if args.count is None or seen[0] < args.count:
             seen[0] += 1
-            print(summarize(msg), flush=True)
+            text = (summarize(msg) if args.summary
+                    else to_text(msg, max_items=max_items, no_arr=args.no_arr) + '\n---')
+            print(text, flush=True)
     node.create_subscription(message_class(type_name), args.topic, on_message,
                              subscription_qos(profiles, lossless=False))
     while not stop[0] and (args.count is None or seen[0] < args.count):
@@ -176,7 +199,8 @@ def _cmd_hz(node, executor, args, stop) -> int:
     from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
-    meter = RateMeter(args.window)
+    meter = RateMeter(args.window, silence_s=args.silence)
+    # DDS receive stamps (system clock) time the arrivals; the same clock tells silence.
     node.create_subscription(message_class(type_name), args.topic,
                              lambda cdr, info: meter.add(info['received_timestamp']),
                              SENSOR_SUBSCRIBER_QOS, raw=True)
@@ -187,10 +211,10 @@ def _cmd_hz(node, executor, args, stop) -> int:
         if args.duration is not None and now - start >= args.duration:
             break
         if now >= next_report:
-            print(meter.report() or 'no new messages', flush=True)
+            print(meter.report(time.time_ns()), flush=True)
             next_report += 1.0
         executor.spin_once(timeout_sec=min(0.1, max(0.0, next_report - now)))
-    print(meter.report() or 'no new messages', flush=True)
+    print(meter.report(time.time_ns()), flush=True)
     return 0
 
 
@@ -219,7 +243,7 @@ def _cmd_view(node, executor, args, stop) -> int:
     node.create_subscription(Header, args.label, on_label('label'), SENSOR_SUBSCRIBER_QOS)
     node.create_subscription(Header, args.truth, on_label('truth'), SENSOR_SUBSCRIBER_QOS)
 
-    colour = not args.plain
+    colour = use_colour(args.colour, sys.stdout)
     deadline = time.monotonic() + args.timeout
     first_image_at = None
     period = 1.0 / args.fps
@@ -253,27 +277,72 @@ def _cmd_view(node, executor, args, stop) -> int:
         if args.once:
             print('\n'.join(lines), flush=True)
             return 0
-        sys.stdout.write('\x1b[H\x1b[J' + '\n'.join(lines) + '\n')
+        sys.stdout.write(('\x1b[H\x1b[J' if colour else '') + '\n'.join(lines) + '\n')
         sys.stdout.flush()
     return 0
 
 
+def _graph_flags(sp) -> None:
+    sp.add_argument('--settle', type=float, default=DEFAULT_SETTLE_S, metavar='S',
+                    help='discovery has settled when the graph is unchanged for S seconds '
+                         f'(default {DEFAULT_SETTLE_S:g}: longer than the ~3 s stall Fast DDS '
+                         'discovery sometimes has)')
+    sp.add_argument('--wait', type=float, default=15.0, metavar='S',
+                    help='give up waiting for discovery after S seconds (default 15)')
+    sp.add_argument('--nodes', type=int, default=0, metavar='N',
+                    help='also wait until at least N other nodes are seen')
+    sp.add_argument('--all', action='store_true', help='also show /rosout, /parameter_events')
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog='inspect',
-        description='Look at the live ROS 2 graph (topics, messages, rates, tactile heat map).')
+        prog='tactile inspect',
+        description='Look at the live ROS 2 graph: topics, nodes, QoS, parameters, messages, '
+                    'rates, the tactile heat map.')
     sub = p.add_subparsers(dest='command', required=True)
-    ls = sub.add_parser('list', help='topics, types, publisher and subscriber counts')
-    ls.add_argument('--wait', type=float, default=5.0, metavar='S',
-                    help='discovery time limit (default 5)')
-    ls.add_argument('--all', action='store_true', help='also show /rosout, /parameter_events')
-    echo = sub.add_parser('echo', help='print a summary line per message')
+    ls = sub.add_parser('list', help='every topic with its publishers and subscribers, and the nodes')
+    _graph_flags(ls)
+    nd = sub.add_parser('node', help='node list | node info NODE')
+    nd_sub = nd.add_subparsers(dest='action', required=True)
+    _graph_flags(nd_sub.add_parser('list', help='fully qualified node names'))
+    ni = nd_sub.add_parser('info', help="a node's publishers, subscribers and services")
+    ni.add_argument('name', help='fully qualified node name, e.g. /compressor_node')
+    _graph_flags(ni)
+    tp = sub.add_parser('topic', help='topic info TOPIC: type, endpoints, QoS of every endpoint')
+    tp_sub = tp.add_subparsers(dest='action', required=True)
+    ti = tp_sub.add_parser('info', help='type and every endpoint with its node and QoS')
+    ti.add_argument('topic')
+    _graph_flags(ti)
+    pa = sub.add_parser('param', help='list / describe / get / set parameters of a node')
+    pa_sub = pa.add_subparsers(dest='action', required=True)
+    pl = pa_sub.add_parser('list', help="a node's parameter names")
+    pl.add_argument('node')
+    pl.add_argument('--describe', action='store_true', help='with type, range and description')
+    pd = pa_sub.add_parser('describe', help="one parameter's type, range and description")
+    pg = pa_sub.add_parser('get', help="one parameter's value")
+    ps = pa_sub.add_parser('set', help='set a parameter (YAML value: 3, 0.5, true, [1, 2], text)')
+    for sp in (pd, pg, ps):
+        sp.add_argument('node')
+        sp.add_argument('name')
+    ps.add_argument('value')
+    for sp in (pl, pd, pg, ps):
+        sp.add_argument('--timeout', type=float, default=10.0, metavar='S',
+                        help='fail if the node does not answer within S seconds (default 10)')
+    echo = sub.add_parser('echo', help='print every field of each message')
     echo.add_argument('topic')
     echo.add_argument('--count', type=int, metavar='N', help='exit after N messages')
-    hz = sub.add_parser('hz', help='message rate')
+    echo.add_argument('--truncate', type=int, default=16, metavar='N',
+                      help='show the first N items of long arrays (default 16)')
+    echo.add_argument('--full-length', action='store_true', help='show arrays in full')
+    echo.add_argument('--no-arr', action='store_true', help='arrays as type and length only')
+    echo.add_argument('--summary', action='store_true',
+                      help='one line per message (tactile types: stamp, shape, min/max/sum, class)')
+    hz = sub.add_parser('hz', help='message rate; says when the topic goes silent')
     hz.add_argument('topic')
     hz.add_argument('--window', type=float, default=10.0, metavar='S',
                     help='rate over the last S seconds (default 10)')
+    hz.add_argument('--silence', type=float, default=1.0, metavar='S',
+                    help='silent after S seconds (or 3 periods) without a message (default 1)')
     hz.add_argument('--duration', type=float, metavar='S', help='exit after S seconds')
     view = sub.add_parser('view', help='live heat map of the tactile image with labels')
     view.add_argument('--image', default='/tactile/image')
@@ -282,18 +351,26 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     view.add_argument('--once', action='store_true', help='print one frame and exit')
     view.add_argument('--vmax', type=float, metavar='N',
                       help='fixed colour scale 0..N newtons (default: per frame min..max)')
-    view.add_argument('--plain', action='store_true', help='characters instead of ANSI colour')
+    view.add_argument('--colour', '--color', choices=('auto', 'always', 'never'), default='auto',
+                      help='ANSI colour: auto = only when stdout is a terminal (default)')
+    view.add_argument('--plain', dest='colour', action='store_const', const='never',
+                      help='same as --colour never')
     view.add_argument('--fps', type=float, default=10.0, help='refresh rate limit (default 10)')
     for sp in (echo, hz, view):
         sp.add_argument('--timeout', type=float, default=10.0, metavar='S',
                         help='fail if nothing is published within S seconds (default 10)')
     args = p.parse_args(argv)
-    for name in ('count', 'window', 'duration', 'timeout', 'wait', 'vmax', 'fps'):
+    for name in ('count', 'window', 'duration', 'timeout', 'wait', 'vmax', 'fps', 'settle',
+                 'truncate', 'silence'):
         v = getattr(args, name, None)
         if v is not None and not v > 0:
             p.error(f'--{name} must be > 0, got {v}')
-    if not getattr(args, 'topic', '/').startswith('/'):
-        p.error(f'topic names must be absolute (start with /): {args.topic}')
+    for name in ('topic', 'node'):
+        v = getattr(args, name, None)
+        if isinstance(v, str) and not v.startswith('/'):
+            p.error(f'{name} names must be absolute (start with /): {v}')
+    if getattr(args, 'name', None) and args.command == 'node' and not args.name.startswith('/'):
+        p.error(f'node names must be absolute (start with /): {args.name}')
     return args
 
 
@@ -320,7 +397,8 @@ def main(argv: list[str] | None = None) -> int:
                              start_parameter_services=False)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    commands = {'list': _cmd_list, 'echo': _cmd_echo, 'hz': _cmd_hz, 'view': _cmd_view}
+    commands = {'list': _cmd_list, 'node': _cmd_node, 'topic': _cmd_topic, 'param': _cmd_param,
+                'echo': _cmd_echo, 'hz': _cmd_hz, 'view': _cmd_view}
     try:
         return commands[args.command](node, executor, args, stop)
     except UsageError as exc:
