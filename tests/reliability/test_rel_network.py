@@ -36,7 +36,8 @@ WRAPPER = textwrap.dedent('''
         main = eps[0].load()
     else:                                     # a verb of the one user command
         from tactile_common.cli.main import main as tactile
-        main = lambda: tactile([name] + sys.argv[2:])
+        verb_args = [name] + sys.argv[2:]
+        main = lambda: tactile(verb_args)
     if name == 'demo':  # skip dataset simulation + training: straight to the graph start-up
         import tactile_classify.cli.demo as demo
         from pathlib import Path

@@ -54,8 +54,10 @@ class Decimator:
     def due(self, now: float) -> bool:
         if now < self.next_t:
             return False
-        # schedule from the due time, not from now, so the average rate holds; resync if late
-        self.next_t = max(self.next_t + self.period, now - self.period)
+        # schedule from the due time, not from now, so the average rate holds; after a stall
+        # of more than a period start afresh instead of bursting to catch up
+        late = now - self.next_t
+        self.next_t = self.next_t + self.period if late < self.period else now + self.period
         return True
 
 

@@ -1,0 +1,109 @@
+"""The viewers' pure core (no rclpy): colour map, label scoring, latency, decimation, CDR stamps."""
+
+import numpy as np
+import pytest
+
+from tactile_common.viewers.core import (
+    LUT,
+    ArrivalRate,
+    Decimator,
+    LabelScore,
+    LatencyWindow,
+    ViewerState,
+    cdr_header,
+    heatmap_rgb,
+    stats,
+)
+
+
+def test_heatmap_is_the_lut_on_a_fixed_scale_and_clips():
+    img = np.array([[0.0, 0.01, 0.02], [-1.0, 5.0, np.nan]], dtype=np.float32)
+    rgb = heatmap_rgb(img, 0.0, 0.02)
+    assert rgb.shape == (2, 3, 3) and rgb.dtype == np.uint8
+    assert rgb[0, 0].tolist() == [68, 1, 84]          # viridis dark end
+    assert rgb[0, 2].tolist() == [253, 231, 37]       # bright end
+    assert rgb[0, 1].tolist() == LUT[128].tolist()    # 0.5 -> round(127.5) = 128
+    assert rgb[1, 0].tolist() == rgb[0, 0].tolist() and rgb[1, 1].tolist() == rgb[0, 2].tolist()
+    assert rgb[1, 2].tolist() == rgb[0, 0].tolist()   # NaN -> lowest colour
+    auto = heatmap_rgb(np.array([[2.0, 4.0]]), 0.0, 0.0)   # vmax <= vmin: frame's own range
+    assert auto[0, 0].tolist() == LUT[0].tolist() and auto[0, 1].tolist() == LUT[-1].tolist()
+    assert heatmap_rgb(np.full((2, 2), 3.0), 0, 0).shape == (2, 2, 3)   # flat frame: no 0/0
+
+
+def test_lut_is_monotonic_in_brightness():
+    luma = LUT.astype(float) @ [0.299, 0.587, 0.114]
+    assert np.all(np.diff(luma) >= -0.5) and LUT.shape == (256, 3)
+
+
+def test_label_score_matches_by_stamp_in_either_order():
+    s = LabelScore(pending=3)
+    s.add('pred', 1, 'cup')
+    s.add('truth', 1, 'cup')        # pred first
+    s.add('truth', 2, 'drill')
+    s.add('pred', 2, 'cup')         # truth first, wrong
+    s.add('pred', 3, 'cup')         # never gets a truth
+    assert (s.matched, s.correct) == (2, 1) and s.accuracy == 0.5
+    classes, m = s.confusion()
+    assert classes == ['cup', 'drill']
+    assert m == [[1, 0], [1, 0]]    # row = truth, column = prediction
+    for k in range(10, 20):         # pending predictions are bounded
+        s.add('pred', k, 'cup')
+    assert len(s._pred) == 3
+    assert LabelScore().accuracy is None
+
+
+def test_latency_percentiles_and_rate():
+    w = LatencyWindow(n=100)
+    assert w.percentiles() is None
+    for i in range(200):
+        w.add(i / 1000.0)           # only the last 100 (0.100 .. 0.199 s) are kept
+    p = w.percentiles()
+    assert p['n'] == 100 and p['p50_ms'] == pytest.approx(149.5) and p['p99_ms'] == pytest.approx(198.01)
+    r = ArrivalRate(window_s=2.0)
+    for i in range(300):
+        r.add(i * 0.01)             # 100 Hz for 3 s
+    assert r.rate(2.99) == pytest.approx(100.0, rel=0.01)
+    assert r.rate(10.0) == 0.0
+
+
+def test_decimator_holds_the_rate():
+    d = Decimator(30.0)
+    passed = sum(d.due(i / 1000.0) for i in range(3000))     # 1 kHz for 3 s
+    assert 89 <= passed <= 91
+    d = Decimator(30.0)
+    assert d.due(0.0) and d.due(100.0) and not d.due(100.001)  # after a stall: no burst
+
+
+def _header_cdr(sec, nanosec, frame, little=True):
+    import struct
+    e = '<' if little else '>'
+    raw = frame.encode() + b'\0'
+    return bytes([0, 1 if little else 0, 0, 0]) + struct.pack(e + 'iII', sec, nanosec, len(raw)) + raw
+
+
+def test_cdr_header_reads_stamp_and_frame():
+    assert cdr_header(_header_cdr(3, 5, 'cup')) == (3_000_000_005, 'cup')
+    assert cdr_header(_header_cdr(7, 1, 'x', little=False)) == (7_000_000_001, 'x')
+    assert cdr_header(_header_cdr(1, 0, '')) == (1_000_000_000, '')
+
+
+def test_cdr_header_equals_rclpy_serialisation():
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Header
+
+    from tactile_common.ros.conversions import array_to_image, ns_to_stamp
+    cdr = serialize_message(Header(stamp=ns_to_stamp(12_345_678_901), frame_id='salmon_can'))
+    assert cdr_header(cdr) == (12_345_678_901, 'salmon_can')
+    img = serialize_message(array_to_image(np.ones((4, 4)), ns_to_stamp(99), 'tactile_skin'))
+    assert cdr_header(img) == (99, 'tactile_skin')
+
+
+def test_viewer_state_shows_the_truth_of_the_shown_prediction():
+    st = ViewerState()
+    st.on_label('truth', _header_cdr(1, 0, 'cup'), 1_000_000_000)
+    st.on_label('truth', _header_cdr(2, 0, 'drill'), 2_000_000_000)
+    st.on_label('pred', _header_cdr(1, 0, 'cup'), 1_010_000_000)    # late prediction of frame 1
+    f = stats(st.frame(2.0))
+    assert (f['pred'], f['truth']) == ('cup', 'cup')                # not the newer 'drill'
+    assert f['matched'] == 1 and f['accuracy'] == 1.0
+    assert f['latency']['classifier']['p50_ms'] == pytest.approx(10.0)
