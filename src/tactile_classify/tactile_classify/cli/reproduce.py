@@ -1,6 +1,6 @@
 """``reproduce``: re-run the paper's classification experiments and write figures + tables.
 
-    reproduce [--dataset BAG | --seed 0 --mesh-dir DIR] [--out results] [--quick]
+    tactile reproduce [--dataset BAG | --seed 0 --mesh-dir DIR] [--out results] [--quick]
 
 Without --dataset the dataset is simulated (``generate_dataset(seed, mesh_dir)``) and cached as a
 dataset bag in ``<out>/cache/`` (reused by the next run with the same seed and mesh dir).

@@ -1,6 +1,6 @@
 """``train``: train one DAGSVM and save it (``<out>.npz`` + ``<out>.json``) for the classifier node.
 
-    train --dataset BAG --out models/sbhe64 [--features compressed --m 64 --phi-seed 0]
+    tactile train --dataset BAG --out models/sbhe64 [--features compressed --m 64 --phi-seed 0]
 
 BAG is either a dataset bag (``tactile_sim generate``; has ``/dataset/info``; split by
 perturbation as in the paper) or a bag recorded from the live graph (``/tactile/image`` +

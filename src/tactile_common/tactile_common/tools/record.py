@@ -1,8 +1,8 @@
 """``record``: write live topics into a rosbag2 MCAP bag, like ``ros2 bag record``.
 
-    record -o BAG (--topics /a /b ... | --all) [--duration S] [--max-messages N]
+    tactile record -o BAG (--topics /a /b ... | --all) [--duration S] [--max-messages N]
            [--discovery-timeout S] [--flush-interval S]
-    record --recover BROKEN_BAG -o NEW_BAG
+    tactile record --recover BROKEN_BAG -o NEW_BAG
 
 Topic types come from the graph; each topic is subscribed once it has a publisher, with a QoS
 that matches every publisher (reliable + keep-all if all offer reliable, so nothing is dropped

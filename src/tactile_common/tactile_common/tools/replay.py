@@ -101,7 +101,7 @@ def open_bag(path: Path):
         reader.open()
     except (ReaderError, OSError) as exc:
         raise UsageError(f'{path}: not a readable rosbag2 bag ({exc}); if it was left by a killed '
-                         f'`record`, run `record --recover {path} -o FIXED_BAG`') from None
+                         f'`tactile record`, run `tactile record --recover {path} -o FIXED_BAG`') from None
     return reader
 
 

@@ -2,8 +2,8 @@
 
 Example::
 
-    generate --out data/icra17_dataset                 # 16 objects x 360 poses x 7 resolutions
-    generate --objects banana cup --resolutions 64 8 --out /tmp/small --overwrite
+    tactile generate --out data/icra17_dataset                 # 16 objects x 360 poses x 7 resolutions
+    tactile generate --objects banana cup --resolutions 64 8 --out /tmp/small --overwrite
 """
 
 from __future__ import annotations
