@@ -19,7 +19,7 @@ RUN apt-get update \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "$ROS_DISTRO" \
  && apt-get install -y --no-install-recommends python3-pip python3-pywt python3-numba \
  && pip install --no-cache-dir rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0 \
-        trimesh==5.2.4 \
+        trimesh==5.2.4 foxglove-sdk==0.30.3 \
  && rm -rf /var/lib/apt/lists/*
 
 RUN . "/opt/ros/$ROS_DISTRO/setup.sh" \

@@ -101,8 +101,9 @@ class LabelScore:
         return self.correct / self.matched if self.matched else None
 
     def confusion(self) -> tuple[list[str], list[list[int]]]:
-        """``(classes, matrix)``, ``matrix[i][j]`` = frames of true class i predicted as j."""
-        names = list(self.classes)
+        """``(classes, matrix)``, classes sorted by name (a stable layout whatever arrives
+        first); ``matrix[i][j]`` = frames of true class i predicted as j."""
+        names = sorted(self.classes)
         return names, [[self.counts.get((t, p), 0) for p in names] for t in names]
 
 

@@ -70,7 +70,10 @@ class WebSink:
             if task is not None and not task.done():
                 self.skipped += 1          # slow client: drop this tick for it
                 continue
-            self.clients[ws] = asyncio.ensure_future(ws.send_str(text))
+            task = asyncio.ensure_future(ws.send_str(text))
+            # a client gone mid-send is dropped by _ws; retrieve the error so asyncio stays quiet
+            task.add_done_callback(lambda t: t.cancelled() or t.exception())
+            self.clients[ws] = task
             self.sent += 1
 
     async def close(self) -> None:
