@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import queue
 import shutil
@@ -26,9 +27,10 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
+from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Header
 
-from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp
+from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import PUBLISHER_QOS
 from tactile_common.viewers.core import heatmap_rgb
 
@@ -56,7 +58,7 @@ class Publisher:
         self.pubs = {k: n.create_publisher(t, name, PUBLISHER_QOS) for k, t, name in (
             ('image', Image, 'tactile/image'), ('recovered', Image, 'tactile/recovered'),
             ('label', Header, 'tactile/label'), ('truth', Header, 'tactile/true_label'),
-            ('diag', DiagnosticArray, '/diagnostics'))}
+            ('diag', DiagnosticArray, '/diagnostics'), ('pose', PoseStamped, 'tactile/true_pose'))}
         self.kind, self.label, self.count = 0, 'cup', 0
         self.stamps: dict[int, tuple[int, str]] = {}
         n.create_timer(0.02, self._tick)
@@ -76,6 +78,8 @@ class Publisher:
         self.pubs['image'].publish(array_to_image(frame, stamp, 'tactile_skin'))
         self.pubs['recovered'].publish(array_to_image(frame[::-1].copy(), stamp, 'tactile_skin'))
         self.pubs['truth'].publish(label_header(stamp, label))
+        self.pubs['pose'].publish(pose_stamped(stamp, 'tactile_skin', 0.002 * (kind + 1), -0.001,
+                                               math.radians(30)))
         self.pubs['label'].publish(label_header(stamp, label if self.count % 4 else 'banana'))
         if self.count % 25 == 0:
             self.pubs['diag'].publish(DiagnosticArray(status=[DiagnosticStatus(
@@ -229,7 +233,7 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
         def want(got):
             return all(fresh(got, f'{NS}/{t}') for t in (
                 'tactile/image', 'tactile/image/heatmap', 'tactile/recovered', 'tactile/true_label',
-                'tactile/label')) and got.get('/diagnostics') and any(
+                'tactile/label', 'tactile/true_pose')) and got.get('/diagnostics') and any(
                 v['matched'] >= 50 for v in fresh(got, '/tactile/viewer_stats'))
         got = foxglove_receive(urls['foxglove'], want)
         chans = {c['topic']: c for topic, items in got.items() for c, _, _ in items[:1]}
@@ -245,6 +249,15 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
         truth = fresh(got, f'{NS}/tactile/true_label')[-1]
         assert truth['class'] == label and pub.stamps[truth['stamp_ns']] == (kind, label)
         assert fresh(got, f'{NS}/tactile/label')[-1]['class'] in (label, 'banana')
+        pose = fresh(got, f'{NS}/tactile/true_pose')[-1]        # foxglove.PoseInFrame
+        assert pose[2] == [b'tactile_skin']
+        body = protobuf_fields(pose[3][0])                      # Pose {position, orientation}
+        xyz = [struct.unpack('<d', struct.pack('<Q', v[0]))[0]
+               for v in protobuf_fields(body[1][0]).values()]    # Vector3, zeros omitted
+        assert xyz == pytest.approx([0.002 * (kind + 1), -0.001])
+        q = {k: struct.unpack('<d', struct.pack('<Q', v[0]))[0]
+             for k, v in protobuf_fields(body[2][0]).items()}    # Quaternion x=1 y=2 z=3 w=4
+        assert (q[3], q[4]) == pytest.approx((math.sin(math.radians(15)), math.cos(math.radians(15))))
         stats = fresh(got, '/tactile/viewer_stats')[-1]
         assert 35 < stats['fps'] < 65, stats
         nodes = got['/diagnostics'][-1][2]['nodes']
