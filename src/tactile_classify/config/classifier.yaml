@@ -1,6 +1,9 @@
 # classifier_node parameters (ros2 run tactile_classify classifier_node --ros-args --params-file <this>
-# -p model_path:=/path/to/model.npz). model_path is required; -p on the command line beats this file.
-classifier_node:
+# -p model_path:=/path/to/model.npz). Keyed '/**' so the file applies under any namespace and node
+# name. model_path is required (the node refuses '' and says so); -p on the command line beats this file.
+/**:
   ros__parameters:
     model_path: ''        # the .npz/.json pair written by `train` (required)
-    spec_timeout_s: 10.0  # wait this long for the compressor's latched /tactile/measurement_spec
+    spec_timeout_s: 0.0   # 0 = wait for the latched tactile/measurement_spec forever; > 0: exit 3 after that
+    min_force: -0.02      # raw/block_average models: frames with a taxel below (N) are dropped
+    max_force: 0.2        # raw/block_average models: frames with a taxel above (N) are dropped

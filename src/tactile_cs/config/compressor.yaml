@@ -1,9 +1,12 @@
 # compressor_node parameters (ros2 run tactile_cs compressor_node --ros-args --params-file <this>).
-# All runtime-settable: a change rebuilds Phi and re-publishes the latched spec.
-compressor_node:
+# Keyed '/**' so the file applies under any namespace and node name. All runtime-settable: a
+# change rebuilds Phi and re-publishes the latched spec. Values are the defaults.
+/**:
   ros__parameters:
     m: 64             # measurements per frame (the paper: 1024, 256, 64, 16, 4, 1)
     block_size: 32    # SBHE block size B
     seed: 0           # seed of Phi; a classifier only accepts the Phi it was trained on
     kind: sbhe        # sbhe | sbhe_stratified | gaussian | bernoulli (dense kinds: block_size = 4096)
     resolution: 64    # expected input image side
+    min_force: -0.02  # N: frames with a taxel below are dropped as out_of_range
+    max_force: 0.2    # N: frames with a taxel above are dropped as out_of_range

@@ -1,6 +1,8 @@
 # simulator_node parameters (ros2 run tactile_sim simulator_node --ros-args --params-file <this>).
-# Installed to share/tactile_sim/config/. Values shown are the defaults unless noted.
-simulator_node:
+# Installed to share/tactile_sim/config/. Keyed '/**' so the file applies under any namespace and
+# node name (-r __ns:=/left, -r __node:=left_sim); -p on the command line beats it. Values are the
+# defaults. tests/ros/test_ros_params.py checks that every parameter is here and valid.
+/**:
   ros__parameters:
     objects: [banana, cup, drill, large_clamp, mustard_side, mustard_up, cracker_box, cereal_box,
               jello_box, granola_box, racquetball, volleyball, basketball, gravy_can, tuna_can,
@@ -13,7 +15,8 @@ simulator_node:
     rate_hz: 100.0          # frames per second (runtime-settable)
     mode: poses             # poses | press_sequence
     poses_per_object: 0     # 0 = all 360 perturbations of the paper's grid
+    perturbations: [-1]     # explicit pose indices 0..359 (e.g. a test split); [-1] = unset
     press_steps: 100        # press_sequence mode: frames per press
     max_frames: 0           # 0 = cycle forever
-    wait_for_subscribers: 0 # hold the first frame until /tactile/image has this many subscribers
-    frame_id: tactile_skin
+    wait_for_subscribers: 0 # hold the first frame until tactile/image has this many subscribers
+    frame_id: ''            # '' = from the namespace: tactile_skin at /, left/tactile_skin under /left

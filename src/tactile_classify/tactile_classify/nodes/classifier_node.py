@@ -1,12 +1,15 @@
 """classifier_node: labels each tactile frame from its compressed measurements (or raw image).
 
 ``model_path`` names a model written by ``train`` / ``save_model``. For a ``compressed`` model the
-node waits (``spec_timeout_s``) for the compressor's latched ``/tactile/measurement_spec`` and
-refuses to start (exit code 3) if its Phi is not the one the model was trained on; at runtime a
-foreign spec is reported and measurements whose frame_id is another Phi's fingerprint are dropped.
-For a ``raw`` / ``block_average`` model it classifies ``/tactile/image`` directly.
+node waits for the compressor's latched ``tactile/measurement_spec`` (any start order: by default
+forever, logging every few seconds what it waits for and on which resolved topic; a positive
+``spec_timeout_s`` gives up after that many seconds with exit code 3) and refuses to start (exit
+code 3) if its Phi is not the one the model was trained on; at runtime a foreign spec is reported
+and measurements whose frame_id is another Phi's fingerprint are dropped. For a ``raw`` /
+``block_average`` model it classifies ``tactile/image`` directly. The wait runs on the node's own
+timer, so the node can share one executor with the compressor (run_graph, the demo).
 
-Publishes ``/tactile/label`` (``std_msgs/Header``: the source frame's acquisition stamp, frame_id =
+Publishes ``tactile/label`` (``std_msgs/Header``: the source frame's acquisition stamp, frame_id =
 predicted class id) and ``/diagnostics``.
 """
 
@@ -17,7 +20,6 @@ import time
 from dataclasses import replace
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
@@ -44,6 +46,8 @@ from tactile_classify.core.model_io import load_model
 
 #: Exit code when the compressor's measurement spec is missing or not the model's.
 EXIT_SPEC = 3
+WAIT_CHECK_PERIOD_S = 0.1
+WAIT_LOG_PERIOD_S = 5.0   # how often a waiting classifier says what it waits for
 FULL_SIDE = 64  # block_average models average the full 64 x 64 image
 SPEC_FIELDS = ('kind', 'n', 'm', 'block_size', 'seed', 'version', 'checksum')
 
@@ -51,8 +55,9 @@ PARAMS = (
     Param('model_path', '', 'Model to load (the .npz or .json written by train/save_model). Required.',
           check=lambda v: None if v else 'is required (path of a model written by train)',
           read_only=True),
-    Param('spec_timeout_s', 10.0, 'Compressed models: seconds to wait at startup for the latched '
-          'tactile/measurement_spec before giving up.', range=(0.0, 3600.0), read_only=True),
+    Param('spec_timeout_s', 0.0, 'Compressed models: seconds to wait at startup for the latched '
+          'tactile/measurement_spec before giving up with exit code 3; 0 = wait forever (the '
+          'compressor may start later).', range=(0.0, 1e6), read_only=True),
 ) + tuple(replace(p, read_only=True) for p in FORCE_LIMIT_PARAMS)  # raw models read /tactile/image
 
 
@@ -129,15 +134,23 @@ class ClassifierNode(Node):
         self._label_pub = topics.LABEL.publisher(self)
         self._diag = DiagnosticsPublisher(self, self.counter, status_fn=self._status,
                                           extra_fn=lambda: {'model': self.p['model_path'],
-                                                            'spec_state': self.spec_state})
+                                                            'spec_state': self.spec_state,
+                                                            'input': self._input_topic,
+                                                            'output': self._label_pub.topic_name})
         kind = self.features.kind
+        self._input_topic = self.resolve_topic_name(
+            (topics.MEASUREMENTS if kind == 'compressed' else topics.IMAGE).name)
         if kind == 'compressed':
             self.expected = self.features.measurement
             self.fingerprint = self.expected.fingerprint
             self._diag.hardware_id = self.fingerprint
             self._spec_sub = topics.MEASUREMENT_SPEC.subscription(self, self._on_spec)
+            self._wait_started = time.monotonic()
+            self._next_wait_log = self._wait_started + WAIT_LOG_PERIOD_S
+            self._wait_timer = self.create_timer(WAIT_CHECK_PERIOD_S, self._check_spec_wait)
             self.get_logger().info(f'model {self.p["model_path"]} ({kind}, m={self.expected.m}, '
-                                   f'{self.fingerprint}): waiting for {self._spec_sub.topic_name}')
+                                   f'{self.fingerprint}): waiting for {self._spec_sub.topic_name} '
+                                   f'({self._wait_limit_text()})')
         elif kind in ('raw', 'block_average'):
             self.spec_state, self.fingerprint = 'matched', None
             side = self.features.n_side  # raw: the input side; block_average: the output side
@@ -151,6 +164,33 @@ class ClassifierNode(Node):
                                    f'{self._label_pub.topic_name}')
         else:
             raise StartupError(f'model {self.p["model_path"]}: unsupported feature kind {kind!r}')
+
+    def _wait_limit_text(self) -> str:
+        t = self.p['spec_timeout_s']
+        return f'spec_timeout_s = {t:g} s' if t > 0 else 'spec_timeout_s = 0: waiting indefinitely'
+
+    def _check_spec_wait(self):
+        """Timer while no spec has arrived: log every WAIT_LOG_PERIOD_S what is missing; give
+        up (``startup_error``, exit code 3) once a positive ``spec_timeout_s`` has passed."""
+        if self.spec_state != 'waiting':
+            self._wait_timer.cancel()
+            return
+        now = time.monotonic()
+        waited, timeout = now - self._wait_started, self.p['spec_timeout_s']
+        if timeout > 0 and waited >= timeout:
+            self._wait_timer.cancel()
+            text = (f'no {self._spec_sub.topic_name} within spec_timeout_s = {timeout:g} s (is '
+                    f'compressor_node running in this namespace, on this ROS_DOMAIN_ID?); the '
+                    f'model expects {self.fingerprint}')
+            self.get_logger().error(text)
+            self.startup_error = StartupError(text, EXIT_SPEC, logged=True)
+        elif now >= self._next_wait_log:
+            self._next_wait_log = now + WAIT_LOG_PERIOD_S
+            self.get_logger().info(
+                f'still waiting for the latched measurement spec {self.fingerprint} on '
+                f'{self._spec_sub.topic_name} ({waited:.0f} s, {self._spec_sub.topic_name} has '
+                f'{self.count_publishers(self._spec_sub.topic_name)} publisher(s); '
+                f'{self._wait_limit_text()})')
 
     def _status(self):
         if self.spec_state == 'mismatch':
@@ -219,23 +259,8 @@ class ClassifierNode(Node):
         self.counter.published += 1
 
 
-def wait_for_spec(node: ClassifierNode) -> None:
-    """Spin until a compressed-model node has seen the spec; raise StartupError if it is foreign
-    or does not arrive within ``spec_timeout_s``."""
-    deadline = time.monotonic() + node.p['spec_timeout_s']
-    while node.spec_state == 'waiting' and rclpy.ok() and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if node.startup_error is not None:
-        raise node.startup_error
-    if node.spec_state == 'waiting':
-        raise StartupError(f'no {node._spec_sub.topic_name} within spec_timeout_s = '
-                           f'{node.p["spec_timeout_s"]:g} s (is compressor_node running on this '
-                           f'ROS_DOMAIN_ID?); the model expects {node.fingerprint}', EXIT_SPEC)
-
-
 def main(args=None):
-    return run_node(lambda: ClassifierNode(), 'classifier_node', args, before_spin=wait_for_spec,
-                    params=PARAMS)
+    return run_node(lambda: ClassifierNode(), 'classifier_node', args, params=PARAMS)
 
 
 if __name__ == '__main__':

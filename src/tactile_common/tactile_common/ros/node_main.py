@@ -41,6 +41,11 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         # (its timers stall and Ctrl-C is not seen); spin_once hands control back every 0.1 s
         while rclpy.ok(context=node.context):
             executor.spin_once(timeout_sec=0.1)
+            # a node that gives up after starting (e.g. the classifier: no or a foreign
+            # measurement spec) sets startup_error; it ends the process with its exit code
+            failure = getattr(node, 'startup_error', None)
+            if failure is not None:
+                raise failure
     except StartupError as exc:
         if not exc.logged:
             rclpy.logging.get_logger(name).error(str(exc))

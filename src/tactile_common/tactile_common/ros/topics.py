@@ -66,6 +66,24 @@ RECOVERED = _stream('tactile/recovered', Image,
 DIAGNOSTICS = _stream('/diagnostics', DiagnosticArray,
                       'per-node counts (received, published, dropped.<reason>) at 1 Hz')
 
+#: frame_id of a skin at the root namespace; under a namespace the default is prefixed with it.
+SKIN_FRAME = 'tactile_skin'
+
+
+def skin_frame_id(namespace: str, base: str = SKIN_FRAME) -> str:
+    """The default frame of the skin of a node in ``namespace``: ``'tactile_skin'`` at ``/``,
+    ``'left/tactile_skin'`` under ``/left`` (tf frame ids carry no leading slash), so recordings of
+    several skins stay separable without configuring each one."""
+    prefix = namespace.strip('/')
+    return f'{prefix}/{base}' if prefix else base
+
+
+def frame_id_problem(value: str) -> str | None:
+    """Check of a ``frame_id`` parameter ('' = :func:`skin_frame_id`); tf2 frame ids have no
+    leading slash."""
+    return 'must not start with / (tf2 frame ids are relative)' if value.startswith('/') else None
+
+
 #: Every topic of the contract, in graph order.
 ALL = (IMAGE, TRUE_LABEL, TRUE_POSE, MEASUREMENTS, MEASUREMENT_SPEC, LABEL, RECOVERED, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL}

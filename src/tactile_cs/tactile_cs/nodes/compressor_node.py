@@ -1,8 +1,9 @@
 """compressor_node: takes the SBHE measurements y = Phi x of each tactile image.
 
-What compressed-sensing skin hardware would report: subscribes ``/tactile/image`` (N x N 32FC1),
-publishes ``/tactile/measurements`` (1 x m 32FC1, stamp copied from the image, frame_id =
-``spec.fingerprint``) and the measurement spec JSON on ``/tactile/measurement_spec`` (latched).
+What compressed-sensing skin hardware would report: subscribes ``tactile/image`` (N x N 32FC1),
+publishes ``tactile/measurements`` (1 x m 32FC1, stamp copied from the image, frame_id =
+``spec.fingerprint``) and the measurement spec JSON on ``tactile/measurement_spec`` (latched).
+Names are relative to the node's namespace.
 Changing ``m``/``seed``/``kind``/``block_size``/``resolution`` at runtime rebuilds Phi and
 re-publishes the spec.
 """
@@ -67,7 +68,9 @@ class CompressorNode(Node):
         self._spec_pub = topics.MEASUREMENT_SPEC.publisher(self)
         self._image_topic = self.resolve_topic_name(topics.IMAGE.name)
         self._diag = DiagnosticsPublisher(self, self.counter,
-                                          extra_fn=lambda: {'fingerprint': self.fingerprint})
+                                          extra_fn=lambda: {'fingerprint': self.fingerprint,
+                                                            'input': self._image_topic,
+                                                            'output': self._meas_pub.topic_name})
         self._rebuild()
         self._sub = topics.IMAGE.subscription(self, self._on_image)
         install_validator(self, PARAMS, lambda: self.p, cross_check=config_problem)

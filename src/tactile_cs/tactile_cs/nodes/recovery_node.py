@@ -1,7 +1,7 @@
 """recovery_node: recovers the full tactile image from its compressed measurements.
 
-Subscribes the latched ``/tactile/measurement_spec`` (rebuilds Phi from it and verifies its
-checksum) and ``/tactile/measurements``; publishes ``/tactile/recovered`` (N x N 32FC1, stamp
+Subscribes the latched ``tactile/measurement_spec`` (rebuilds Phi from it and verifies its
+checksum) and ``tactile/measurements``; publishes ``tactile/recovered`` (N x N 32FC1, stamp
 copied) by wavelet-sparse FISTA recovery, warm-started from the previous frame. Measurements
 whose frame_id is not the current spec's fingerprint are dropped and counted.
 """
@@ -30,8 +30,9 @@ PARAMS = (
           range=(0.0, 1.0), read_only=True),
     Param('max_iter', 300, 'FISTA iteration cap per frame.', range=(1, 100000), read_only=True),
     Param('warm_start', True, 'Start each recovery from the previous frame.', read_only=True),
-    Param('frame_id', 'tactile_skin', 'frame_id of the recovered images (the skin frame).',
-          check=lambda v: None if v else 'must not be empty', read_only=True),
+    Param('frame_id', '', "frame_id of the recovered images (the skin frame); '' = derived from "
+          "the node's namespace like the simulator's: 'tactile_skin' at /, 'left/tactile_skin' "
+          'under /left.', check=topics.frame_id_problem, read_only=True),
     Param('queue_depth', 5, 'Measurement subscription depth; recovery is slower than the stream, '
           'so a short queue keeps the output recent (older measurements are dropped by DDS).',
           range=(1, 1000), read_only=True),
@@ -44,6 +45,7 @@ class RecoveryNode(Node):
     def __init__(self, **kwargs):
         super().__init__('recovery_node', **kwargs)
         self.p = declare(self, PARAMS)
+        self.frame_id = self.p['frame_id'] or topics.skin_frame_id(self.get_namespace())
         self.counter = DropCounter()
         self.fingerprint = None
         self._recovery = None
@@ -101,7 +103,7 @@ class RecoveryNode(Node):
                                       throttle_duration_sec=5.0)
             return
         self._previous = image if self.p['warm_start'] else None
-        self._pub.publish(array_to_image(image, msg.header.stamp, self.p['frame_id']))
+        self._pub.publish(array_to_image(image, msg.header.stamp, self.frame_id))
         self.counter.published += 1
 
 

@@ -4,9 +4,11 @@ All frames are simulated once at startup (``generate_dataset`` / ``press_sequenc
 seeded) and converted to messages; the timer callback only stamps and publishes them, so 1 kHz
 is sustainable.
 
-Publishes ``/tactile/image`` (``sensor_msgs/Image`` 32FC1 N x N newtons), ``/tactile/true_label``
-(``std_msgs/Header``, frame_id = class id) and ``/tactile/true_pose`` (``geometry_msgs/PoseStamped``),
-all three with the same acquisition stamp, plus ``/diagnostics``.
+Publishes ``tactile/image`` (``sensor_msgs/Image`` 32FC1 N x N newtons), ``tactile/true_label``
+(``std_msgs/Header``, frame_id = class id) and ``tactile/true_pose`` (``geometry_msgs/PoseStamped``),
+all three with the same acquisition stamp, plus ``/diagnostics``. Names are relative: under
+``-r __ns:=/left`` they are ``/left/tactile/image``, ...; the skin frame then defaults to
+``left/tactile_skin`` (``frame_id`` overrides it).
 """
 
 from __future__ import annotations
@@ -73,8 +75,9 @@ PARAMS = (
           range=(0, INT_MAX), read_only=True),
     Param('wait_for_subscribers', 0, 'Hold the first frame until /tactile/image has this many '
           'subscriptions (0 = start at once).', range=(0, 10000), read_only=True),
-    Param('frame_id', 'tactile_skin', 'frame_id of the published images and poses (the skin frame).',
-          check=_nonempty, read_only=True),
+    Param('frame_id', '', "frame_id of the published images and poses (the skin frame); '' = "
+          "derived from the node's namespace: 'tactile_skin' at /, 'left/tactile_skin' under /left.",
+          check=topics.frame_id_problem, read_only=True),
 )
 
 
@@ -119,7 +122,7 @@ class SimulatorNode(Node):
             raise StartupError(f'cannot simulate the frames: {exc}') from None
         # One message triple per frame, built once: the timer only stamps and publishes them
         # (rclpy serialises on publish, so reusing a message object is safe).
-        frame_id = self.p['frame_id']
+        frame_id = self.frame_id = self.p['frame_id'] or topics.skin_frame_id(self.get_namespace())
         zero = Time().to_msg()
         self._messages = [
             (array_to_image(frame, zero, frame_id), label_header(zero, class_names[label]),
@@ -135,7 +138,9 @@ class SimulatorNode(Node):
         self._pose_pub = topics.TRUE_POSE.publisher(self)
         self._diag = DiagnosticsPublisher(self, self.counter, hardware_id=frame_id,
                                           extra_fn=lambda: {'frames_cached': len(self._messages),
-                                                            'rate_hz': self.p['rate_hz']})
+                                                            'rate_hz': self.p['rate_hz'],
+                                                            'frame_id': frame_id,
+                                                            'output': self._image_pub.topic_name})
         self._timer = self.create_timer(1.0 / self.p['rate_hz'], self._tick)
         install_validator(self, PARAMS, lambda: self.p)
         self.add_post_set_parameters_callback(self._on_params_set)
