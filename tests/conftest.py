@@ -15,3 +15,15 @@ _worker_index = int(''.join(ch for ch in _worker if ch.isdigit()) or 0)
 _base_domain = int(os.environ.get('ROS_DOMAIN_ID', os.getpid() % 90))
 # Fast DDS derives ports from the domain id; 0..101 is the portable range on Linux.
 os.environ['ROS_DOMAIN_ID'] = str((_base_domain + _worker_index) % 101)
+
+import pytest  # noqa: E402  (after the environment above)
+
+
+@pytest.fixture
+def graph():
+    """A private rclpy context + SingleThreadedExecutor (helpers.graph.RosGraph); nodes added
+    with ``graph.add`` are destroyed in teardown."""
+    from helpers.graph import RosGraph   # imports rclpy: only after the environment is set
+    g = RosGraph()
+    yield g
+    g.close()

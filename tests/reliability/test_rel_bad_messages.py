@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import array
 import json
-import time
 
 import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -77,47 +75,6 @@ def raw_model(tmp_path_factory):
 
 
 # --------------------------------------------------------------------------- graph fixture
-
-class Graph:
-    def __init__(self):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.nodes = []
-        self.errors = []
-
-    def add(self, node):
-        self.executor.add_node(node)
-        self.nodes.append(node)
-        return node
-
-    def spin_once(self):
-        try:
-            self.executor.spin_once(timeout_sec=0.01)
-        except Exception as exc:  # a node callback raised: in a real process the node is dead
-            self.errors.append(exc)
-            raise AssertionError(f'a node callback raised {type(exc).__name__}: {exc}') from exc
-
-    def spin_until(self, cond, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not cond():
-            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-            self.spin_once()
-
-    def close(self):
-        for node in self.nodes:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        self.executor.shutdown()
-        self.ctx.try_shutdown()
-
-
-@pytest.fixture
-def graph():
-    g = Graph()
-    yield g
-    g.close()
-
 
 def probe(graph, topics):
     node = graph.add(Node('rel_probe', context=graph.ctx))

@@ -18,7 +18,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +32,8 @@ from std_msgs.msg import Header
 
 from tactile_common.io.bag_record import recover_bag
 from tactile_common.ros.conversions import array_to_image, ns_to_stamp, stamp_to_ns
+
+from helpers.graph import spin_until
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
@@ -70,13 +71,6 @@ def start_record(procs, bag, *extra):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     procs.append(p)
     return p
-
-
-def spin_until(executor, cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-        executor.spin_once(timeout_sec=0.02)
 
 
 def frame(i):

@@ -41,6 +41,8 @@ from tactile_sim.core.objects import CLASS_NAMES
 from tactile_common.ros.conversions import stamp_to_ns
 from tactile_common.ros.qos import LATCHED_QOS
 
+from helpers.graph import spin_until
+
 BIN = Path(sys.executable).parent
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -114,15 +116,8 @@ def listener():
     node.create_subscription(DiagnosticArray, '/diagnostics', node.diags.append, PROBE_QOS)
     node.create_subscription(String, '/tactile/measurement_spec', node.specs.append, LATCHED_QOS)
 
-    def spin_until(cond, timeout, what, alive=()):
-        deadline = time.monotonic() + timeout
-        while not cond():
-            for p in alive:
-                assert p.poll() is None, f'{p.args[0]} died: {p.log_path.read_text()[-3000:]}'
-            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-            ex.spin_once(timeout_sec=0.02)
-
-    node.spin_until = spin_until
+    node.spin_until = lambda cond, timeout, what, alive=(): spin_until(ex, cond, timeout, what, alive,
+                                                                       period=0.02)
     yield node
     ex.shutdown()
     node.destroy_node()

@@ -1,15 +1,12 @@
 """The node graph in one process: simulator -> compressor -> classifier (+ recovery), real nodes,
 one SingleThreadedExecutor on a per-test context; waits are deadlines, never fixed sleeps."""
 
-import time
 
 import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
@@ -27,7 +24,7 @@ from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.nodes.simulator_node import SimulatorNode
 from tactile_common.ros.conversions import array_to_image, image_to_array, pose_yaw, stamp_to_ns
-from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_common.ros.qos import PUBLISHER_QOS
 
 OBJECTS = ['banana', 'mustard_up', 'cracker_box', 'jello_box', 'racquetball', 'tuna_can']
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -48,52 +45,9 @@ def model_file(tmp_path_factory):
     return str(npz)
 
 
-@pytest.fixture
-def graph():
-    """Per-test context + executor; every node added via ``graph.add`` is destroyed in teardown."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-
-    class Graph:
-        nodes = []
-
-        def add(self, node):
-            executor.add_node(node)
-            self.nodes.append(node)
-            return node
-
-        def spin_until(self, cond, timeout, what):
-            deadline = time.monotonic() + timeout
-            while not cond():
-                assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-                executor.spin_once(timeout_sec=0.01)
-
-        def drain(self, seconds):
-            """Keep processing callbacks for ``seconds`` (to catch extra, unexpected messages)."""
-            deadline = time.monotonic() + seconds
-            while time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.01)
-
-    g = Graph()
-    g.ctx = ctx
-    yield g
-    for node in g.nodes:
-        executor.remove_node(node)
-        node.destroy_node()
-    executor.shutdown()
-    ctx.try_shutdown()
-
-
 def probe_node(graph, topics):
     """A node recording every message on ``topics`` ({topic: type}) into lists."""
-    node = graph.add(Node('probe', context=graph.ctx))
-    node.got = {}
-    for topic, msg_type in topics.items():
-        node.got[topic] = []
-        qos = LATCHED_QOS if topic == '/tactile/measurement_spec' else PROBE_QOS
-        node.create_subscription(msg_type, topic, node.got[topic].append, qos)
-    return node
+    return graph.probe(topics)
 
 
 def params(**kw):

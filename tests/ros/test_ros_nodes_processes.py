@@ -28,6 +28,8 @@ from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 
+from helpers.graph import spin_until
+
 BIN = Path(sys.executable).parent
 OBJECTS = ['cup', 'drill', 'cereal_box', 'volleyball', 'gravy_can']
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -84,22 +86,15 @@ def probe():
         node.got[topic] = []
         node.create_subscription(msg_type, topic, node.got[topic].append, PROBE_QOS)
 
-    def spin_until(cond, timeout, what, procs=()):
-        deadline = time.monotonic() + timeout
-        while not cond():
-            for p in procs:
-                if p.poll() is not None:
-                    out, err = p.communicate()
-                    pytest.fail(f'{p.args[0]} exited with {p.returncode} while waiting for {what}:\n{err}')
-            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-            executor.spin_once(timeout_sec=0.02)
+    def spin_until_(cond, timeout, what, procs=()):
+        spin_until(executor, cond, timeout, what, alive=procs, period=0.02)
 
     def drain(seconds):
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.02)
 
-    node.record, node.spin_until, node.drain = record, spin_until, drain
+    node.record, node.spin_until, node.drain = record, spin_until_, drain
     yield node
     executor.remove_node(node)
     node.destroy_node()

@@ -4,13 +4,10 @@ startup rejection with a reason, runtime set_parameters rejection, descriptors."
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -31,32 +28,9 @@ BIN = Path(sys.executable).parent
 
 
 @pytest.fixture
-def ros():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    nodes = []
-
-    class Ros:
-        context = ctx
-
-        def add(self, node):
-            nodes.append(node)
-            executor.add_node(node)
-            return node
-
-        def spin_until(self, cond, timeout, what):
-            deadline = time.monotonic() + timeout
-            while not cond():
-                assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-                executor.spin_once(timeout_sec=0.01)
-
-    yield Ros()
-    for node in nodes:
-        executor.remove_node(node)
-        node.destroy_node()
-    executor.shutdown()
-    ctx.try_shutdown()
+def ros(graph):
+    """The shared in-process graph (tests/helpers/graph.py)."""
+    return graph
 
 
 def measurement_width(ros, comp):
@@ -125,7 +99,8 @@ def test_classifier_needs_a_model_path(ros, tmp_path):
     (SimulatorNode, ['rate_hz:=50'], "invalid parameter rate_hz.*DOUBLE"),
     (SimulatorNode, ['objects:=[banana,spoon]'], "objects: 'spoon' not allowed"),
     (SimulatorNode, ['mode:=random'], "mode: 'random' not allowed"),
-    (SimulatorNode, ['frame_id:=""'], 'frame_id: must not be empty'),
+    (SimulatorNode, ['frame_id:=/skin'], 'frame_id: must not start with /'),
+    (RecoveryNode, ['frame_id:=/skin'], 'frame_id: must not start with /'),
     (RecoveryNode, ['max_iter:=0'], 'max_iter out of range'),
     (ClassifierNode, ['model_path:=m.npz', 'spec_timeout_s:=-2.0'], 'spec_timeout_s out of range'),
 ])

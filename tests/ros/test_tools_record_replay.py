@@ -28,6 +28,8 @@ from tactile_sim.io.recorded_bag import read_recorded_bag
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
+from helpers.graph import spin_until
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_SUB = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -66,13 +68,6 @@ def start(procs, module, *args):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     procs.append(p)
     return p
-
-
-def spin_until(executor, cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-        executor.spin_once(timeout_sec=0.02)
 
 
 def wait_matched(executor, pub, proc, timeout=15.0):

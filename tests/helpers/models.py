@@ -1,0 +1,24 @@
+"""Small trained models for node tests (a DAGSVM on simulated frames, saved with save_model)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def compressed_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: int = 0) -> str:
+    """Train a DAGSVM on sbhe-``m`` (Phi seed ``phi_seed``) measurements of ``objects`` at every
+    24th pose; labels are global class ids. Returns the .npz path."""
+    from tactile_classify.core.dagsvm import DAGSVM
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import save_model
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.dataset import generate_dataset
+    from tactile_sim.core.objects import CLASS_NAMES
+    ds = generate_dataset(list(objects), resolutions=(64,), perturbations=np.arange(0, 360, 24),
+                          seed=seed, progress=False)
+    op = make_operator('sbhe', n=4096, m=m, block_size=32, seed=phi_seed)
+    y = np.array([CLASS_NAMES.index(ds.class_names[k]) for k in ds.labels])
+    model = DAGSVM(C=0.05).fit(op.apply(ds.raw[64].reshape(len(ds), -1)), y)
+    npz, _ = save_model(model, FeatureSpec.compressed(op.spec), f'{directory}/sbhe{m}',
+                        class_names=CLASS_NAMES)
+    return str(npz)
