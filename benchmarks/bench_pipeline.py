@@ -37,10 +37,9 @@ def main(argv=None):
     demo_args = demo.parse_args(['--quiet', '--rate', str(args.rate)])
     setup = demo.prepare(demo_args, lambda text: print(f'[bench] {text}', file=sys.stderr))
     frames = int(args.rate * args.seconds)
-    params = demo.node_parameters(demo_args, setup)
     # cycle the held-out touches for the whole run; every frame still gets its own stamp
-    params['simulator_node']['perturbations'] = setup.test_perturbations
-    params['simulator_node']['max_frames'] = frames
+    graph = demo.demo_graph(demo_args, setup).with_parameters(
+        {'perturbations': setup.test_perturbations, 'max_frames': frames}, only='simulator_node')
     runs = [(f'inprocess/{ex}', ex) for ex in args.executors if 'inprocess' in args.modes]
     if 'processes' in args.modes:
         runs.append(('processes', None))
@@ -48,9 +47,9 @@ def main(argv=None):
     for name, executor in runs:
         started = time.monotonic()
         if executor is not None:
-            report = demo.run_in_process(params, frames, None, args.seconds * 3 + 60.0, executor)
+            report = demo.run_in_process(graph, frames, None, args.seconds * 3 + 60.0, executor)
         else:
-            report = demo.run_processes(params, frames, None, args.seconds * 3 + 60.0)
+            report = demo.run_processes(graph, frames, None, args.seconds * 3 + 60.0)
         results[name] = dict(report.as_dict(), target_rate_hz=args.rate, frames_sent=frames,
                              wall_s=time.monotonic() - started)
         r = results[name]

@@ -2,9 +2,10 @@
 
 1. Builds (or reuses) a cached 64 x 64 dataset and a DAGSVM trained on compressed m = 64
    measurements of the development + validation perturbations of one split.
-2. Starts simulator_node, compressor_node and classifier_node — in this process on one executor
-   (default) or as three processes (``--processes``) — and streams touches of the held-out test
-   perturbations (fresh sensor noise) through the graph.
+2. Starts the packaged ``demo`` graph (simulator_node, compressor_node, classifier_node) through
+   the graph runner (``tactile_common.tools.run_graph``) — composed in this process on one
+   executor (default) or one process per node (``--processes``) — and streams touches of the
+   held-out test perturbations (fresh sensor noise) through it.
 3. Prints each prediction beside the truth, then accuracy, frames per second and latency
    (p50/p99 from the raw frame's acquisition stamp to its label).
 """
@@ -14,8 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -53,6 +52,9 @@ def parse_args(argv):
                    help='directory with the real YCB meshes (banana.ply, ...); default: built-in stand-ins')
     p.add_argument('--cache-dir', type=Path, default=DEFAULT_CACHE,
                    help=f'where the dataset and model are cached (default {DEFAULT_CACHE})')
+    p.add_argument('--graph', default='demo',
+                   help="graph file run through tactile_common.tools.run_graph (default: the "
+                        "packaged 'demo' graph: compressor, classifier, simulator)")
     p.add_argument('--json', type=Path, default=None, help='also write the summary as JSON here')
     p.add_argument('--quiet', action='store_true', help='print only the summary')
     args = p.parse_args(argv)
@@ -118,18 +120,19 @@ def prepare(args, log) -> DemoSetup:
     return setup
 
 
-def node_parameters(args, setup: DemoSetup) -> dict[str, dict]:
-    """Parameters of each node, shared by both run modes."""
+def demo_graph(args, setup: DemoSetup):
+    """The shipped ``demo`` graph (or ``--graph``) with this run's parameters: the model, the
+    held-out touches with fresh noise, the measurement matrix it was trained on."""
+    from tactile_common.core.graph import find_graph, load_graph
     n_objects = 16
-    return {
-        'simulator_node': {'rate_hz': float(args.rate), 'seed': args.seed + 1,   # fresh noise
-                           'perturbations': setup.test_perturbations[:args.touches_per_object],
-                           'max_frames': n_objects * min(args.touches_per_object,
-                                                         len(setup.test_perturbations)),
-                           'wait_for_subscribers': 1, 'mesh_dir': args.mesh_dir or ''},
-        'compressor_node': {'m': setup.m, 'seed': setup.phi_seed},
-        'classifier_node': {'model_path': str(setup.model_path)},
-    }
+    graph = load_graph(find_graph(args.graph))
+    graph = graph.with_parameters({'model_path': str(setup.model_path)}, only='classifier_node')
+    graph = graph.with_parameters({'m': setup.m, 'seed': setup.phi_seed}, only='compressor_node')
+    return graph.with_parameters(
+        {'rate_hz': float(args.rate), 'seed': args.seed + 1,   # fresh noise
+         'perturbations': setup.test_perturbations[:args.touches_per_object],
+         'max_frames': n_objects * min(args.touches_per_object, len(setup.test_perturbations)),
+         'wait_for_subscribers': 1, 'mesh_dir': args.mesh_dir or ''}, only='simulator_node')
 
 
 def _printer(quiet: bool):
@@ -145,60 +148,87 @@ def _printer(quiet: bool):
 
 
 def wait_for_label_path(executor, classifier, monitor, timeout_s: float = 20.0):
-    """Spin until the classifier has accepted the compressor's spec and the measurement and label
-    topics are matched, so that the simulator, started next, publishes no touch into a half-built
-    graph. Raises RuntimeError on a foreign spec or after ``timeout_s``."""
+    """Spin until ``classifier`` has accepted the compressor's spec and the measurement and label
+    topics are matched (for graphs wired by hand, e.g. benchmarks/soak.py). Raises RuntimeError
+    on a foreign spec or after ``timeout_s``."""
+    def check():
+        if classifier.spec_state == 'mismatch':
+            raise RuntimeError("the classifier did not accept the compressor's measurement spec")
+    _wait(lambda: executor.spin_once(timeout_sec=0.05),
+          lambda: classifier.spec_state == 'matched' and _label_path_ready(monitor), check,
+          timeout_s, "the classifier to accept the compressor's measurement spec")
+
+
+def _split(graph):
+    """(nodes to start first, the simulators): the simulators start once the label path is up,
+    so that no touch is published into a half-built graph."""
+    sims = [n for n in graph.nodes if n.executable == 'simulator_node']
+    return [n for n in graph.nodes if n not in sims], sims
+
+
+def _label_path_ready(monitor) -> bool:
+    # the classifier subscribes to the measurements only once it has accepted the latched spec
+    return (monitor.count_publishers(topics_name('LABEL')) > 0
+            and monitor.count_subscribers(topics_name('MEASUREMENTS')) > 0)
+
+
+def topics_name(name: str) -> str:
+    from tactile_common.ros import topics
+    return '/' + getattr(topics, name).name
+
+
+def _wait(spin_once, ready, check, timeout_s: float, what: str):
     deadline = time.monotonic() + timeout_s
-    while not (classifier.spec_state == 'matched'
-               and monitor.count_publishers('/tactile/label') > 0
-               and classifier.count_subscribers('/tactile/measurements') > 0):
-        if classifier.spec_state == 'mismatch' or time.monotonic() > deadline:
-            raise RuntimeError('the classifier did not accept the compressor\'s measurement spec')
-        executor.spin_once(timeout_sec=0.05)
+    while not ready():
+        check()
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'timed out after {timeout_s:g} s waiting for {what}')
+        spin_once()
 
 
-def run_in_process(params: dict, expected: int, on_match, timeout_s: float, executor_kind='events'):
+def run_in_process(graph, expected: int, on_match, timeout_s: float, executor_kind='events'):
+    """The graph composed in this process (tactile_common.tools.run_graph.ComposedGraph) on one
+    executor, with the LabelMonitor beside it."""
+    import tempfile
+
     import rclpy
-    from rclpy.parameter import Parameter
-    from tactile_cs.nodes.compressor_node import CompressorNode
-    from tactile_sim.nodes.simulator_node import SimulatorNode
+    from tactile_common.tools.run_graph import ComposedGraph, NodeFailure
 
-    from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
-
-    def overrides(name):
-        return [Parameter(k, value=v) for k, v in params[name].items()]
 
     context = rclpy.Context()
     rclpy.init(context=context)
     executor = make_executor(executor_kind, context)
-    nodes = []
-    try:
-        monitor = LabelMonitor(on_match=on_match, context=context)
-        compressor = CompressorNode(context=context, parameter_overrides=overrides('compressor_node'))
-        classifier = ClassifierNode(context=context, parameter_overrides=overrides('classifier_node'))
-        nodes += [monitor, compressor, classifier]
-        for node in nodes:
-            executor.add_node(node)
-        wait_for_label_path(executor, classifier, monitor)
-        simulator = SimulatorNode(context=context, parameter_overrides=overrides('simulator_node'))
-        nodes.append(simulator)
-        executor.add_node(simulator)
-        _spin_until_done(lambda: executor.spin_once(timeout_sec=0.05), monitor, expected, timeout_s)
-        return monitor.report()
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
-        context.try_shutdown()
+    monitor = LabelMonitor(on_match=on_match, context=context)
+    executor.add_node(monitor)
+    first, sims = _split(graph)
+    with tempfile.TemporaryDirectory(prefix='demo_') as workdir:
+        composed = ComposedGraph(context, executor, workdir)
+        spin_once = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
+        try:
+            composed.start(first)
+            _wait(spin_once, lambda: _label_path_ready(monitor), composed.check, 20.0,
+                  "the classifier to accept the compressor's measurement spec")
+            composed.start(sims)
+            _spin_until_done(spin_once, composed.check, monitor, expected, timeout_s)
+            return monitor.report()
+        except NodeFailure as exc:
+            raise RuntimeError(str(exc)) from None
+        finally:
+            composed.close()
+            executor.remove_node(monitor)
+            monitor.destroy_node()
+            context.try_shutdown()
 
 
-def _spin_until_done(spin_once, monitor, expected: int, timeout_s: float):
-    """Spin until every expected frame is labelled, or nothing new arrived for 2 s, or timeout."""
+def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float):
+    """Spin until every expected frame is labelled, or nothing new arrived for 2 s, or timeout;
+    ``check()`` raises when a node of the graph has failed."""
     deadline = time.monotonic() + timeout_s
     last_count, last_change = -1, time.monotonic()
     while time.monotonic() < deadline:
         spin_once()
+        check()
         count = monitor.matched
         if count >= expected:
             return
@@ -208,60 +238,39 @@ def _spin_until_done(spin_once, monitor, expected: int, timeout_s: float):
             return
 
 
-def _ros_args(params: dict) -> list[str]:
-    args = ['--ros-args']
-    for key, value in params.items():
-        if isinstance(value, list):
-            value = '[' + ','.join(str(v) for v in value) + ']'
-        elif isinstance(value, str):
-            value = value if value else "''"
-        args += ['-p', f'{key}:={value}']
-    return args
+def run_processes(graph, expected: int, on_match, timeout_s: float):
+    """One process per node (tactile_common.tools.run_graph.ProcessGraph); the LabelMonitor here."""
+    import tempfile
 
-
-def run_processes(params: dict, expected: int, on_match, timeout_s: float):
     import rclpy
+    from tactile_common.tools.run_graph import NodeFailure, ProcessGraph
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
-
-    bindir = Path(sys.executable).parent
-    procs = []
-
-    def start(name):
-        exe = shutil.which(name, path=str(bindir)) or shutil.which(name)
-        if exe is None:
-            raise RuntimeError(f'executable {name!r} not found next to {sys.executable} or on PATH')
-        procs.append(subprocess.Popen([exe] + _ros_args(params[name])))
 
     context = rclpy.Context()
     rclpy.init(context=context)
     executor = make_executor('events', context)   # the monitor takes two messages per frame
     monitor = LabelMonitor(on_match=on_match, context=context)
     executor.add_node(monitor)
-    try:
-        start('compressor_node')
-        start('classifier_node')
-        # cross-process discovery can stall for ~3 s; wait for the graph, not a fixed time
-        deadline = time.monotonic() + 30.0
-        while not (monitor.count_publishers('/tactile/label') > 0
-                   and monitor.count_subscribers('/tactile/measurements') > 0):
-            if any(p.poll() is not None for p in procs) or time.monotonic() > deadline:
-                raise RuntimeError('compressor_node / classifier_node did not come up (see their log above)')
-            executor.spin_once(timeout_sec=0.05)
-        start('simulator_node')
-        _spin_until_done(lambda: executor.spin_once(timeout_sec=0.05), monitor, expected, timeout_s)
-        return monitor.report()
-    finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        executor.remove_node(monitor)
-        monitor.destroy_node()
-        context.try_shutdown()
+    first, sims = _split(graph)
+    with tempfile.TemporaryDirectory(prefix='demo_') as workdir:
+        procs = ProcessGraph(workdir)
+        spin_once = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
+        try:
+            procs.start(first)
+            # cross-process discovery can stall for ~3 s; wait for the graph, not a fixed time
+            _wait(spin_once, lambda: _label_path_ready(monitor), procs.check, 30.0,
+                  'compressor_node / classifier_node to come up (see their log above)')
+            procs.start(sims)
+            _spin_until_done(spin_once, procs.check, monitor, expected, timeout_s)
+            return monitor.report()
+        except NodeFailure as exc:
+            raise RuntimeError(str(exc)) from None
+        finally:
+            procs.stop()
+            executor.remove_node(monitor)
+            monitor.destroy_node()
+            context.try_shutdown()
 
 
 def main(argv=None):
@@ -277,16 +286,22 @@ def main(argv=None):
     except (ValueError, OSError) as exc:
         log(f'error: {exc}')
         return 2
-    params = node_parameters(args, setup)
-    expected = params['simulator_node']['max_frames']
-    mode = 'three processes' if args.processes else f'one process, one {args.executor} executor'
+    try:
+        graph = demo_graph(args, setup)
+    except (FileNotFoundError, ValueError) as exc:
+        log(f'error: {exc}')
+        return 2
+    expected = sum(n.parameters.get('max_frames', 0) for n in graph.nodes
+                   if n.executable == 'simulator_node')
+    mode = (f'{len(graph.nodes)} processes' if args.processes
+            else f'one process, one {args.executor} executor')
     log(f'streaming {expected} held-out touches at {args.rate:g} Hz ({mode})')
     timeout_s = 60.0 + 3.0 * expected / args.rate
     try:
         if args.processes:
-            report = run_processes(params, expected, _printer(args.quiet), timeout_s)
+            report = run_processes(graph, expected, _printer(args.quiet), timeout_s)
         else:
-            report = run_in_process(params, expected, _printer(args.quiet), timeout_s, args.executor)
+            report = run_in_process(graph, expected, _printer(args.quiet), timeout_s, args.executor)
     except RuntimeError as exc:
         log(f'error: {exc}')
         return 1

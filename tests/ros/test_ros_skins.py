@@ -1,0 +1,181 @@
+"""Several skins side by side and the graph runner (issue 9).
+
+Two full chains (simulator + compressor + classifier) from the shipped ``two_skins`` graph run in
+/left and /right, composed in this process on one executor and as one process per node: every
+frame gets exactly one label, in its own namespace, and nothing crosses over. The runner CLI
+stops cleanly on SIGINT / SIGTERM and names a node that fails to start.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
+
+from helpers.graph import spin_until
+from helpers.models import compressed_model
+from tactile_common.core.graph import find_graph, load_graph
+from tactile_common.ros.conversions import stamp_to_ns
+from tactile_common.tools.run_graph import ComposedGraph, ProcessGraph
+
+SKINS = ('/left', '/right')
+LEFT, RIGHT = ['banana', 'drill', 'cup'], ['tuna_can', 'basketball', 'cereal_box']
+FRAMES = 30
+RUN_GRAPH = [sys.executable, '-m', 'tactile_common.tools.run_graph']
+
+
+@pytest.fixture(scope='module')
+def model_file(tmp_path_factory):
+    return compressed_model(tmp_path_factory.mktemp('model'), LEFT + RIGHT)
+
+
+def two_skins(model_file):
+    """The shipped two-skin graph with a model and a short, finite stream per skin."""
+    graph = load_graph(find_graph('two_skins')).with_parameters({'model_path': model_file})
+    for ns, objects in zip(SKINS, (LEFT, RIGHT)):
+        graph = graph.with_parameters({'objects': objects, 'poses_per_object': 10, 'rate_hz': 100.0,
+                                       'max_frames': FRAMES, 'wait_for_subscribers': 2},
+                                      only=f'{ns}/simulator_node')
+    return graph
+
+
+def split(graph):
+    sims = [n for n in graph.nodes if n.executable == 'simulator_node']
+    return [n for n in graph.nodes if n not in sims], sims
+
+
+def listen(probe):
+    for ns in SKINS:
+        for name, msg_type in (('tactile/label', Header), ('tactile/true_label', Header),
+                               ('tactile/image', Image)):   # image: the sim waits for 2 subscribers
+            topic = f'{ns}/{name}'
+            probe.got[topic] = []
+            probe.create_subscription(msg_type, topic, probe.got[topic].append, 1000)
+
+
+def assert_one_label_per_frame_in_its_own_namespace(got):
+    stamps = {}
+    for ns in SKINS:
+        truth = [stamp_to_ns(m.stamp) for m in got[f'{ns}/tactile/true_label']]
+        labels = [stamp_to_ns(m.stamp) for m in got[f'{ns}/tactile/label']]
+        images = got[f'{ns}/tactile/image']
+        assert len(truth) == len(set(truth)) == FRAMES, ns
+        assert len(labels) == FRAMES, f'{ns}: {len(labels)} labels for {FRAMES} frames (crosstalk or loss)'
+        assert sorted(labels) == sorted(truth), f'{ns}: labels are not one per frame of this skin'
+        assert {m.header.frame_id for m in images} == {f'{ns[1:]}/tactile_skin'}
+        stamps[ns] = set(truth)
+    assert not stamps['/left'] & stamps['/right']
+
+
+def test_two_skins_composed_in_one_process_do_not_cross_talk(graph, model_file, tmp_path):
+    probe = graph.probe({})
+    listen(probe)
+    composed = ComposedGraph(graph.ctx, graph.executor, str(tmp_path))
+    chains, sims = split(two_skins(model_file))
+    try:
+        nodes = composed.start(chains)
+        classifiers = [n for n in nodes if n.get_name() == 'classifier_node']
+        graph.spin_until(lambda: all(c.spec_state == 'matched' for c in classifiers)
+                         and all(probe.count_subscribers(f'{ns}/tactile/measurements') >= 1 for ns in SKINS),
+                         15.0, 'both classifiers to accept their spec')
+        composed.start(sims)
+        graph.spin_until(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES for ns in SKINS),
+                         30.0, f'{FRAMES} labels per skin')
+        graph.drain(0.5)
+        composed.check()
+    finally:
+        composed.close()
+    assert_one_label_per_frame_in_its_own_namespace(probe.got)
+
+
+def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, tmp_path):
+    probe = graph.probe({})
+    listen(probe)
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    procs = ProcessGraph(str(tmp_path), env=env, stderr=subprocess.PIPE)
+    chains, sims = split(two_skins(model_file))
+
+    def ok(cond):
+        def check():
+            assert procs.check(), 'every node process exited'
+            return cond()
+        return check
+    try:
+        procs.start(chains)
+        graph.spin_until(ok(lambda: all(probe.count_subscribers(f'{ns}/tactile/measurements') >= 1
+                                        for ns in SKINS)), 40.0, 'both classifiers to accept their spec')
+        procs.start(sims)
+        graph.spin_until(ok(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES for ns in SKINS)),
+                         40.0, f'{FRAMES} labels per skin')
+        graph.drain(0.5)
+    finally:
+        codes = procs.stop()
+    assert_one_label_per_frame_in_its_own_namespace(probe.got)
+    assert set(codes.values()) == {0}, codes
+
+
+def runner(args, tmp_path):
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    return subprocess.Popen(RUN_GRAPH + list(args), env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_line(proc, text, timeout):
+    """Read the runner's stderr until a line contains ``text``; return everything read."""
+    seen = []
+    deadline = time.monotonic() + timeout
+    os.set_blocking(proc.stderr.fileno(), False)
+    while time.monotonic() < deadline:
+        chunk = proc.stderr.read()
+        if chunk:
+            seen.append(chunk)
+            if text in ''.join(seen):
+                return ''.join(seen)
+        elif proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    pytest.fail(f'no {text!r} from the runner within {timeout} s:\n' + ''.join(seen))
+
+
+@pytest.mark.parametrize('mode, sig', [((), signal.SIGINT), (('--processes',), signal.SIGTERM)])
+def test_runner_stops_cleanly_on_a_signal(graph, model_file, tmp_path, mode, sig):
+    labels = graph.probe({'/left/tactile/label': Header, '/right/tactile/label': Header}).got
+    proc = runner(['two_skins', *mode, '-p', f'model_path:={model_file}', '-p', 'poses_per_object:=2'],
+                  tmp_path)
+    try:
+        spin_until(graph.executor, lambda: labels['/left/tactile/label'] and labels['/right/tactile/label'],
+                   60.0, 'labels from both skins', alive=[proc])
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert 'Traceback' not in err and 'FATAL' not in err, err
+    assert f'stopped ({signal.Signals(sig).name})' in err
+    if mode:
+        for pid in (int(p) for p in err.split('(pid ')[1:] for p in [p.split(')')[0]]):
+            assert not os.path.exists(f'/proc/{pid}') or open(f'/proc/{pid}/stat').read().split()[2] == 'Z'
+
+
+@pytest.mark.parametrize('mode', [(), ('--processes',)])
+def test_runner_names_the_node_that_fails_to_start(tmp_path, mode):
+    """No model_path for the classifiers: the run stops with the node's exit code (2), naming it."""
+    proc = runner(['two_skins', *mode, '-p', 'poses_per_object:=1'], tmp_path)
+    out, err = proc.communicate(timeout=90)
+    assert proc.returncode == 2, err
+    assert 'classifier_node (tactile_classify/classifier_node)' in err
+    assert 'model_path' in err and 'stopping the graph' in err
+    assert 'Traceback' not in err
+
+
+def test_runner_rejects_a_bad_graph_file_naming_it(tmp_path):
+    bad = tmp_path / 'g.yaml'
+    bad.write_text('nodes:\n  - {package: tactile_cs, executable: compresor_node}\n')
+    proc = subprocess.run(RUN_GRAPH + [str(bad)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert f'{bad}: node 0: unknown executable tactile_cs/compresor_node' in proc.stderr
