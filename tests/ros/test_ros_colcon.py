@@ -27,8 +27,8 @@ from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 REPO = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / 'colcon'
-# tactile_cs and what it depends on (colcon-package-selection, i.e. --packages-up-to, is not installed)
-PACKAGES = ('tactile_common', 'tactile_sim', 'tactile_cs')
+# every package (colcon-package-selection, i.e. --packages-up-to, is not installed)
+PACKAGES = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify')
 
 
 def ros2_run_lookup(package: str, executable: str, ament_prefix_path: str) -> Path:
@@ -71,6 +71,22 @@ def test_colcon_install_layout_and_ros2_run_lookup(workspace):
     where = subprocess.run([sys.executable, '-c', 'import tactile_cs.nodes.compressor_node as m; print(m.__file__)'],
                            env=env, capture_output=True, text=True, timeout=60, check=True).stdout.strip()
     assert where.startswith(str(ws / 'install')), where
+
+
+def test_installed_share_files_and_graphs_are_found(workspace):
+    """tactile_common is a package of its own; the graph files install to
+    share/tactile_classify/graphs/ and the runner finds them by name from the install."""
+    ws, env = workspace
+    assert (ws / 'install/tactile_common/share/tactile_common/package.xml').is_file()
+    assert (ws / 'install/tactile_common/share/ament_index/resource_index/packages/tactile_common').is_file()
+    share = ws / 'install/tactile_classify/share/tactile_classify'
+    for name in ('graphs/demo.yaml', 'graphs/two_skins.yaml', 'config/classifier.yaml'):
+        assert (share / name).is_file(), name
+    code = ('from tactile_common.core.graph import find_graph, load_graph; '
+            'p = find_graph("two_skins"); print(p); print(len(load_graph(p).nodes))')
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         timeout=60, check=True).stdout.split()
+    assert out == [str(share / 'graphs/two_skins.yaml'), '6'], out
 
 
 def test_ros2_run_compressor_publishes_the_requested_width(workspace, tmp_path):
