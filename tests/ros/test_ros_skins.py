@@ -173,6 +173,17 @@ def test_runner_names_the_node_that_fails_to_start(tmp_path, mode):
     assert 'Traceback' not in err
 
 
+def test_params_file_writes_shared_values_without_yaml_aliases(tmp_path):
+    """Two nodes given one list object: rcl refuses YAML aliases, so the file spells it twice."""
+    import yaml
+    from tactile_common.tools.run_graph import write_params_file
+    shared = [1, 2, 3]
+    graph = load_graph(find_graph('two_skins')).with_parameters({'perturbations': shared})
+    text = open(write_params_file(graph.nodes, str(tmp_path))).read()
+    assert '&' not in text and '*' not in text
+    assert all(v['ros__parameters']['perturbations'] == shared for v in yaml.safe_load(text).values())
+
+
 def test_runner_rejects_a_bad_graph_file_naming_it(tmp_path):
     bad = tmp_path / 'g.yaml'
     bad.write_text('nodes:\n  - {package: tactile_cs, executable: compresor_node}\n')

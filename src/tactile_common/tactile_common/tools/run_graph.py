@@ -54,8 +54,20 @@ def write_params_file(nodes, directory) -> str | None:
         return None
     fd, path = tempfile.mkstemp(prefix='graph_params_', suffix='.yaml', dir=directory)
     with os.fdopen(fd, 'w') as f:
-        yaml.safe_dump(content, f, default_flow_style=False, sort_keys=False)
+        yaml.dump(content, f, Dumper=_no_alias_dumper(), default_flow_style=False, sort_keys=False)
     return path
+
+
+def _no_alias_dumper():
+    import yaml
+
+    class NoAliasDumper(yaml.SafeDumper):
+        """rcl's params-file parser rejects YAML aliases ('Will not support aliasing'), which
+        PyYAML writes for a list shared by two nodes: write every value out in full."""
+
+        def ignore_aliases(self, data):
+            return True
+    return NoAliasDumper
 
 
 class ComposedGraph:

@@ -1,0 +1,225 @@
+"""k skins at once: k full chains (simulator -> compressor -> classifier), 64 x 64, each at 1 kHz.
+
+Each skin is one namespace (/skin0, /skin1, ...) of a graph started through the graph runner
+(``tactile_common.tools.run_graph``), composed in this process on one EventsExecutor
+(``inprocess``) or as one process per node (``processes``). One LabelMonitor per skin (in this
+process) matches labels to the simulator's truth by stamp. Printed per run: sustained frame rate
+per skin, drops (frames whose truth arrived without a label, plus frame slots the simulator had
+to skip), p50/p99 latency from the frame's acquisition stamp to its label, CPU % per process over
+the streaming window (100 % = one core), and bytes/s on the raw-image topics vs the measurement
+topics (sustained rate x the CDR size of one message, measured with rclpy.serialization).
+
+    .venv/bin/python benchmarks/bench_skins.py                       # k = 1 2 4, both modes, 60 s
+    .venv/bin/python benchmarks/bench_skins.py --skins 2 --modes processes --seconds 20
+
+The machine load (/proc/loadavg) is printed and stored with each run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from tactile_common.ros.env import apply_ros_defaults
+
+apply_ros_defaults()
+
+from tactile_classify.cli import demo  # noqa: E402  (after the ROS defaults)
+
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int | str = 'self') -> float:
+    """utime + stime of a process (its threads included), seconds."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def loadavg() -> str:
+    return Path('/proc/loadavg').read_text().strip()
+
+
+def skin_graph(k: int, setup, rate: float, frames: int):
+    """k copies of the demo chain in /skin0 .. /skin{k-1}, each streaming ``frames`` frames."""
+    from tactile_common.core.graph import Graph, find_graph, load_graph
+    from dataclasses import replace
+    base = load_graph(find_graph('demo'))
+    nodes = []
+    for i in range(k):
+        for n in base.nodes:
+            params = dict(n.parameters)
+            if n.executable == 'simulator_node':
+                params.update(rate_hz=float(rate), seed=1 + i, perturbations=setup.test_perturbations,
+                              max_frames=frames, wait_for_subscribers=1)
+            elif n.executable == 'compressor_node':
+                params.update(m=setup.m, seed=setup.phi_seed)
+            elif n.executable == 'classifier_node':
+                params.update(model_path=str(setup.model_path))
+            nodes.append(replace(n, namespace=f'/skin{i}', parameters=params))
+    return Graph(nodes=tuple(nodes), source=f'{k} skins')
+
+
+def message_sizes(m: int) -> dict[str, int]:
+    """CDR size (bytes) of one 64 x 64 image and one 1 x m measurement message."""
+    import numpy as np
+    from rclpy.serialization import serialize_message
+    from tactile_common.ros.conversions import array_to_image, ns_to_stamp
+    stamp = ns_to_stamp(time.time_ns())
+    image = array_to_image(np.zeros((64, 64), np.float32), stamp, 'skin0/tactile_skin')
+    meas = array_to_image(np.zeros((1, m), np.float32), stamp, 'sbhe-0123456789abcdef')
+    return {'image': len(serialize_message(image)), 'measurements': len(serialize_message(meas))}
+
+
+def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
+    import rclpy
+    from tactile_common.ros.node_main import make_executor
+    from tactile_common.tools.run_graph import ComposedGraph, ProcessGraph
+
+    from tactile_classify.nodes.label_monitor import LabelMonitor
+
+    frames = int(rate * seconds)
+    graph = skin_graph(k, setup, rate, frames)
+    first = [n for n in graph.nodes if n.executable != 'simulator_node']
+    sims = [n for n in graph.nodes if n.executable == 'simulator_node']
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = make_executor('events', context)
+    monitors = [LabelMonitor(context=context, namespace=f'/skin{i}') for i in range(k)]
+    for mon in monitors:
+        executor.add_node(mon)
+    spin = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
+    workdir = tempfile.mkdtemp(prefix='bench_skins_')
+    logfile = open(Path(workdir) / 'nodes.log', 'w')
+    if mode == 'inprocess':
+        runner = ComposedGraph(context, executor, workdir)
+    else:
+        runner = ProcessGraph(workdir, stdout=logfile, stderr=logfile)
+    try:
+        runner.start(first)
+        deadline = time.monotonic() + 60.0
+        while not all(mon.count_subscribers(f'/skin{i}/tactile/measurements') >= 1
+                      and mon.count_publishers(f'/skin{i}/tactile/label') >= 1
+                      for i, mon in enumerate(monitors)):
+            runner.check()
+            if time.monotonic() > deadline:
+                raise RuntimeError('the classifiers did not come up')
+            spin()
+        started = runner.start(sims)
+        pids = ({'bench (all nodes + monitors)': 'self'} if mode == 'inprocess' else
+                dict({'bench (monitors)': 'self'},
+                     **{spec.fqn: proc.pid for spec, proc in runner.procs}))
+        # the CPU window opens when every skin's first frame has arrived (process start-up and
+        # frame simulation excluded) and closes at the last sample taken while labels still came
+        deadline = time.monotonic() + 60.0
+        while not all(mon.records for mon in monitors):
+            runner.check()
+            if time.monotonic() > deadline:
+                raise RuntimeError('no frames arrived')
+            spin()
+
+        def sample():
+            return time.monotonic(), {name: cpu_seconds(pid) for name, pid in pids.items()}
+        t0, cpu0 = sample()
+        window = (t0, cpu0)
+        next_sample = t0 + 0.5
+        timeout = t0 + 3 * seconds + 60.0
+        last, last_change = -1, time.monotonic()
+        while time.monotonic() < timeout:
+            spin()
+            runner.check()
+            done = sum(mon.matched for mon in monitors)
+            now = time.monotonic()
+            if done >= k * frames:
+                window = sample()
+                break
+            if done != last:
+                last, last_change = done, now
+            elif done > 0 and now - last_change > 3.0:
+                break
+            if now >= next_sample and now - last_change < 0.5:
+                window, next_sample = sample(), now + 0.5
+        wall = window[0] - t0
+        cpu = {name: 100.0 * (window[1][name] - cpu0[name]) / wall for name in pids}
+        overrun = None
+        if mode == 'inprocess':
+            overrun = sum(sim.counter.dropped.get('overrun', 0) for sim in started)
+        reports = [mon.report() for mon in monitors]
+    finally:
+        if mode == 'inprocess':
+            runner.close()
+        else:
+            runner.stop()
+        for mon in monitors:
+            executor.remove_node(mon)
+            mon.destroy_node()
+        context.try_shutdown()
+        logfile.close()
+    import numpy as np
+    lat = np.concatenate([r.latency_ms for r in reports]) if reports else np.array([])
+    sizes = message_sizes(setup.m)
+    per_skin = [dict(r.as_dict(), dropped=r.frames - r.labelled) for r in reports]
+    rate_sum = sum(r['frames_per_s'] for r in per_skin)
+    return {
+        'k': k, 'mode': mode, 'target_rate_hz': rate, 'seconds': seconds, 'frames_per_skin': frames,
+        'wall_s': wall, 'per_skin': per_skin,
+        'rate_per_skin_hz': [r['frames_per_s'] for r in per_skin],
+        'truth_frames': sum(r.frames for r in reports),
+        'missing_truth': k * frames - sum(r.frames for r in reports),
+        'unlabelled': sum(r.frames - r.labelled for r in reports),
+        'duplicates': sum(r.duplicates for r in reports),
+        'simulator_overrun_slots': overrun,
+        'latency_p50_ms': float(np.percentile(lat, 50)) if lat.size else float('nan'),
+        'latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else float('nan'),
+        'cpu_percent': cpu,
+        'message_bytes': sizes,
+        'bytes_per_s': {'image': rate_sum * sizes['image'], 'measurements': rate_sum * sizes['measurements']},
+        'loadavg_before': None,
+    }
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--skins', type=int, nargs='+', default=[1, 2, 4])
+    p.add_argument('--modes', nargs='+', default=['inprocess', 'processes'],
+                   choices=['inprocess', 'processes'])
+    p.add_argument('--rate', type=float, default=1000.0, help='frames per second per skin (default 1000)')
+    p.add_argument('--seconds', type=float, default=60.0, help='stream duration per run (default 60)')
+    p.add_argument('--cache-dir', type=Path, default=demo.DEFAULT_CACHE)
+    p.add_argument('--json', default=None, help='also write the results as JSON')
+    args = p.parse_args(argv)
+
+    def log(text):
+        print(f'[bench] {text}', file=sys.stderr, flush=True)
+
+    demo_args = demo.parse_args(['--quiet', '--cache-dir', str(args.cache_dir)])
+    setup = demo.prepare(demo_args, log)
+    results = []
+    for k in args.skins:
+        for mode in args.modes:
+            before = loadavg()
+            r = run(k, mode, setup, args.rate, args.seconds, log)
+            r['loadavg_before'], r['loadavg_after'] = before, loadavg()
+            results.append(r)
+            rates = '/'.join(f'{x:.0f}' for x in r['rate_per_skin_hz'])
+            cpu = ', '.join(f'{n} {c:.0f}%' for n, c in r['cpu_percent'].items())
+            print(f"k={k} {mode:9s}: rate/skin {rates} Hz (target {args.rate:g}), "
+                  f"unlabelled {r['unlabelled']}, missing truth {r['missing_truth']}, duplicates "
+                  f"{r['duplicates']}, sim overrun slots {r['simulator_overrun_slots']}, latency p50 "
+                  f"{r['latency_p50_ms']:.2f} ms p99 {r['latency_p99_ms']:.2f} ms, wall {r['wall_s']:.1f} s; "
+                  f"bytes/s image {r['bytes_per_s']['image'] / 1e6:.2f} MB/s vs measurements "
+                  f"{r['bytes_per_s']['measurements'] / 1e6:.3f} MB/s "
+                  f"({r['message_bytes']['image']} vs {r['message_bytes']['measurements']} B/msg); "
+                  f"CPU {cpu}; load {r['loadavg_before']} -> {r['loadavg_after']}", flush=True)
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(results, f, indent=2)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
