@@ -7,6 +7,7 @@ stops cleanly on SIGINT / SIGTERM and names a node that fails to start.
 """
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -157,9 +158,10 @@ def test_runner_stops_cleanly_on_a_signal(graph, model_file, tmp_path, mode, sig
     assert proc.returncode == 0, err
     assert 'Traceback' not in err and 'FATAL' not in err, err
     assert f'stopped ({signal.Signals(sig).name})' in err
-    if mode:
-        for pid in (int(p) for p in err.split('(pid ')[1:] for p in [p.split(')')[0]]):
-            assert not os.path.exists(f'/proc/{pid}') or open(f'/proc/{pid}/stat').read().split()[2] == 'Z'
+    if mode:   # every node process has exited (none left behind)
+        pids = [int(pid) for pid in re.findall(r'\(pid (\d+)\)', err)]
+        assert len(pids) == 6, err
+        assert not [pid for pid in pids if os.path.exists(f'/proc/{pid}')]
 
 
 @pytest.mark.parametrize('mode', [(), ('--processes',)])
