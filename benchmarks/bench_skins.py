@@ -114,7 +114,8 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
                 dict({'bench (monitors)': 'self'},
                      **{spec.fqn: proc.pid for spec, proc in runner.procs}))
         # the CPU window opens when every skin's first frame has arrived (process start-up and
-        # frame simulation excluded) and closes at the last sample taken while labels still came
+        # frame simulation excluded) and closes at the last sample taken while messages still
+        # came; the run ends when every frame is labelled or nothing arrived for 3 s
         deadline = time.monotonic() + 60.0
         while not all(mon.records for mon in monitors):
             runner.check()
@@ -133,12 +134,13 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
             spin()
             runner.check()
             done = sum(mon.matched for mon in monitors)
+            arrived = sum(len(mon.records) for mon in monitors)   # truths or labels
             now = time.monotonic()
             if done >= k * frames:
                 window = sample()
                 break
-            if done != last:
-                last, last_change = done, now
+            if arrived != last:
+                last, last_change = arrived, now
             elif done > 0 and now - last_change > 3.0:
                 break
             if now >= next_sample and now - last_change < 0.5:

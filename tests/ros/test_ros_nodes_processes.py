@@ -156,3 +156,19 @@ def test_classifier_startup_failures_exit_nonzero_naming_the_problem(procs, tmp_
     assert no_file.returncode == 2 and str(tmp_path / 'nope') in err, err
     _, err = no_spec.communicate(timeout=60)
     assert no_spec.returncode == 3 and 'no /tactile/measurement_spec within spec_timeout_s = 1 s' in err, err
+
+
+def test_classifier_process_started_first_outlives_the_old_timeout_and_classifies(procs, probe, model_file):
+    """Start order: the classifier executable starts alone (default spec_timeout_s = 0) and is
+    still running 11 s later (the old default exited with code 3 after 10 s); then the compressor
+    and the simulator start and labels flow."""
+    probe.record('/tactile/label', Header)
+    clf = procs('classifier_node', model_path=model_file)
+    alone_until = time.monotonic() + 11.0
+    probe.spin_until(lambda: time.monotonic() > alone_until, 20.0, 'the old spec timeout to pass', (clf,))
+    comp = procs('compressor_node')
+    sim = procs('simulator_node', objects=f'[{",".join(OBJECTS)}]', poses_per_object=2, rate_hz=50.0)
+    probe.spin_until(lambda: len(probe.got['/tactile/label']) >= 5, 40.0, 'labels', (clf, comp, sim))
+    clf.terminate()
+    _, err = clf.communicate(timeout=30)
+    assert 'still waiting for the latched measurement spec' in err and 'on /tactile/measurement_spec' in err
