@@ -164,6 +164,8 @@ def test_classifier_process_started_first_outlives_the_old_timeout_and_classifie
     and the simulator start and labels flow."""
     probe.record('/tactile/label', Header)
     clf = procs('classifier_node', model_path=model_file)
+    # the node is up (its label publisher is in the graph); from then on it waits alone for 11 s
+    probe.spin_until(lambda: probe.count_publishers('/tactile/label') >= 1, 60.0, 'the classifier', (clf,))
     alone_until = time.monotonic() + 11.0
     probe.spin_until(lambda: time.monotonic() > alone_until, 20.0, 'the old spec timeout to pass', (clf,))
     comp = procs('compressor_node')
