@@ -14,6 +14,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <!-- tactile view: the web page server (rosdep key); foxglove-sdk is pip-only (docker/Dockerfile) -->
   <exec_depend>python3-aiohttp</exec_depend>
