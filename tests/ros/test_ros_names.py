@@ -102,10 +102,12 @@ def test_namespace_moves_every_topic_log_line_and_diagnostics_name(graph):
     assert values['received'] == '1'
 
 
-def test_remap_and_node_rename_follow_into_logs_and_diagnostics(graph, model_file):
+@pytest.mark.parametrize('rule', ['tactile/image:=/left/image', '/tactile/image:=/left/image'])
+def test_remap_and_node_rename_follow_into_logs_and_diagnostics(graph, model_file, rule):
+    """The issue's command line: a remap (relative or fully qualified) and a node rename."""
     probe = rosout(graph)
     comp = graph.add(CompressorNode(context=graph.ctx, cli_args=[
-        '--ros-args', '-r', 'tactile/image:=/left/image', '-r', '__node:=left_compressor']))
+        '--ros-args', '-r', rule, '-r', '__node:=left_compressor']))
     clf = graph.add(ClassifierNode(context=graph.ctx, cli_args=[
         '--ros-args', '-r', '__node:=left_classifier', '-r', 'tactile/measurements:=/left/meas',
         '-r', 'tactile/label:=/left/label', '-p', f'model_path:={model_file}']))
