@@ -38,7 +38,7 @@ class DemoSetup:
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='tactile demo', description=__doc__.split('\n\n')[0])
     p.add_argument('--processes', action='store_true',
-                   help='run the three nodes as three processes (default: one process, one executor)')
+                   help='one process per node of the graph (default: all in one process, one executor)')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help="one-process mode: rclpy's C++ EventsExecutor (default) or the "
                         'SingleThreadedExecutor')
