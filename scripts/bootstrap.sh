@@ -33,6 +33,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   quiet_pip() { "$venv/bin/python" -m pip --disable-pip-version-check "$@" 2>&1 | { grep -v "' is ignored: it is neither a file nor a directory" || true; } >&2; }
   quiet_pip install --quiet -r "$root/requirements.txt"
   for pkg in tactile_common tactile_sim tactile_cs tactile_classify; do
+    rm -rf "${venv:?}/lib/$pkg"  # its console scripts only: renamed or removed ones must not linger
     quiet_pip install --quiet --no-deps --no-build-isolation -e "$root/src/$pkg"
   done
   # setup.cfg sends console scripts to <prefix>/lib/<pkg>/ (where `ros2 run` looks); link them

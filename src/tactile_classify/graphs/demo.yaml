@@ -1,5 +1,5 @@
 # The single-skin demo graph: simulator -> compressor (SBHE m = 64) -> classifier.
-#   python -m tactile_common.tools.run_graph demo -p model_path:=MODEL.json [--processes]
+#   tactile run demo -p model_path:=MODEL.json [--processes]
 # (MODEL.json: `train`, or the one `demo` caches under ~/.cache/tactile_skin/). `demo` starts
 # this graph through the runner with its own model and held-out touches.
 nodes:

@@ -1,5 +1,5 @@
 # Two skins side by side, one full chain per namespace (/left, /right), no crosstalk:
-#   python -m tactile_common.tools.run_graph two_skins -p model_path:=MODEL.json [--processes]
+#   tactile run two_skins -p model_path:=MODEL.json [--processes]
 # Topics: /left/tactile/image, /left/tactile/label, ... and /right/...; skin frames
 # left/tactile_skin and right/tactile_skin (derived from the namespace); /diagnostics names each
 # node by its fully qualified name (/left/classifier_node: messages).

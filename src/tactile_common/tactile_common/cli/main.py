@@ -26,6 +26,8 @@ VERBS: dict[str, tuple[str, str]] = {
                   "the paper's figures, results.json and a Markdown table"),
     'demo': ('tactile_classify.cli.demo:main',
              'live demo: simulator -> compressor -> classifier, accuracy at the end'),
+    'run': ('tactile_common.tools.run_graph:main',
+            'start a graph file (nodes, namespaces, parameters, remaps): one process or one per node'),
     'record': ('tactile_common.tools.record:main', 'record topics into a rosbag2 (MCAP) bag'),
     'replay': ('tactile_common.tools.replay:main', 'publish a recorded bag at its recorded timing'),
     'inspect': ('tactile_common.tools.inspect_graph:main',

@@ -1,6 +1,6 @@
 """run_graph: start a node graph described in YAML, without ``launch`` (plain rclpy executors).
 
-``python -m tactile_common.tools.run_graph GRAPH.yaml`` composes every node of the graph in this
+``tactile run GRAPH.yaml`` (or ``python -m tactile_common.tools.run_graph GRAPH.yaml``) composes every node of the graph in this
 process on one executor; ``--processes`` starts one process per node instead. ``-p key:=value``
 sets a parameter on every node that declares it (e.g. the classifier's ``model_path``). Ctrl-C
 or SIGTERM stops all nodes and exits 0. A node that fails to start (bad parameter, missing
@@ -25,7 +25,7 @@ import time
 
 from tactile_common.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
 
-PROG = 'run_graph'
+PROG = 'tactile run'
 #: Seconds a stopped process gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
 
