@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'tactile_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='Tactile Skin Maintainers',
+    maintainer_email='maintainers@tactile-skin.dev',
+    description='Serial tactile skin driver: a CRC-checked binary frame format, device-to-ROS '
+                'time mapping, reconnects, per-taxel calibration with a tare service, '
+                'skin-side compressed measurements; and a fake skin device.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'serial_driver_node = tactile_driver.nodes.serial_driver_node:main',
+            'fake_device = tactile_driver.tools.fake_device:main',
+        ],
+    },
+)
