@@ -24,7 +24,12 @@ def simulate_link(n=3000, period_ns=10_000_000, skew_ppm=0.0, seed=0, spike_ever
     true_host = OFFSET + (device * (1 + skew_ppm * 1e-6)).astype(np.int64)
     delay = rng.integers(200_000, 1_000_000, n)
     delay[::spike_every] += 40_000_000
-    return device, true_host, true_host + delay
+    # a serial line delivers in order: frames behind a delayed one arrive just after it
+    # (100 us of wire time each), in separate reads
+    receive = true_host + delay
+    for k in range(1, n):
+        receive[k] = max(receive[k], receive[k - 1] + 100_000)
+    return device, true_host, receive
 
 
 def test_offset_is_the_minimum_delay_and_spikes_do_not_move_stamps():
@@ -36,7 +41,7 @@ def test_offset_is_the_minimum_delay_and_spikes_do_not_move_stamps():
     assert (err >= 0).all()                           # never earlier than acquisition
     assert np.median(err[100:]) < 250_000             # ~ the least delay (0.2 ms), not the mean
     assert err[100:].max() < 1_000_000                # spikes of 40 ms do not leak into stamps
-    assert (np.diff(stamps[1:]) > 0).all()          # frame 0 arrived 40 ms late: 1 step back
+    assert (np.diff(stamps) > 0).all()
     naive = receive - true_host
     assert naive.max() > 40_000_000                   # what stamping on arrival would have given
 
@@ -128,3 +133,15 @@ def test_missing_and_binary_calibration_files(tmp_path):
     (tmp_path / 'bin.json').write_bytes(b'\xff\xfe\x00')
     with pytest.raises(InvalidFileError, match='not UTF-8'):
         load_calibration(tmp_path / 'bin.json')
+
+
+def test_frames_of_one_read_get_distinct_stamps_before_arrival():
+    m = DeviceClockMapper()
+    m.update(0, OFFSET + 500_000)
+    # three frames read at once, 20 ms late: the delayed reader, not the device
+    stamps = m.update_many([10_000_000, 20_000_000, 30_000_000], OFFSET + 50_000_000)
+    assert stamps == [OFFSET + 10_500_000, OFFSET + 20_500_000, OFFSET + 30_500_000]
+    # all three arriving at 30.5 ms: the last one sets the offset, none shares a stamp
+    m2 = DeviceClockMapper()
+    stamps = m2.update_many([10_000_000, 20_000_000, 30_000_000], OFFSET + 30_500_000)
+    assert stamps == [OFFSET + 10_500_000, OFFSET + 20_500_000, OFFSET + 30_500_000]

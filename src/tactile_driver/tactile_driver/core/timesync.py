@@ -20,9 +20,8 @@ the driver received the frame) and delay spikes do not move it at all. What rema
   ``skew * window_s`` (1 ms for 100 ppm and 10 s).
 
 A device reset (its clock jumps back) or a jump of device time against host time by more than
-``jump_ns`` restarts the estimate (``resets`` counts them). Stamps are kept strictly increasing
-as long as that does not put a stamp after its frame's arrival: only while the estimate settles
-(the very first frames arrived late) can a stamp step back, by at most their excess delay.
+``jump_ns`` restarts the estimate (``resets`` counts them). Stamps are strictly increasing and
+never later than the frame's arrival (both hold because a serial line delivers in order).
 """
 
 from __future__ import annotations
@@ -64,11 +63,32 @@ class DeviceClockMapper:
     def update(self, device_ns: int, receive_ns: int) -> int:
         """Add the frame received at host time ``receive_ns`` with device stamp ``device_ns``;
         return its host stamp (ns)."""
+        return self.update_many((device_ns,), receive_ns)[0]
+
+    def update_many(self, device_ns, receive_ns: int) -> list[int]:
+        """Stamps of the frames that completed in one read (all seen at ``receive_ns``).
+
+        Every frame adds its sample first and all are then stamped with the resulting minimum:
+        earlier frames of the chunk really arrived before ``receive_ns``, so the last frame's
+        sample is the tightest, and stamping each frame as it is added would give two frames
+        the stamp ``receive_ns``.
+        """
+        for d in device_ns:
+            self._add(int(d), int(receive_ns))
+        offset = self._samples[0][1] - self.latency_ns
+        stamps = []
+        for d in device_ns:
+            # strictly increasing (no two frames share a stamp), but never later than the arrival
+            stamp = min(max(int(d) + offset, self._last_stamp + 1), receive_ns)
+            self._last_stamp = stamp
+            stamps.append(stamp)
+        return stamps
+
+    def _add(self, device_ns: int, receive_ns: int) -> None:
         if self._last is not None:
             d_dev = device_ns - self._last[0]
             d_host = receive_ns - self._last[1]
-            # Device time may run ahead of host time by at most the receive jitter that a
-            # delayed previous frame hides (bounded by jump_ns); backwards is always a reset.
+            # backwards is a device reset; a disagreement beyond jump_ns a clock jump
             if d_dev < 0 or abs(d_dev - d_host) > self.jump_ns:
                 self.resets += 1
                 self._samples.clear()
@@ -80,8 +100,3 @@ class DeviceClockMapper:
         samples.append((device_ns, offset))
         while samples[0][0] < device_ns - self.window_ns:
             samples.popleft()
-        stamp = device_ns + samples[0][1] - self.latency_ns
-        # strictly increasing (no two frames share a stamp), but never later than the arrival
-        stamp = min(max(stamp, self._last_stamp + 1), receive_ns)
-        self._last_stamp = stamp
-        return stamp

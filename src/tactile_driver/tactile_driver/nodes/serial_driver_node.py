@@ -132,7 +132,7 @@ class SerialDriverNode(Node):
         self.get_logger().info(
             f"reading {self.p['port']} -> {self._image_pub.topic_name} (32FC1 N x N, frame_id "
             f"'{self.p['frame_id']}') or {self._meas_pub.topic_name} + {self._spec_pub.topic_name}"
-            f'; {cal}; tare service {self._tare_srv.srv_name}')
+            f'; {cal}; tare service {self.resolve_service_name(self._tare_srv.srv_name)}')
         self._thread.start()
 
     # ---- parameters, diagnostics ------------------------------------------------------------
@@ -166,11 +166,26 @@ class SerialDriverNode(Node):
         if state == self.state:
             return
         self.state = state
-        log = self.get_logger()
-        (log.info if state == 'connected' else log.warning)(f"{self.p['port']}: {state}: {detail}")
+        text = f"{self.p['port']}: {state}: {detail}"
+        # one call site per severity: rclpy refuses a severity change at the same call site
+        if state == 'connected':
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
 
     # ---- reader thread ----------------------------------------------------------------------
     def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._read_loop()
+            except Exception as exc:  # a bug must not silently kill the reader: log, back off
+                self.counter.drop('internal_error')
+                self.get_logger().error(f'reader thread error ({type(exc).__name__}: {exc}); '
+                                        'restarting it', throttle_duration_sec=5.0)
+                self.state = 'error'
+                self._stop.wait(self.p['reconnect_max_s'])
+
+    def _read_loop(self) -> None:
         import serial
         delay = self.p['reconnect_min_s']
         first = True
@@ -191,19 +206,27 @@ class SerialDriverNode(Node):
             delay = self.p['reconnect_min_s']
             self.clock.reset()           # the device may have rebooted: its clock is new
             self._set_state('connected', 'reading frames')
+            lost = None
             try:
                 while not self._stop.is_set() and not self._port_changed.is_set():
                     chunk = ser.read(max(1, ser.in_waiting))
                     if chunk:
                         receive_ns = self.get_clock().now().nanoseconds
-                        for frame in self._decode(chunk):
-                            self._handle(frame, receive_ns)
+                        frames = self._decode(chunk)
+                        if frames:
+                            stamps = self.clock.update_many([f.device_time_ns for f in frames],
+                                                            receive_ns)
+                            for frame, stamp_ns in zip(frames, stamps):
+                                self._handle(frame, stamp_ns)
             except (serial.SerialException, OSError) as exc:
-                if not self._stop.is_set():
-                    self._set_state('disconnected', f'device lost ({exc}); reconnecting')
+                lost = exc
             finally:
                 ser.close()
-                self._count_decoder(reset=True)
+                self._count_decoder(reset=True)   # a partial frame in the buffer is truncated
+            if lost is not None and not self._stop.is_set():
+                self._set_state('disconnected', f'device lost ({lost}); reconnecting')
+            elif self._port_changed.is_set():
+                self._set_state('switching', f"to port {self.p['port']}")
 
     def _decode(self, chunk: bytes):
         frames = self.decoder.feed(chunk)
@@ -229,9 +252,8 @@ class SerialDriverNode(Node):
         self.get_logger().warning(f'frame dropped: {detail} ({count} dropped for {reason})',
                                   throttle_duration_sec=5.0)
 
-    def _handle(self, frame: fmt.Frame, receive_ns: int) -> None:
+    def _handle(self, frame: fmt.Frame, stamp_ns: int) -> None:
         self.counter.received += 1
-        stamp_ns = self.clock.update(frame.device_time_ns, receive_ns)
         if frame.payload_type == fmt.SPEC_JSON:
             self._on_spec(frame)
         elif frame.payload_type == fmt.MEASUREMENTS_F32:
