@@ -112,6 +112,7 @@ class SerialDriverNode(Node):
         self.clock = DeviceClockMapper(self.p['clock_window_s'], latency_ns=int(self.p['latency_s'] * 1e9))
         self.state = 'connecting'
         self.reconnects = 0
+        self.bytes_read = 0
         self.spec: MeasurementSpec | None = None
         self._tare: _TareRequest | None = None
         self._lock = threading.Lock()
@@ -152,6 +153,7 @@ class SerialDriverNode(Node):
     def _extra(self) -> dict:
         s = self.decoder.stats
         out = {'state': self.state, 'port': self.p['port'], 'reconnects': self.reconnects,
+               'bytes_read': self.bytes_read,
                'garbage_bytes': s['garbage_bytes'], 'seq_gaps': s['seq_gaps'],
                'frames_missed': s['frames_missed'], 'seq_restarts': s['seq_restarts'],
                'clock_resets': self.clock.resets, 'calibrated': self.calibration is not None}
@@ -211,6 +213,7 @@ class SerialDriverNode(Node):
                 while not self._stop.is_set() and not self._port_changed.is_set():
                     chunk = ser.read(max(1, ser.in_waiting))
                     if chunk:
+                        self.bytes_read += len(chunk)
                         receive_ns = self.get_clock().now().nanoseconds
                         frames = self._decode(chunk)
                         if frames:

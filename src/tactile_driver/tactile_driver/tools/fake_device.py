@@ -11,7 +11,8 @@ again after it is "replugged" on a new pty. Frames are the simulator's (``genera
 chosen objects, a seeded subset of the paper's pose grid, sensor noise), in a seeded shuffled order,
 stamped with a device clock that starts at an arbitrary value and may run fast or slow
 (``--skew-ppm``). ``--measurements M`` makes it a compressed-sensing skin: it sends its SBHE spec
-once at start (and every ``--spec-every`` frames) and then y = Phi x per frame. Faults are injected
+at start and every ``--spec-every`` frames (a driver opening the port later, or restarted, learns
+it within a second) and then y = Phi x per frame. Faults are injected
 per frame with a seeded generator; the counts are printed to stderr at the end.
 """
 
@@ -249,7 +250,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--kind', default='sbhe')
     p.add_argument('--block-size', type=int, default=32)
     p.add_argument('--phi-seed', type=int, default=0)
-    p.add_argument('--spec-every', type=int, default=0, help='resend the spec every K frames')
+    p.add_argument('--spec-every', type=int, default=100,
+                   help='resend the spec every K frames (0 = at start only). A USB skin sends it '
+                        'when the host opens the port (DTR); a pty cannot show that, and the '
+                        "driver's open flushes what was sent before it")
     p.add_argument('--skew-ppm', type=float, default=0.0, help='device clock rate error')
     for name in FAULTS:
         p.add_argument('--' + name.replace('_', '-') + ('s' if name == 'bit_flip' else ''),
