@@ -260,3 +260,18 @@ def test_calibration_of_another_size_drops_frames_as_calibration_shape(graph, pt
     graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
     skin.send(2, wait=True)
     graph.spin_until(lambda: drv.counter.dropped['calibration_shape'] == 2, 10.0, 'two drops')
+
+
+def test_label_only_on_touches_above_label_min_force(graph, pty_skins):
+    from tactile_driver.tools.fake_device import SkinFrames
+    images = np.zeros((6, 8, 8), np.float32)
+    images[1::2, 3, 3] = 0.01          # frames 1, 3, 5 are touches
+    skin = pty_skins(FakeDevice(SkinFrames(images, [''] * 6)))
+    probe = graph.probe({IMAGE: Image, LABEL: Header})
+    drv = driver(graph, skin.path, label='cup', label_min_force=0.005)
+    graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
+    skin.send(6, wait=True)
+    graph.spin_until(lambda: len(probe.got[IMAGE]) >= 6, 10.0, '6 images')
+    graph.drain(0.2)
+    touched = [stamp_to_ns(m.header.stamp) for m in probe.got[IMAGE][1::2]]
+    assert [stamp_to_ns(m.stamp) for m in probe.got[LABEL]] == touched

@@ -74,6 +74,8 @@ PARAMS = (
           range=(0.1, 3600.0)),
     Param('label', '', "Class id of what is being touched: publish tactile/true_label with each "
           "image (for recording training data); '' = none. Runtime-settable."),
+    Param('label_min_force', 0.0, 'Label only images whose largest taxel force reaches this (N), '
+          'so idle frames between touches are not recorded as the object.', range=(0.0, 1e9)),
 )
 
 
@@ -313,7 +315,7 @@ class SerialDriverNode(Node):
         stamp = ns_to_stamp(stamp_ns)
         self._image_pub.publish(array_to_image(image, stamp, self.p['frame_id']))
         label = self.p['label']
-        if label:
+        if label and float(image.max()) >= self.p['label_min_force']:
             self._label_pub.publish(label_header(stamp, label))
         self.counter.published += 1
 

@@ -5,14 +5,14 @@
     fake_device --port /dev/ttyUSB0 ...      (write to an existing serial port / pty / file)
 
 ``--pty`` opens a pseudo-terminal (``os.openpty``, raw mode) and prints its slave path on the first
-line of stdout (``fake_device: /dev/pts/7``); ``--link`` also points a symlink at it, the way udev's
+line of stdout (``fake_device: /dev/pts/7``); it streams while a driver has the pty open and
+starts over (spec first) when the driver reconnects. ``--link`` also points a symlink at it, the way udev's
 ``/dev/serial/by-id/...`` names a USB skin, so a driver configured with the link finds the device
 again after it is "replugged" on a new pty. Frames are the simulator's (``generate_dataset``: the
 chosen objects, a seeded subset of the paper's pose grid, sensor noise), in a seeded shuffled order,
 stamped with a device clock that starts at an arbitrary value and may run fast or slow
 (``--skew-ppm``). ``--measurements M`` makes it a compressed-sensing skin: it sends its SBHE spec
-at start and every ``--spec-every`` frames (a driver opening the port later, or restarted, learns
-it within a second) and then y = Phi x per frame. Faults are injected
+each time a driver opens the port (and every ``--spec-every`` frames) and then y = Phi x per frame. Faults are injected
 per frame with a seeded generator; the counts are printed to stderr at the end.
 """
 
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import select
 import signal
 import sys
 import threading
@@ -139,10 +140,12 @@ class FakeDevice:
         self.stats['spec'] += 1
         return sent
 
-    def next_frame(self, index: int) -> list[SentFrame]:
-        """Frame ``index`` of the sequence (with the spec before it when due), faults applied."""
+    def next_frame(self, index: int, first: bool = False) -> list[SentFrame]:
+        """Frame ``index`` of the sequence (with the spec before it at the ``first`` frame of a
+        connection and every ``spec_every`` frames), faults applied."""
         out = []
-        if self._op is not None and (index == 0 or (self.spec_every and index % self.spec_every == 0)):
+        if self._op is not None and (first or index == 0
+                                     or (self.spec_every and index % self.spec_every == 0)):
             out.append(self.spec_frame())
         t_ns = self.device_time_ns()
         ptype, wire = self._frame_bytes(index, t_ns)
@@ -200,14 +203,36 @@ def write_all(fd: int, data: bytes) -> None:
         view = view[n:]
 
 
+def reader_present(master_fd: int) -> bool:
+    """Has some process the slave side of this pty open? (The master polls POLLHUP while no
+    slave file descriptor is open: the pty's equivalent of a USB host dropping DTR.)"""
+    poller = select.poll()
+    poller.register(master_fd, select.POLLHUP)
+    return not any(ev & select.POLLHUP for _, ev in poller.poll(0))
+
+
+def wait_for_reader(master_fd: int, stop: threading.Event, settle_s: float = 0.1) -> bool:
+    """Block until a driver opens the pty (False if ``stop`` is set first). ``settle_s`` lets
+    the opener finish configuring the port: pyserial flushes its input right after opening."""
+    while not stop.is_set():
+        if reader_present(master_fd):
+            return not stop.wait(settle_s)
+        stop.wait(0.02)
+    return False
+
+
 def stream(device: FakeDevice, fd: int, rate_hz: float, max_frames: int = 0,
-           stop: threading.Event | None = None, on_sent=None) -> int:
-    """Write frames to ``fd`` at ``rate_hz`` (0 = as fast as the line takes them) until
-    ``max_frames`` (0 = forever) or ``stop``; ``on_sent(SentFrame)`` sees every frame. Returns the
-    number of frames written. An OSError of the line (unplugged) propagates."""
+           stop: threading.Event | None = None, on_sent=None, start: int = 0,
+           alive=None) -> int:
+    """Write frames ``start, start + 1, ...`` to ``fd`` at ``rate_hz`` (0 = as fast as the line
+    takes them) until ``max_frames`` (0 = forever), ``stop``, or ``alive()`` turns False;
+    ``on_sent(SentFrame)`` sees every frame. Returns the number of frames written. An OSError of
+    the line (unplugged) propagates."""
     t0 = time.monotonic()
     k = 0
     while (not max_frames or k < max_frames) and not (stop is not None and stop.is_set()):
+        if alive is not None and not alive():
+            break
         if rate_hz > 0:
             delay = t0 + k / rate_hz - time.monotonic()
             if delay > 0:
@@ -216,7 +241,7 @@ def stream(device: FakeDevice, fd: int, rate_hz: float, max_frames: int = 0,
                         break
                 else:
                     time.sleep(delay)
-        for sent in device.next_frame(k):
+        for sent in device.next_frame(start + k, first=(k == 0)):
             if sent.wire:
                 write_all(fd, sent.wire)
             if on_sent is not None:
@@ -250,10 +275,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--kind', default='sbhe')
     p.add_argument('--block-size', type=int, default=32)
     p.add_argument('--phi-seed', type=int, default=0)
-    p.add_argument('--spec-every', type=int, default=100,
-                   help='resend the spec every K frames (0 = at start only). A USB skin sends it '
-                        'when the host opens the port (DTR); a pty cannot show that, and the '
-                        "driver's open flushes what was sent before it")
+    p.add_argument('--spec-every', type=int, default=0,
+                   help='also resend the spec every K frames (0 = only when a driver opens the port)')
     p.add_argument('--skew-ppm', type=float, default=0.0, help='device clock rate error')
     for name in FAULTS:
         p.add_argument('--' + name.replace('_', '-') + ('s' if name == 'bit_flip' else ''),
@@ -288,6 +311,8 @@ def main(argv=None) -> int:
     try:
         if args.pty:
             fd, slave, path = open_pty(args.link)
+            os.close(slave)    # only the driver holds the slave: its open/close is our "DTR"
+            slave = None
         else:
             path = args.port
             fd = os.open(path, os.O_WRONLY | os.O_NOCTTY)
@@ -297,10 +322,22 @@ def main(argv=None) -> int:
         print(f'fake_device: error: cannot open {args.port or "a pty"}: {exc}', file=sys.stderr)
         return 2
     print(f'fake_device: {path}' + (f' (link {args.link})' if args.link else ''), flush=True)
-    code = 0
+    code, sent = 0, 0
     try:
-        n = stream(device, fd, args.rate, args.max_frames, stop)
-        print(f'fake_device: sent {n} frames; faults {dict(device.stats)}', file=sys.stderr)
+        if not args.pty:
+            sent = stream(device, fd, args.rate, args.max_frames, stop)
+        while args.pty and not stop.is_set() and (not args.max_frames or sent < args.max_frames):
+            # a pty: stream while a driver has it open; wait (and start over with the spec)
+            # whenever it closes, like a USB skin that follows the host's DTR line
+            if not wait_for_reader(fd, stop):
+                break
+            print('fake_device: reader connected', file=sys.stderr, flush=True)
+            try:
+                sent += stream(device, fd, args.rate, args.max_frames and args.max_frames - sent,
+                               stop, start=sent, alive=lambda: reader_present(fd))
+            except OSError:
+                pass     # the reader went away mid-write
+        print(f'fake_device: sent {sent} frames; {dict(device.stats)}', file=sys.stderr, flush=True)
         if args.pty and not stop.is_set():
             stop.wait()   # keep the pty (and its unread bytes) until told to stop
     except OSError as exc:
@@ -308,8 +345,6 @@ def main(argv=None) -> int:
         code = 1
     finally:
         os.close(fd)
-        if slave is not None:
-            os.close(slave)
     return code
 
 
