@@ -74,6 +74,10 @@ PARAMS = (
           range=(0.1, 3600.0)),
     Param('label', '', "Class id of what is being touched: publish tactile/true_label with each "
           "image (for recording training data); '' = none. Runtime-settable."),
+    Param('wait_for_subscribers', 0, 'Open the port only once tactile/image (or '
+          'tactile/measurements) and, with label set, tactile/true_label have this many '
+          'subscriptions, so a recorder started first misses no frame (0 = open at once).',
+          range=(0, 10000), read_only=True),
     Param('label_min_force', 0.0, 'Label only images whose largest taxel force reaches this (N), '
           'so idle frames between touches are not recorded as the object.', range=(0.0, 1e9)),
 )
@@ -189,8 +193,20 @@ class SerialDriverNode(Node):
                 self.state = 'error'
                 self._stop.wait(self.p['reconnect_max_s'])
 
+    def _subscribers_ready(self) -> bool:
+        want = self.p['wait_for_subscribers']
+        data = max(self._image_pub.get_subscription_count(), self._meas_pub.get_subscription_count())
+        labels = self._label_pub.get_subscription_count() if self.p['label'] else want
+        return data >= want and labels >= want
+
     def _read_loop(self) -> None:
         import serial
+        if not self._subscribers_ready():
+            self.get_logger().info(f"waiting for {self.p['wait_for_subscribers']} subscriber(s) "
+                                   f'before opening {self.p["port"]}')
+            while not self._subscribers_ready():
+                if self._stop.wait(0.05):
+                    return
         delay = self.p['reconnect_min_s']
         first = True
         while not self._stop.is_set():

@@ -49,8 +49,8 @@ def simulate(objects, n_side: int = 64, poses_per_object: int = 5, seed: int = 0
              rest_frames: int = 0, zero_offset: float = 0.0) -> SkinFrames:
     """Simulated frames of ``objects`` (class ids), ``poses_per_object`` seeded poses each, in a
     seeded shuffled order. ``rest_frames`` untouched frames (noise only) come first;
-    ``zero_offset`` adds a fixed seeded per-taxel offset |N(0, zero_offset)| N to every frame,
-    like an uncalibrated skin, so taring has something to remove."""
+    ``zero_offset`` adds a fixed per-taxel offset |N(0, zero_offset)| N to every frame, the same
+    in every run (like one uncalibrated skin), so taring has something to remove."""
     from tactile_sim.core.dataset import generate_dataset
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
     pert = np.sort(rng.choice(360, size=min(poses_per_object, 360), replace=False))
@@ -65,7 +65,9 @@ def simulate(objects, n_side: int = 64, poses_per_object: int = 5, seed: int = 0
         images = np.concatenate([rest.astype(np.float32), images])
         labels = [''] * rest_frames + labels
     if zero_offset:
-        images = images + np.abs(rng.normal(0.0, zero_offset, (n_side, n_side))).astype(np.float32)
+        # the skin's own fixed offset: the same for every run of this device, whatever --seed
+        unit = np.random.default_rng(np.random.SeedSequence(0, spawn_key=(8, n_side)))
+        images = images + np.abs(unit.normal(0.0, zero_offset, (n_side, n_side))).astype(np.float32)
     return SkinFrames(images.astype(np.float32), labels)
 
 
@@ -305,8 +307,13 @@ def main(argv=None) -> int:
         print(f'fake_device: error: {exc}', file=sys.stderr)
         return 2
     stop = threading.Event()
+
+    def on_signal(*_):
+        # raise, not just flag: a write blocked on a full pty would otherwise be retried forever
+        stop.set()
+        raise KeyboardInterrupt
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     slave = None
     try:
         if args.pty:
@@ -340,6 +347,8 @@ def main(argv=None) -> int:
         print(f'fake_device: sent {sent} frames; {dict(device.stats)}', file=sys.stderr, flush=True)
         if args.pty and not stop.is_set():
             stop.wait()   # keep the pty (and its unread bytes) until told to stop
+    except KeyboardInterrupt:
+        print(f'fake_device: stopped after {sent} frames', file=sys.stderr)
     except OSError as exc:
         print(f'fake_device: line closed: {exc}', file=sys.stderr)
         code = 1

@@ -32,7 +32,8 @@ def read_recorded_bag(path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
     Args:
         path: rosbag2 directory.
         image_topic, label_topic, pose_topic: topics to read; the pose topic is optional.
-        class_names: label vocabulary (label = index); default ``CLASS_NAMES``.
+        class_names: label vocabulary (label = index); default ``CLASS_NAMES`` if every label is
+            one of the paper's classes, else the sorted labels found (your own objects).
 
     Returns:
         A dataset with one observation per image that has a label of the same stamp, in stamp
@@ -52,10 +53,6 @@ def read_recorded_bag(path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
 
     from tactile_sim.core.dataset import TactileDataset
 
-    if class_names is None:
-        from tactile_sim.core.objects import CLASS_NAMES
-        class_names = CLASS_NAMES
-    class_index = {name: i for i, name in enumerate(class_names)}
     bag = Path(path)
     if not bag.exists():
         raise InvalidFileError(bag, 'no such bag')
@@ -102,6 +99,12 @@ def read_recorded_bag(path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
     sizes = {a.shape[0] for a in images.values()}
     if len(sizes) > 1:
         raise InvalidFileError(bag, f'{image_topic}: mixed image sizes {sorted(sizes)}')
+    if class_names is None:
+        from tactile_sim.core.objects import CLASS_NAMES
+        found = set(labels.values())
+        # the paper's ids keep their paper order; a skin's own objects are listed sorted
+        class_names = CLASS_NAMES if found <= set(CLASS_NAMES) else tuple(sorted(found))
+    class_index = {name: i for i, name in enumerate(class_names)}
     unknown = sorted(set(labels.values()) - set(class_index))
     if unknown:
         raise InvalidFileError(bag, f'{label_topic}: unknown class ids {unknown}')
