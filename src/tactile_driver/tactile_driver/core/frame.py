@@ -1,6 +1,6 @@
 """The skin's serial frame format: an encoder and an incremental, resynchronising decoder.
 
-One frame on the wire (all integers little endian; docs/serial_format.md has the same table)::
+One frame on the wire (all integers little endian; docs/bring_your_own_skin.md section 2 has the same table)::
 
     offset size  field
     0      4     sync word  A5 5A C3 3C
