@@ -111,7 +111,9 @@ def spin_for(executor, seconds, cond=None):
 def driver_bytes_read(executor, node, diag) -> int:
     """Latest bytes_read the driver reported on /diagnostics."""
     diag.clear()
-    spin_for(executor, 3.0, lambda: bool(diag))
+    spin_for(executor, 15.0, lambda: bool(diag))
+    if not diag:
+        raise RuntimeError("no /diagnostics from serial_driver_node within 15 s")
     for st in diag[-1].status:
         for kv in st.values:
             if kv.key == 'bytes_read':
@@ -201,9 +203,12 @@ def run(args) -> dict:
         wire, topic_bps, rate = with_driver(link, measure_bytes)
         stop(dev)
         results['bytes'][name] = {'wire_bytes_per_s': wire, 'topic_bytes_per_s': topic_bps,
-                                  'messages_per_s': rate, 'topic': topic}
+                                  'messages_per_s': rate, 'topic': topic,
+                                  'wire_bytes_per_message': wire / rate,
+                                  'topic_bytes_per_message': topic_bps / rate}
         print(f'{name:20s} at {args.bytes_rate:g} Hz: wire {wire / 1e3:9.1f} kB/s, {topic} '
-              f'{topic_bps / 1e3:9.1f} kB/s ({rate:.1f} msg/s)', flush=True)
+              f'{topic_bps / 1e3:9.1f} kB/s ({rate:.1f} msg/s; {wire / rate:.0f} B/frame on the '
+              f'wire, {topic_bps / rate:.0f} B/message)', flush=True)
     raw = results['bytes']['raw f32 64x64']
     for name in ('measurements m=64', 'measurements m=1024'):
         r = results['bytes'][name]
