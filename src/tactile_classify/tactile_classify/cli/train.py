@@ -32,11 +32,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--val-frac', type=float, default=0.20)
     p.add_argument('--split-seed', type=int, default=0)
     p.add_argument('--c-step', type=int, default=2, help='log2 step of the C grid')
+    p.add_argument('--catalogue', default=None, metavar='YAML',
+                   help="the classes (tactile_sim catalogue): a recorded bag's labels must be among "
+                        "them, a dataset bag's classes must be exactly them")
     return p
 
 
-def read_any_bag(path):
-    """Dispatch on the bag's topics. -> (dataset, 'dataset' | 'recorded')."""
+def read_any_bag(path, class_names=None):
+    """Dispatch on the bag's topics. -> (dataset, 'dataset' | 'recorded'). ``class_names`` (a
+    catalogue's) is the label vocabulary of a recorded bag and must be a dataset bag's classes."""
     from rosbags.highlevel import AnyReader
     from tactile_common.core.errors import InvalidFileError
 
@@ -47,10 +51,14 @@ def read_any_bag(path):
         raise InvalidFileError(path, f'cannot open as a rosbag2 bag ({exc})') from None
     if '/dataset/info' in topics:
         from tactile_sim.io.dataset_bag import read_dataset_bag
-        return read_dataset_bag(path), 'dataset'
+        ds = read_dataset_bag(path)
+        if class_names is not None and tuple(ds.class_names) != tuple(class_names):
+            raise ValueError(f'{path}: the dataset has classes {", ".join(ds.class_names)}, the '
+                             f'catalogue {", ".join(class_names)}')
+        return ds, 'dataset'
     if '/tactile/image' in topics and '/tactile/true_label' in topics:
         from tactile_sim.io.recorded_bag import read_recorded_bag
-        return read_recorded_bag(path), 'recorded'
+        return read_recorded_bag(path, class_names=class_names), 'recorded'
     raise InvalidFileError(path, f'neither a dataset bag (/dataset/info) nor a recorded bag '
                                  f'(/tactile/image + /tactile/true_label); topics: {sorted(topics)}')
 
@@ -62,7 +70,11 @@ def main(argv=None) -> int:
     from tactile_classify.core.training import train_on_split
 
     try:
-        ds, bag_kind = read_any_bag(args.dataset)
+        class_names = None
+        if args.catalogue is not None:
+            from tactile_sim.core.catalogue import load_catalogue
+            class_names = load_catalogue(args.catalogue).class_names
+        ds, bag_kind = read_any_bag(args.dataset, class_names)
         if args.features == 'compressed':
             from tactile_cs.core.sbhe import make_operator
             spec = FeatureSpec.compressed(make_operator(args.kind, 4096, args.m, args.block_size,

@@ -55,6 +55,9 @@ PARAMS = (
     Param('model_path', '', 'Model to load (the .npz or .json written by train/save_model). Required.',
           check=lambda v: None if v else 'is required (path of a model written by train)',
           read_only=True),
+    Param('catalogue', '', "Object catalogue (tactile_sim YAML) the model must have been trained "
+          "on: the node refuses a model whose classes differ, naming both; '' = no check.",
+          read_only=True),
     Param('spec_timeout_s', 0.0, 'Compressed models: seconds to wait at startup for the latched '
           'tactile/measurement_spec before giving up with exit code 3; 0 = wait forever (the '
           'compressor may start later).', range=(0.0, 1e6), read_only=True),
@@ -126,6 +129,8 @@ class ClassifierNode(Node):
                                       'using model.predict per frame')
             self._dag = None
         names = self.model.class_names_  # saved with the model (load_model validates them)
+        if self.p['catalogue']:
+            self._check_catalogue(tuple(names))
         self._names = {c: names[int(c)] for c in self.model.classes_}
         self.counter = DropCounter()
         self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch'
@@ -191,6 +196,18 @@ class ClassifierNode(Node):
                 f'{self._spec_sub.topic_name} ({waited:.0f} s, {self._spec_sub.topic_name} has '
                 f'{self.count_publishers(self._spec_sub.topic_name)} publisher(s); '
                 f'{self._wait_limit_text()})')
+
+    def _check_catalogue(self, model_names: tuple) -> None:
+        from tactile_sim.core.catalogue import load_catalogue
+        try:
+            cat_names = load_catalogue(self.p['catalogue']).class_names
+        except (ValueError, OSError) as exc:
+            raise StartupError(f'cannot load catalogue: {exc}') from None
+        if tuple(cat_names) != model_names:
+            raise StartupError(
+                f"model {self.p['model_path']} has classes ({', '.join(model_names)}) but catalogue "
+                f"{self.p['catalogue']} has ({', '.join(cat_names)}); train the model with "
+                '--catalogue on the same file')
 
     def _status(self):
         if self.spec_state == 'mismatch':

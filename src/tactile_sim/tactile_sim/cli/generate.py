@@ -26,6 +26,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--press-depth', type=float, default=0.010, help='press depth, metres (default: %(default)s)')
     p.add_argument('--noise-sigma', type=float, default=0.001, help='Gaussian noise sigma per taxel, newtons (default: %(default)s)')
     p.add_argument('--seed', type=int, default=0, help='noise seed (default: %(default)s)')
+    p.add_argument('--catalogue', default=None, metavar='YAML',
+                   help='object catalogue (default: the paper\'s 16 classes); --objects then picks '
+                        'classes of it by name')
     p.add_argument('--mesh-dir', default=None, help='directory with the YCB .ply meshes (default: built-in stand-ins)')
     p.add_argument('--workers', type=int, default=None, help='simulation threads (default: all cores)')
     p.add_argument('--figure', default=None, metavar='PATH',
@@ -50,7 +53,18 @@ def main(argv=None) -> int:
         if out.exists() and not args.overwrite:
             raise ValueError(f'{out}: already exists (pass --overwrite to replace it)')
         start = time.perf_counter()
-        ds = generate_dataset(args.objects, args.resolutions, press_depth=args.press_depth,
+        objects = args.objects
+        if args.catalogue is not None:
+            # every entry is validated and built before anything is simulated or written
+            from tactile_sim.core.catalogue import load_catalogue
+            catalogue = load_catalogue(args.catalogue)
+            built = {o.name: o for o in catalogue.objects(args.mesh_dir)}
+            unknown = [n for n in (objects or []) if n not in built]
+            if unknown:
+                raise ValueError(f'{args.catalogue}: no class {", ".join(unknown)} (classes: '
+                                 f'{", ".join(catalogue.class_names)})')
+            objects = [built[n] for n in (objects or catalogue.class_names)]
+        ds = generate_dataset(objects, args.resolutions, press_depth=args.press_depth,
                               noise_sigma=args.noise_sigma, seed=args.seed, mesh_dir=args.mesh_dir,
                               workers=args.workers, progress=not args.quiet)
         sim_seconds = time.perf_counter() - start

@@ -51,8 +51,11 @@ def _pose_indices_problem(value):
 
 
 PARAMS = (
-    Param('objects', list(CLASS_NAMES), 'Class ids of the objects to press (labels follow '
-          'tactile_sim.core.objects.CLASS_NAMES).', choices=CLASS_NAMES, check=_nonempty, read_only=True),
+    Param('objects', list(CLASS_NAMES), 'Class ids of the objects to press: names of the catalogue '
+          "(default: all of its classes), else of tactile_sim.core.objects.CLASS_NAMES.",
+          check=_nonempty, read_only=True),
+    Param('catalogue', '', "Object catalogue YAML (tactile_sim.core.catalogue); '' = the paper's "
+          '16 classes.', read_only=True),
     Param('resolution', 64, 'Taxels per side N of the N x N array over 256 mm.', range=(1, 256), read_only=True),
     Param('press_depth', 0.010, 'Press depth, metres (the paper: 0.010).', range=(0.0, 0.020), read_only=True),
     Param('noise_sigma', 0.001, 'Sensor noise standard deviation per taxel, newtons (paper: 0.001).',
@@ -81,11 +84,43 @@ PARAMS = (
 )
 
 
+def class_names_for(p: dict) -> tuple[str, ...]:
+    """The class ids the ``objects`` parameter may name (the catalogue's, or the paper's)."""
+    if p.get('catalogue'):
+        from tactile_sim.core.catalogue import load_catalogue
+        return load_catalogue(p['catalogue']).class_names
+    return CLASS_NAMES
+
+
+def objects_problem(p: dict) -> str | None:
+    try:
+        names = class_names_for(p)
+    except ValueError as exc:
+        return f'cannot load catalogue: {exc}'
+    if p.get('catalogue') and list(p['objects']) == list(CLASS_NAMES):
+        p['objects'] = list(names)       # the default: every class of the catalogue
+    bad = [o for o in p['objects'] if o not in names]
+    if bad:
+        return (f'parameter objects: {", ".join(map(repr, bad))} not allowed; expected one of '
+                f'{", ".join(names)}')
+    return None
+
+
+def _load_objects(p: dict, names):
+    """SphereObjects of ``names`` from the catalogue (or the built-in paper objects)."""
+    from tactile_sim.core.objects import load_object
+    mesh_dir = p['mesh_dir'] or None
+    if p.get('catalogue'):
+        from tactile_sim.core.catalogue import load_catalogue
+        built = {o.name: o for o in load_catalogue(p['catalogue']).objects(mesh_dir)}
+        return [built[n] for n in names]
+    return [load_object(n, mesh_dir) for n in names]
+
+
 def simulate_frames(p: dict):
     """Precompute ``(frames (F, N, N) float32, labels (F,), poses (F, 3) mm/deg, class_names)``
     in publishing order from the node parameters ``p``."""
     from tactile_sim.core.dataset import add_noise, generate_dataset, press_sequence
-    from tactile_sim.core.objects import load_object
     n, mesh_dir = p['resolution'], (p['mesh_dir'] or None)
     names = tuple(p['objects'])
     if p['mode'] == 'poses':
@@ -96,14 +131,14 @@ def simulate_frames(p: dict):
         elif 0 < k < 360:
             rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(1,)))
             pert = np.sort(rng.choice(360, size=k, replace=False))
-        ds = generate_dataset(names, resolutions=(n,), press_depth=p['press_depth'],
+        ds = generate_dataset(_load_objects(p, names), resolutions=(n,), press_depth=p['press_depth'],
                               noise_sigma=p['noise_sigma'], seed=p['seed'], mesh_dir=mesh_dir,
                               perturbations=pert, progress=False)
         order = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(2,))).permutation(len(ds))
         return ds.raw[n][order], ds.labels[order], ds.poses[order], ds.class_names
     steps = p['press_steps']
     depths = p['press_depth'] * np.arange(1, steps + 1) / steps
-    clean = np.concatenate([press_sequence(load_object(name, mesh_dir), n, depths) for name in names])
+    clean = np.concatenate([press_sequence(obj, n, depths) for obj in _load_objects(p, names)])
     rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(3,)))
     frames = add_noise(clean, p['noise_sigma'], (0.0, 0.020), rng)
     labels = np.repeat(np.arange(len(names)), steps)
@@ -115,7 +150,7 @@ class SimulatorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('simulator_node', **kwargs)
-        self.p = declare(self, PARAMS)
+        self.p = declare(self, PARAMS, cross_check=objects_problem)
         try:
             frames, labels, poses, class_names = simulate_frames(self.p)
         except (ValueError, OSError) as exc:
