@@ -3,6 +3,7 @@ processes (one per terminal) with the fake skin: check the stream, tare, record 
 objects, train on the recorded bag, run driver -> compressor -> classifier, then the
 measurements mode. Each command string below must appear in the guide as written."""
 
+import json
 import os
 import shlex
 import signal
@@ -34,18 +35,21 @@ TOUCH = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --zero-o
          'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0 '
          '-p calibration_path:=skin0_calibration.json -p label:=banana -p label_min_force:=0.002 '
          '-p wait_for_subscribers:=1']
-TRAIN = 'python -m tactile_classify.cli.train --dataset bags/touches --out models/my_skin --m 64'
+TRAIN = ('python -m tactile_classify.cli.train --dataset bags/touches --out models/my_skin --m 64 '
+         '--catalogue my_objects.yaml')
 RUN = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --zero-offset 0.001 '
        '--objects racquetball --seed 7',
        'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0 '
        '-p calibration_path:=skin0_calibration.json',
        'python -m tactile_cs.nodes.compressor_node --ros-args -p m:=64 -p seed:=0',
-       'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json',
+       'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json '
+       '-p catalogue:=my_objects.yaml',
        'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60']
 MEASURE = ['python -m tactile_driver.tools.fake_device --pty --link skin0 '
            '--objects racquetball --seed 7 --measurements 64 --phi-seed 0',
            'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0',
-           'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json',
+           'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json '
+       '-p catalogue:=my_objects.yaml',
            'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60']
 
 
@@ -197,10 +201,14 @@ def test_the_guide_end_to_end_with_the_fake_skin(shell, diagnostics_probe, tmp_p
     # wait_for_subscribers: the driver opened the skin only once the recorder had subscribed
     assert all(counts.get(obj, 0) == 30 for obj in OBJECTS), counts
 
-    # 4. train on the recorded bag
+    # 4. train on the recorded bag with the guide's catalogue (its yaml block, verbatim)
+    text = GUIDE.read_text()
+    (tmp_path / 'my_objects.yaml').write_text(text.split('```yaml\n', 1)[1].split('```', 1)[0])
     train = shell(TRAIN)
     assert train.finish(300) == 0, train.output
     assert 'held-out accuracy' in train.output and (tmp_path / 'models/my_skin.json').is_file()
+    model = json.loads((tmp_path / 'models/my_skin.json').read_text())
+    assert model['class_names'] == list(OBJECTS)
 
     # 5. run: driver -> compressor -> classifier on a racquetball
     device = shell(RUN[0])
