@@ -275,3 +275,15 @@ def test_label_only_on_touches_above_label_min_force(graph, pty_skins):
     graph.drain(0.2)
     touched = [stamp_to_ns(m.header.stamp) for m in probe.got[IMAGE][1::2]]
     assert [stamp_to_ns(m.stamp) for m in probe.got[LABEL]] == touched
+
+
+def test_example_params_file_declares_real_parameters_with_valid_values(graph):
+    import yaml
+    from pathlib import Path
+    from tactile_driver.nodes.serial_driver_node import PARAMS
+    cfg = Path(__file__).resolve().parents[2] / 'src/tactile_driver/config/serial_driver.yaml'
+    values = yaml.safe_load(cfg.read_text())['serial_driver_node']['ros__parameters']
+    assert set(values) == {p.name for p in PARAMS}
+    node = SerialDriverNode(context=graph.ctx, parameter_overrides=[
+        Parameter(k, value=v) for k, v in dict(values, port='/nonexistent').items()])
+    node.destroy_node()
