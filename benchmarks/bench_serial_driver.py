@@ -40,7 +40,7 @@ def loadavg() -> str:
 
 
 def start_device(link: Path, *extra) -> subprocess.Popen:
-    proc = subprocess.Popen([str(BIN / 'fake_device'), '--pty', '--link', str(link),
+    proc = subprocess.Popen([sys.executable, '-m', 'tactile_driver.tools.fake_device', '--pty', '--link', str(link),
                              '--objects', 'banana', 'cracker_box', 'racquetball',
                              '--poses-per-object', '4', *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)

@@ -23,8 +23,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            # the node only: the fake device and tare are tools (python -m tactile_driver.tools.*)
             'serial_driver_node = tactile_driver.nodes.serial_driver_node:main',
-            'fake_device = tactile_driver.tools.fake_device:main',
         ],
     },
 )

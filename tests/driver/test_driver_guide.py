@@ -23,7 +23,7 @@ OBJECTS = ('banana', 'cracker_box', 'racquetball')
 
 CHECK = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --objects racquetball',
          'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0',
-         'python -m tactile_common.tools.inspect_graph echo /tactile/image --count 3']
+         'python -m tactile_common.tools.inspect_graph echo /tactile/image --count 3 --summary']
 TARE = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --rest-frames 3000 --zero-offset 0.001',
         'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0 '
         '-p calibration_path:=skin0_calibration.json',
@@ -44,13 +44,13 @@ RUN = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --zero-off
        'python -m tactile_cs.nodes.compressor_node --ros-args -p m:=64 -p seed:=0',
        'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json '
        '-p catalogue:=my_objects.yaml',
-       'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60']
+       'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60 --summary']
 MEASURE = ['python -m tactile_driver.tools.fake_device --pty --link skin0 '
            '--objects racquetball --seed 7 --measurements 64 --phi-seed 0',
            'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0',
            'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json '
        '-p catalogue:=my_objects.yaml',
-           'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60']
+           'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60 --summary']
 
 
 def test_every_command_is_in_the_guide_verbatim():
@@ -168,7 +168,7 @@ def test_the_guide_end_to_end_with_the_fake_skin(shell, diagnostics_probe, tmp_p
     driver = shell(CHECK[1])
     echo = shell(CHECK[2])
     assert echo.finish() == 0, echo.output
-    assert echo.output.count('32FC1 64x64') >= 3 or echo.output.count('64x64') >= 3, echo.output
+    assert echo.output.count('encoding=32FC1 shape=64x64') >= 3, echo.output
     for term in (driver, device):
         term.ctrl_c()
 

@@ -46,7 +46,7 @@ WRAPPER = textwrap.dedent('''
     sys.exit(main())
 ''')
 
-DISTS = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify')
+DISTS = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify', 'tactile_driver')
 #: tactile verbs that never start rclpy (pure offline tools)
 OFFLINE = {'generate', 'train', 'reproduce'}
 
@@ -80,7 +80,8 @@ def _args(name, tmp_path, bag):
             'demo': ['--quiet', '--cache-dir', str(tmp_path / 'cache')]}.get(name, [])
 
 
-RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifier_node', 'record',
+RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifier_node',
+                 'serial_driver_node', 'record',
                  'replay', 'inspect', 'demo', 'view']
 
 

@@ -16,7 +16,8 @@ OLD_NAMES = ('generate', 'train', 'reproduce', 'demo', 'record', 'replay', 'insp
 NODES = {'simulator_node': 'tactile_sim.nodes.simulator_node',
          'compressor_node': 'tactile_cs.nodes.compressor_node',
          'recovery_node': 'tactile_cs.nodes.recovery_node',
-         'classifier_node': 'tactile_classify.nodes.classifier_node'}
+         'classifier_node': 'tactile_classify.nodes.classifier_node',
+         'serial_driver_node': 'tactile_driver.nodes.serial_driver_node'}
 
 
 def run(*cmd, timeout=60):
@@ -54,7 +55,7 @@ def test_every_verb_has_help_and_bad_verbs_are_refused():
 
 def test_the_generic_console_script_names_are_gone():
     scripts = set()
-    for dist in ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify'):
+    for dist in ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify', 'tactile_driver'):
         scripts |= {ep.name for ep in distribution(dist).entry_points if ep.group == 'console_scripts'}
     assert scripts == {'tactile', *NODES}
     assert not [n for n in OLD_NAMES if (BIN / n).exists()]

@@ -386,7 +386,7 @@ class SerialDriverNode(Node):
 
 
 def main(args=None):
-    return run_node(lambda: SerialDriverNode(), 'serial_driver_node', args)
+    return run_node(lambda: SerialDriverNode(), 'serial_driver_node', args, params=PARAMS)
 
 
 if __name__ == '__main__':

@@ -1,8 +1,8 @@
 """``fake_device``: a simulated tactile skin that speaks the serial frame format.
 
-    fake_device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
+    python -m tactile_driver.tools.fake_device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
                 [--measurements M --phi-seed S] [--garbage P --bit-flips P --truncate P --drop P]
-    fake_device --port /dev/ttyUSB0 ...      (write to an existing serial port / pty / file)
+    python -m tactile_driver.tools.fake_device --port /dev/ttyUSB0 ...   (write to an existing serial port / pty / file)
 
 ``--pty`` opens a pseudo-terminal (``os.openpty``, raw mode) and prints its slave path on the first
 line of stdout (``fake_device: /dev/pts/7``); it streams while a driver has the pty open and
