@@ -282,7 +282,7 @@ def test_example_params_file_declares_real_parameters_with_valid_values(graph):
     from pathlib import Path
     from tactile_driver.nodes.serial_driver_node import PARAMS
     cfg = Path(__file__).resolve().parents[2] / 'src/tactile_driver/config/serial_driver.yaml'
-    values = yaml.safe_load(cfg.read_text())['serial_driver_node']['ros__parameters']
+    values = yaml.safe_load(cfg.read_text())['/**']['ros__parameters']
     assert set(values) == {p.name for p in PARAMS}
     node = SerialDriverNode(context=graph.ctx, parameter_overrides=[
         Parameter(k, value=v) for k, v in dict(values, port='/nonexistent').items()])

@@ -30,6 +30,7 @@ from tactile_cs.nodes import compressor_node, recovery_node
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_cs.nodes.recovery_node import RecoveryNode
 from tactile_sim.nodes import simulator_node
+from tactile_driver.nodes import serial_driver_node
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
 SRC = Path(__file__).resolve().parents[2] / 'src'
@@ -64,13 +65,14 @@ def test_no_absolute_topic_literals_left_in_the_nodes():
     """Every node (and the shared glue) takes names from the topic contract; only /diagnostics is
     absolute. A string literal starting with '/tactile' in a node module is a regression."""
     modules = [SRC / 'tactile_sim/tactile_sim/nodes', SRC / 'tactile_cs/tactile_cs/nodes',
-               SRC / 'tactile_classify/tactile_classify/nodes', SRC / 'tactile_common/tactile_common/ros']
+               SRC / 'tactile_classify/tactile_classify/nodes', SRC / 'tactile_common/tactile_common/ros',
+               SRC / 'tactile_driver/tactile_driver/nodes']
     found = []
     for folder in modules:
         for path in folder.glob('*.py'):
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.Constant) and isinstance(node.value, str) \
-                        and node.value.startswith('/') and not node.value.startswith('/diagnostics') \
+                        and node.value.startswith('/') and not node.value.startswith(('/diagnostics', '/dev/')) \
                         and ' ' not in node.value and len(node.value) > 1:
                     found.append(f'{path.name}:{node.lineno}: {node.value!r}')
     assert not found, found
@@ -157,6 +159,7 @@ CONFIGS = [
     (compressor_node, 'tactile_cs/config/compressor.yaml'),
     (recovery_node, 'tactile_cs/config/recovery.yaml'),
     (classifier_node, 'tactile_classify/config/classifier.yaml'),
+    (serial_driver_node, 'tactile_driver/config/serial_driver.yaml'),
 ]
 
 

@@ -4,6 +4,7 @@
 /**:
   ros__parameters:
     model_path: ''        # the .npz/.json pair written by `train` (required)
+    catalogue: ''         # refuse a model whose classes are not this catalogue's; '' = no check
     spec_timeout_s: 0.0   # 0 = wait for the latched tactile/measurement_spec forever; > 0: exit 3 after that
     min_force: -0.02      # raw/block_average models: frames with a taxel below (N) are dropped
     max_force: 0.2        # raw/block_average models: frames with a taxel above (N) are dropped

@@ -12,6 +12,7 @@
     noise_sigma: 0.001      # N per taxel reading
     seed: 0                 # noise, pose subset and publishing order
     mesh_dir: ''            # '' = built-in stand-ins for the YCB objects
+    catalogue: ''           # object catalogue YAML; '' = the paper's 16 classes
     rate_hz: 100.0          # frames per second (runtime-settable)
     mode: poses             # poses | press_sequence
     poses_per_object: 0     # 0 = all 360 perturbations of the paper's grid

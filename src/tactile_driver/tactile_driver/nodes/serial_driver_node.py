@@ -54,8 +54,9 @@ PARAMS = (
           're-plugging). Runtime-settable: the driver reconnects to the new port.', check=_nonempty),
     Param('baudrate', 1000000, 'Baud rate (ignored by USB CDC devices and ptys).',
           range=(50, 100000000), read_only=True),
-    Param('frame_id', 'tactile_skin', 'frame_id of the published images (the skin frame).',
-          check=_nonempty, read_only=True),
+    Param('frame_id', '', "frame_id of the published images (the skin frame); '' = "
+          "'tactile_skin' prefixed by the namespace (/left -> left/tactile_skin).",
+          check=topics.frame_id_problem, read_only=True),
     Param('expected_side', 0, 'Accept only N x N image frames of this N (0 = any size).',
           range=(0, fmt.MAX_SIDE), read_only=True),
     Param('reconnect_min_s', 0.1, 'First retry delay after the device is lost (s).',
@@ -112,6 +113,7 @@ class SerialDriverNode(Node):
                     self.calibration = load_calibration(self._cal_path)
                 except ValueError as exc:
                     raise StartupError(f'calibration refused: {exc}') from None
+        self.frame_id = self.p['frame_id'] or topics.skin_frame_id(self.get_namespace())
         self.counter = DropCounter()
         self.decoder = fmt.FrameDecoder()
         self._mirrored: dict[str, int] = {}
@@ -138,7 +140,7 @@ class SerialDriverNode(Node):
                f'uncalibrated ({self._cal_path or "no calibration_path"})')
         self.get_logger().info(
             f"reading {self.p['port']} -> {self._image_pub.topic_name} (32FC1 N x N, frame_id "
-            f"'{self.p['frame_id']}') or {self._meas_pub.topic_name} + {self._spec_pub.topic_name}"
+            f"'{self.frame_id}') or {self._meas_pub.topic_name} + {self._spec_pub.topic_name}"
             f'; {cal}; tare service {self.resolve_service_name(self._tare_srv.srv_name)}')
         self._thread.start()
 
@@ -329,7 +331,7 @@ class SerialDriverNode(Node):
         else:
             image = raw
         stamp = ns_to_stamp(stamp_ns)
-        self._image_pub.publish(array_to_image(image, stamp, self.p['frame_id']))
+        self._image_pub.publish(array_to_image(image, stamp, self.frame_id))
         label = self.p['label']
         if label and float(image.max()) >= self.p['label_min_force']:
             self._label_pub.publish(label_header(stamp, label))
