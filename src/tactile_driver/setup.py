@@ -23,7 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            # the node only: the fake device and tare are tools (python -m tactile_driver.tools.*)
+            # the node only: the fake device and tare are verbs of the one user command (tactile fake-device, tactile tare)
             'serial_driver_node = tactile_driver.nodes.serial_driver_node:main',
         ],
     },

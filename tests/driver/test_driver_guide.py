@@ -21,36 +21,36 @@ from rclpy.node import Node
 GUIDE = Path(__file__).resolve().parents[2] / 'docs' / 'bring_your_own_skin.md'
 OBJECTS = ('banana', 'cracker_box', 'racquetball')
 
-CHECK = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --objects racquetball',
-         'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0',
-         'python -m tactile_common.tools.inspect_graph echo /tactile/image --count 3 --summary']
-TARE = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --rest-frames 3000 --zero-offset 0.001',
-        'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0 '
+CHECK = ['tactile fake-device --pty --link skin0 --objects racquetball',
+         'serial_driver_node --ros-args -p port:=skin0',
+         'tactile inspect echo /tactile/image --count 3 --summary']
+TARE = ['tactile fake-device --pty --link skin0 --rest-frames 3000 --zero-offset 0.001',
+        'serial_driver_node --ros-args -p port:=skin0 '
         '-p calibration_path:=skin0_calibration.json',
-        'python -m tactile_driver.tools.tare']
-RECORD = ('python -m tactile_common.tools.record -o bags/touches --topics /tactile/image '
+        'tactile tare']
+RECORD = ('tactile record -o bags/touches --topics /tactile/image '
           '/tactile/true_label --discovery-timeout 600')
-TOUCH = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --zero-offset 0.001 '
+TOUCH = ['tactile fake-device --pty --link skin0 --zero-offset 0.001 '
          '--objects banana --poses-per-object 30 --max-frames 30',
-         'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0 '
+         'serial_driver_node --ros-args -p port:=skin0 '
          '-p calibration_path:=skin0_calibration.json -p label:=banana -p label_min_force:=0.002 '
          '-p wait_for_subscribers:=1']
-TRAIN = ('python -m tactile_classify.cli.train --dataset bags/touches --out models/my_skin --m 64 '
+TRAIN = ('tactile train --dataset bags/touches --out models/my_skin --m 64 '
          '--catalogue my_objects.yaml')
-RUN = ['python -m tactile_driver.tools.fake_device --pty --link skin0 --zero-offset 0.001 '
+RUN = ['tactile fake-device --pty --link skin0 --zero-offset 0.001 '
        '--objects racquetball --seed 7',
-       'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0 '
+       'serial_driver_node --ros-args -p port:=skin0 '
        '-p calibration_path:=skin0_calibration.json',
-       'python -m tactile_cs.nodes.compressor_node --ros-args -p m:=64 -p seed:=0',
-       'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json '
+       'compressor_node --ros-args -p m:=64 -p seed:=0',
+       'classifier_node --ros-args -p model_path:=models/my_skin.json '
        '-p catalogue:=my_objects.yaml',
-       'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60 --summary']
-MEASURE = ['python -m tactile_driver.tools.fake_device --pty --link skin0 '
+       'tactile inspect echo /tactile/label --count 20 --timeout 60 --summary']
+MEASURE = ['tactile fake-device --pty --link skin0 '
            '--objects racquetball --seed 7 --measurements 64 --phi-seed 0',
-           'python -m tactile_driver.nodes.serial_driver_node --ros-args -p port:=skin0',
-           'python -m tactile_classify.nodes.classifier_node --ros-args -p model_path:=models/my_skin.json '
+           'serial_driver_node --ros-args -p port:=skin0',
+           'classifier_node --ros-args -p model_path:=models/my_skin.json '
        '-p catalogue:=my_objects.yaml',
-           'python -m tactile_common.tools.inspect_graph echo /tactile/label --count 20 --timeout 60 --summary']
+           'tactile inspect echo /tactile/label --count 20 --timeout 60 --summary']
 
 
 def test_every_command_is_in_the_guide_verbatim():
@@ -64,9 +64,10 @@ class Terminal:
 
     def __init__(self, cmd, cwd, env):
         argv = shlex.split(cmd)
-        assert argv[0] == 'python'
+        exe = Path(sys.executable).parent / argv[0]  # what the user runs: the venv's executables
+        assert exe.is_file(), f'{argv[0]} is not an executable of the venv'
         self.cmd = cmd
-        self.proc = subprocess.Popen([sys.executable] + argv[1:], cwd=cwd, env=env, text=True,
+        self.proc = subprocess.Popen([str(exe)] + argv[1:], cwd=cwd, env=env, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         self.lines = []
         self._t = threading.Thread(target=self._read, daemon=True)

@@ -77,12 +77,14 @@ def _args(name, tmp_path, bag):
             'replay': [str(bag)],
             'inspect': ['list'],
             'view': ['--web', '--port', '0'],
+            'run': ['demo', '-p', 'model_path:=unused.json'],
+            'tare': ['--timeout', '1'],
             'demo': ['--quiet', '--cache-dir', str(tmp_path / 'cache')]}.get(name, [])
 
 
 RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifier_node',
                  'serial_driver_node', 'record',
-                 'replay', 'inspect', 'demo', 'view']
+                 'replay', 'inspect', 'demo', 'view', 'run', 'tare']
 
 
 def test_the_checked_list_covers_every_rclpy_console_script_and_verb():

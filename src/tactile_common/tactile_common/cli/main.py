@@ -32,6 +32,9 @@ VERBS: dict[str, tuple[str, str]] = {
     'replay': ('tactile_common.tools.replay:main', 'publish a recorded bag at its recorded timing'),
     'inspect': ('tactile_common.tools.inspect_graph:main',
                 'look at the live graph: list, node, topic, param, echo, hz, view'),
+    'fake-device': ('tactile_driver.tools.fake_device:main',
+                    'a fake serial skin (the documented frame format) on a pty, for the driver'),
+    'tare': ("tactile_driver.tools.tare:main", "zero a skin driver's taxels (its ~/tare service)"),
     'view': ('tactile_common.viewers.view_cli:main',
              'live viewers: --web (browser page) or --foxglove (Foxglove WebSocket bridge)'),
 }

@@ -1,8 +1,8 @@
 """``fake_device``: a simulated tactile skin that speaks the serial frame format.
 
-    python -m tactile_driver.tools.fake_device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
+    tactile fake-device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
                 [--measurements M --phi-seed S] [--garbage P --bit-flips P --truncate P --drop P]
-    python -m tactile_driver.tools.fake_device --port /dev/ttyUSB0 ...   (write to an existing serial port / pty / file)
+    tactile fake-device --port /dev/ttyUSB0 ...   (write to an existing serial port / pty / file)
 
 ``--pty`` opens a pseudo-terminal (``os.openpty``, raw mode) and prints its slave path on the first
 line of stdout (``fake_device: /dev/pts/7``); it streams while a driver has the pty open and
@@ -253,7 +253,7 @@ def stream(device: FakeDevice, fd: int, rate_hz: float, max_frames: int = 0,
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='fake_device', description=__doc__,
+    p = argparse.ArgumentParser(prog='tactile fake-device', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument('--pty', action='store_true', help='open a pseudo-terminal; print its path')

@@ -1,6 +1,6 @@
 """``tare``: call a skin driver's ``~/tare`` service (std_srvs/Trigger) and print the answer.
 
-    python -m tactile_driver.tools.tare [--node /serial_driver_node] [--timeout 30]
+    tactile tare [--node /serial_driver_node] [--timeout 30]
 
 Keep the skin untouched while it runs: the driver averages its next ``tare_frames`` frames into
 the per-taxel zero offset and saves the calibration to its ``calibration_path``. (On a full ROS
@@ -16,7 +16,7 @@ import time
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog='tare', description=__doc__,
+    p = argparse.ArgumentParser(prog='tactile tare', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--node', default='/serial_driver_node', help='fully qualified driver node name')
     p.add_argument('--timeout', type=float, default=30.0, help='seconds to wait for the answer')
