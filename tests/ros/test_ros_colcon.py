@@ -28,7 +28,7 @@ from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 REPO = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / 'colcon'
 # every package (colcon-package-selection, i.e. --packages-up-to, is not installed)
-PACKAGES = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify')
+PACKAGES = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify', 'tactile_driver')
 
 
 def ros2_run_lookup(package: str, executable: str, ament_prefix_path: str) -> Path:
@@ -65,6 +65,9 @@ def test_colcon_install_layout_and_ros2_run_lookup(workspace):
     assert exe == ws / 'install/tactile_cs/lib/tactile_cs/compressor_node'
     assert ros2_run_lookup('tactile_cs', 'recovery_node', env['AMENT_PREFIX_PATH'])
     assert ros2_run_lookup('tactile_sim', 'simulator_node', env['AMENT_PREFIX_PATH'])
+    assert ros2_run_lookup('tactile_classify', 'classifier_node', env['AMENT_PREFIX_PATH'])
+    assert ros2_run_lookup('tactile_driver', 'serial_driver_node', env['AMENT_PREFIX_PATH'])
+    assert (ws / 'install/tactile_driver/share/tactile_driver/config/serial_driver.yaml').is_file()
     share = ws / 'install/tactile_cs/share/tactile_cs'
     assert (share / 'package.xml').is_file() and (share / 'config/compressor.yaml').is_file()
     # the installed copy is what the executable imports, not the checkout
