@@ -39,8 +39,11 @@ def test_outputs(quick_results, tmp_path):
     assert pct.shape == (16, 16)
     np.testing.assert_allclose(pct.sum(1), 100.0)
     md = (tmp_path / 'results.md').read_text()
-    assert '| setting | paper (%) | ours (%) | holds |' in md
+    assert '| setting | paper (%) | criterion | ours (%) | verdict |' in md
     assert '93.3' in md and '86.7' in md and 'volleyball' in md
+    assert '## Ablation: per-feature standardisation' in md and '## Time per stage' in md
+    assert set(res['stage_seconds']) >= {'features', 'gram', 'search', 'final', 'test'}
+    assert res['settings']['standardize'] is False and 'grid_edges' in res
     assert set(paths) >= {'json', 'md'}
 
 

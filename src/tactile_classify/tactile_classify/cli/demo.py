@@ -81,7 +81,8 @@ def prepare(args, log) -> DemoSetup:
 
     # the split train_on_split makes of the 360 perturbations: its test set is streamed live
     split = perturbation_splits(n_splits=1, seed=args.seed)[0]
-    setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}.json',
+    # 'libsvm-nostd': the paper's protocol (no standardisation); older cached models were standardised
+    setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}_libsvm-nostd.json',
                       test_perturbations=split.test.tolist(), phi_seed=args.seed, m=args.m)
     if setup.model_path.exists():
         try:
@@ -110,7 +111,7 @@ def prepare(args, log) -> DemoSetup:
     operator = make_operator('sbhe', n=4096, m=args.m, block_size=32, seed=setup.phi_seed)
     log(f'training DAGSVM on compressed m = {args.m} ({operator.spec.fingerprint}) ...')
     trained = train_on_split(dataset, FeatureSpec.compressed(operator.spec), split_seed=args.seed,
-                             operator=operator)
+                             operator=operator, standardize=False)
     if not np.array_equal(trained.split.test, split.test):
         raise RuntimeError('the training split differs from the streamed test split')
     save_model(trained.model, trained.spec, setup.model_path.with_suffix(''),

@@ -32,6 +32,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
     p.add_argument('--workers', type=int, default=2, help='parallel jobs (threads)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--standardize', action='store_true',
+                   help='ablation: standardise every feature for every DAGSVM (the paper, and the '
+                        'default, train on the measured values; the default run already reports '
+                        'standardisation for a set of cells as the "std" method)')
+    p.add_argument('--report-only', metavar='RESULTS_JSON', default=None,
+                   help='rewrite results.md and the figures from an existing results.json')
     return p
 
 
@@ -59,27 +65,61 @@ def load_or_generate(args):
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    from tactile_classify.experiments.report import write_outputs
+    from tactile_classify.experiments.report import markdown, write_json, write_outputs
     from tactile_classify.experiments.reproduce import Config, quick_config, run
 
+    if args.report_only:
+        import json
+        try:
+            results = json.loads(Path(args.report_only).read_text(encoding='utf-8'))
+            paths = write_outputs(results, args.out)
+        except (ValueError, OSError, KeyError) as exc:
+            print(f'reproduce: error: {exc}', file=sys.stderr)
+            return 2
+        print(f'reproduce: wrote {", ".join(str(p) for p in paths.values())}')
+        return 0
     try:
         t0 = time.perf_counter()
         ds, source = load_or_generate(args)
         t_data = time.perf_counter() - t0
-        over = dict(seed=args.split_seed, phi_seed=args.phi_seed, workers=args.workers)
+        over = dict(seed=args.split_seed, phi_seed=args.phi_seed, workers=args.workers,
+                    standardize=args.standardize)
         if args.splits is not None:
             over['n_splits'] = args.splits
         cfg = quick_config(**over) if args.quick else Config(**over)
         results = run(ds, cfg, progress=not args.quiet)
         results['dataset']['source'] = source
         results['dataset_seconds'] = t_data
+        t0 = time.perf_counter()
         paths = write_outputs(results, args.out)
+        t_out = time.perf_counter() - t0
+        # the figures are written after results.json is first saved: store their time and resave
+        results['figures_seconds'] = t_out
+        write_json(results, args.out)
+        paths['md'].write_text(markdown(results), encoding='utf-8')
     except (ValueError, OSError) as exc:
         print(f'reproduce: error: {exc}', file=sys.stderr)
         return 2
-    print(f'reproduce: dataset {source} ({t_data:.1f} s); experiments {results["wall_time_s"]:.1f} s; '
-          f'wrote {", ".join(str(p) for p in paths.values())}')
+    print(f'reproduce: dataset {source}; wrote {", ".join(str(p) for p in paths.values())}')
+    print(stage_table(results))
     return 0
+
+
+def stage_table(results) -> str:
+    """The time of each stage (simulation, Gram matrices, C search, final fits, figures)."""
+    st = results.get('stage_seconds', {})
+    rows = [('simulation / dataset load', results.get('dataset_seconds')),
+            ('features (X)', st.get('features')), ('Gram matrices', st.get('gram')),
+            ('C search', st.get('search')), ('final fits', st.get('final')),
+            ('test predictions', st.get('test')), ('ovr / rbf comparisons', st.get('baselines')),
+            ('figures + tables', results.get('figures_seconds'))]
+    lines = ['reproduce: time per stage (model stages summed over the worker threads):']
+    lines += [f'  {name:28s} {v:8.1f} s' for name, v in rows if v is not None]
+    total = sum(v for k, v in (('d', results.get('dataset_seconds')), ('w', results['wall_time_s']),
+                                ('f', results.get('figures_seconds'))) if v is not None)
+    lines += [f'  {"experiments, wall":28s} {results["wall_time_s"]:8.1f} s',
+              f'  {"total, wall":28s} {total:8.1f} s']
+    return '\n'.join(lines)
 
 
 if __name__ == '__main__':

@@ -5,7 +5,8 @@
 BAG is either a dataset bag (``tactile_sim generate``; has ``/dataset/info``; split by
 perturbation as in the paper) or a bag recorded from the live graph (``/tactile/image`` +
 ``/tactile/true_label``; no perturbation indices, so observations are split at random).
-C is chosen on the validation split (grid 2^-5..2^15), the model retrained on dev + val, and the
+C is chosen on the validation split (grid 2^-5..2^25; features are not standardised unless
+--standardize), the model retrained on dev + val, and the
 accuracy on the held-out rest is printed and stored in the model's training summary.
 """
 
@@ -31,7 +32,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--dev-frac', type=float, default=0.40)
     p.add_argument('--val-frac', type=float, default=0.20)
     p.add_argument('--split-seed', type=int, default=0)
-    p.add_argument('--c-step', type=int, default=2, help='log2 step of the C grid')
+    p.add_argument('--c-step', type=int, default=2, help='log2 step of the C grid (2^-5 .. 2^25)')
+    p.add_argument('--standardize', action='store_true',
+                   help='standardise each feature with training statistics (an ablation; the '
+                        'paper, and the default, train on the measured values)')
     p.add_argument('--catalogue', default=None, metavar='YAML',
                    help="the classes (tactile_sim catalogue): a recorded bag's labels must be among "
                         "them, a dataset bag's classes must be exactly them")
@@ -82,7 +86,8 @@ def main(argv=None) -> int:
         else:
             spec = FeatureSpec(args.features, args.n_side)
         trained = train_on_split(ds, spec, split_seed=args.split_seed, dev_frac=args.dev_frac,
-                                 val_frac=args.val_frac, c_step=args.c_step)
+                                 val_frac=args.val_frac, c_step=args.c_step,
+                                 standardize=args.standardize)
         summary = dict(trained.summary, dataset=str(args.dataset), bag_kind=bag_kind)
         npz, js = save_model(trained.model, spec, args.out, class_names=ds.class_names,
                              training=summary)
@@ -92,6 +97,9 @@ def main(argv=None) -> int:
     acc = 'n/a' if trained.test_accuracy is None else f'{100 * trained.test_accuracy:.1f}%'
     print(f'train: {spec.name}, C={trained.best_C:g}, held-out accuracy {acc} on '
           f'{summary["n_test"]} observations -> {npz}, {js}')
+    if summary['best_C_on_grid_edge']:
+        print(f'train: warning: the chosen C={trained.best_C:g} is on the edge of the grid '
+              f'({summary["C_grid"][0]:g} .. {summary["C_grid"][-1]:g})', file=sys.stderr)
     return 0
 
 

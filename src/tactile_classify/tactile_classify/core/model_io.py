@@ -109,12 +109,13 @@ def _read_capped(path: Path, cap: int) -> bytes:
 
 
 def _check_hyperparameters(path: Path, meta: dict) -> None:
-    """tol: finite real > 0; max_iter: int >= 1; standardize: bool (bool is not a number here)."""
+    """tol: finite real > 0; max_iter: -1 or int >= 1; standardize: bool (bool is not a number here)."""
     tol, max_iter, standardize = meta['tol'], meta['max_iter'], meta['standardize']
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
         raise InvalidFileError(path, f'tol must be a positive finite number, got {tol!r}')
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise InvalidFileError(path, f'max_iter must be an integer >= 1, got {max_iter!r}')
+    # -1 = no cap (libsvm); format version 1 files written by the in-house SMO carry a cap >= 1
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or (max_iter < 1 and max_iter != -1):
+        raise InvalidFileError(path, f'max_iter must be -1 or an integer >= 1, got {max_iter!r}')
     if not isinstance(standardize, bool):
         raise InvalidFileError(path, f'standardize must be true or false, got {standardize!r}')
 
@@ -247,15 +248,10 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
         raise InvalidFileError(npz_path, 'pairs are not the DAGSVM pair order (0,1), (0,2), ...')
     if np.any(a['scale'] <= 0):
         raise InvalidFileError(npz_path, 'scale must be positive')
-    model = DAGSVM(C=float(meta['C']), standardize=bool(meta['standardize']),
-                   tol=float(meta['tol']), max_iter=int(meta['max_iter']))
-    model.classes_ = a['classes']
-    model.pairs_ = a['pairs']
-    model.coef_ = a['coef']
-    model.intercept_ = a['intercept']
-    model.mean_ = a['mean']
-    model.scale_ = a['scale']
-    model.n_features_in_ = d
+    # the one evaluator: folded weights and the pair table are built here, once
+    model = DAGSVM.from_arrays(a['classes'], a['coef'], a['intercept'], a['mean'], a['scale'],
+                               C=float(meta['C']), standardize=bool(meta['standardize']),
+                               tol=float(meta['tol']), max_iter=int(meta['max_iter']))
     model.class_names_ = tuple(meta['class_names'])
     model.training_ = meta['training']
     return model, spec

@@ -25,6 +25,8 @@ from tactile_classify.core.features import FeatureSpec, make_features
 from tactile_classify.core.splits import observation_masks, perturbation_splits
 from tactile_classify.experiments import baselines
 
+# ovr / rbf run on standardised features, absolute C (the LIBSVM guide's range)
+BASELINE_C_LOG2_RANGE = (-5, 15)
 # training size (% of perturbations) -> (dev fraction, val fraction), the paper's settings
 TRAIN_SETTINGS = {60: (0.40, 0.20), 30: (0.20, 0.10), 15: (0.10, 0.05), 9: (0.06, 0.03),
                   3: (0.02, 0.01), 1: (0.0067, 0.0033)}
@@ -37,9 +39,11 @@ class Config:
     seed: int = 0
     phi_seed: int = 0
     block_size: int = 32
-    C_step_log2: int = 2             # C = 2^-5, 2^-3, ..., 2^15
+    C_step_log2: int = 2             # C = 2^k / mean ||x||^2, k = -15, -13, ..., 15
+    C_log2_range: tuple = (-15, 15)  # (dagsvm.C_LOG2_RANGE)
     patience: int | None = 2         # stop the ascending C search after 2 worse validation scores
-    max_iter: int = 5_000            # SMO iterations per pair and C (binds only at large C, low d)
+    max_iter: int = -1               # libsvm iterations per pair (-1: no cap)
+    standardize: bool = False        # the paper's protocol; the 'std' method is the ablation
     signal_sizes: tuple = (4096, 1024, 256, 64, 16, 4, 1)
     signal_train: tuple = (60, 3)
     training_sizes: tuple = (60, 30, 15, 9, 3, 1)
@@ -51,11 +55,12 @@ class Config:
                              'block:4')
     extra_train: tuple = (60, 3)
     method_features: tuple = ('sbhe:64', 'sbhe:16', 'raw:8')
-    baseline_C_step_log2: int = 4    # ovr / rbf grid: 2^-5, 2^-1, ..., 2^15
-    # standardisation ablation on raw arrays, where it amplifies never-touched (noise-only) taxels
-    nostd_features: tuple = ('raw:64', 'raw:32', 'raw:4')
-    nostd_train: tuple = (3,)
-    methods: tuple = ('ovo', 'ovr', 'rbf', 'nostd')
+    baseline_C_step_log2: int = 4    # ovr / rbf grid (standardised features): 2^-5, 2^-1, ..., 2^15
+    methods: tuple = ('ovo', 'ovr', 'rbf')
+    # standardisation ablation ('std' = DAGSVM on per-feature standardised features): (key, train %)
+    std_cells: tuple = tuple((k, t) for k in ('raw:64', 'raw:32', 'sbhe:1024', 'raw:8', 'sbhe:64',
+                                              'sbhe:16', 'raw:4') for t in (3, 1)) + \
+        tuple((k, 60) for k in ('raw:8', 'sbhe:64', 'sbhe:16', 'raw:4'))
     workers: int = 2
     quick: bool = False
 
@@ -65,8 +70,8 @@ def quick_config(**overrides) -> Config:
     base = dict(n_splits=2, C_step_log2=5, patience=1, signal_sizes=(4096, 16),
                 signal_train=(60, 9), training_sizes=(60, 9), training_features=('raw:64', 'sbhe:16'),
                 confusion=('sbhe:16', 9), extra_features=('gaussian:16',), extra_train=(60,),
-                method_features=('sbhe:16',), methods=('ovo', 'ovr', 'rbf', 'nostd'),
-                nostd_features=('raw:4',), nostd_train=(9,), quick=True)
+                method_features=('sbhe:16',), methods=('ovo', 'ovr', 'rbf'),
+                std_cells=(('raw:4', 9), ('sbhe:16', 9)), quick=True)
     base.update(overrides)
     return Config(**base)
 
@@ -120,10 +125,9 @@ def plan(cfg: Config) -> dict:
         for t in cfg.extra_train:
             for m in ('dagsvm',) + tuple(cfg.methods):
                 add(key, t, m)
-    for key in cfg.nostd_features:
-        for t in cfg.nostd_train:
-            add(key, t)
-            add(key, t, 'nostd')
+    for key, t in cfg.std_cells:
+        add(key, t)
+        add(key, t, 'std')
     for key, trains in cells.items():
         for t in trains:
             if t not in TRAIN_SETTINGS:
@@ -137,59 +141,143 @@ def _confusion(y_true, y_pred, M) -> np.ndarray:
     return cm
 
 
-def _run_job(dataset, key, split_index, trains, cfg, C_grid, perts):
-    """All cells of one (feature key, split). Returns list of result dicts."""
-    base_grid = default_C_grid(cfg.baseline_C_step_log2)
-    spec = feature_spec(key, split_index, cfg)
-    extra = {}
-    operator = None
-    if spec.kind == 'compressed':
-        operator = spec.measurement.build()
-        extra['taxels_used'] = int(operator.taxels_used().size)
-        extra['fingerprint'] = spec.measurement.fingerprint
-    X = make_features(dataset, spec, operator=operator)
+def _is_split_free(spec: FeatureSpec) -> bool:
+    """Raw and block-averaged features do not depend on the split (no Phi draw)."""
+    return spec.kind != 'compressed'
+
+
+class _Timer:
+    """Adds the seconds of ``with timer('stage'):`` blocks to ``totals[stage]``."""
+
+    def __init__(self, totals: dict):
+        self.totals = totals
+
+    def __call__(self, stage):
+        import contextlib
+
+        @contextlib.contextmanager
+        def block():
+            t0 = time.perf_counter()
+            try:
+                yield
+            finally:
+                self.totals[stage] = self.totals.get(stage, 0.0) + time.perf_counter() - t0
+        return block()
+
+
+def _train_sets(dataset, trains, n_splits_seed, split_index, perts):
+    """{train %: (dev mask, val mask, test mask)} of one split."""
+    out = {}
+    n_splits, seed = n_splits_seed
+    for train in trains:
+        dev_f, val_f = TRAIN_SETTINGS[train]
+        split = perturbation_splits(len(perts), dev_f, val_f, n_splits, seed)[split_index]
+        out[train] = observation_masks(dataset.perturbation, split, perts)
+    return out
+
+
+def _run_job(dataset, key, trains, cfg, C_grid, perts):
+    """Every cell of one feature key, over all splits. Returns (records, stage seconds).
+
+    The Gram matrix X X^T is computed once per feature (raw: once for all splits, over every
+    observation; compressed: once per split, over the largest training set, which contains the
+    smaller nested ones) and sliced for each training set and C.
+    """
+    base_grid = default_C_grid(cfg.baseline_C_step_log2, BASELINE_C_LOG2_RANGE)
     y = np.asarray(dataset.labels)
     M = len(dataset.class_names)
+    totals: dict = {}
+    timer = _Timer(totals)
     out = []
-    for train in sorted(trains, reverse=True):
-        dev_f, val_f = TRAIN_SETTINGS[train]
-        split = perturbation_splits(len(perts), dev_f, val_f, cfg.n_splits, cfg.seed)[split_index]
-        dev, val, test = observation_masks(dataset.perturbation, split, perts)
-        for method in sorted(trains[train]):
-            t0 = time.perf_counter()
-            if method in ('dagsvm', 'nostd'):
-                model, best_C, val_scores = fit_with_validation(
-                    X[dev], y[dev], X[val], y[val], C_grid, standardize=(method == 'dagsvm'),
-                    max_iter=cfg.max_iter, patience=cfg.patience)
-                pred = model.predict(X[test])
-                conv = float(np.mean(model.converged_))
-                if method == 'dagsvm':
-                    dag_fit = (model, best_C, val_scores)
-            elif method == 'ovo':
-                # voting on the very pairwise SVMs of this cell's DAGSVM (planned with 'dagsvm')
-                model, best_C, val_scores = dag_fit
-                pred = model.predict_ovo_votes(X[test])
-                conv = float(np.mean(model.converged_))
-            elif method == 'ovr':
-                pred, best_C, val_scores = baselines.fit_predict_ovr(
-                    X[dev], y[dev], X[val], y[val], X[test], base_grid)
-                conv = None
-            elif method == 'rbf':
-                pred, best_C, val_scores = baselines.fit_predict_rbf(
-                    X[dev], y[dev], X[val], y[val], X[test], base_grid)
-                conv = None
+    shared = None                      # (X, Gram over all observations) for split-free features
+    for split_index in range(cfg.n_splits):
+        with timer('features'):
+            spec = feature_spec(key, split_index, cfg)
+            extra = {}
+            if _is_split_free(spec) and shared is not None:
+                X = shared[0]
             else:
-                raise ValueError(f'unknown method {method!r}')
-            r = {'feature': key, 'feature_name': spec.name, 'signal_size': spec.dim,
-                 'train_pct': train, 'method': method, 'split': split_index,
-                 'n_dev': int(dev.sum()), 'n_val': int(val.sum()), 'n_test': int(test.sum()),
-                 'accuracy': float(np.mean(pred == y[test])), 'best_C': best_C,
-                 'val_scores': [None if np.isnan(v) else float(v) for v in val_scores],
-                 'converged_frac': conv, 'seconds': time.perf_counter() - t0, **extra}
-            if method == 'dagsvm' and (key, train) == tuple(cfg.confusion):
-                r['confusion'] = _confusion(y[test], pred, M).tolist()
-            out.append(r)
-    return out
+                operator = None
+                if spec.kind == 'compressed':
+                    operator = spec.measurement.build()
+                    extra['taxels_used'] = int(operator.taxels_used().size)
+                    extra['fingerprint'] = spec.measurement.fingerprint
+                X = make_features(dataset, spec, operator=operator)
+        sets = _train_sets(dataset, trains, (cfg.n_splits, cfg.seed), split_index, perts)
+        needs_gram = any(m in ('dagsvm',) for ms in trains.values() for m in ms) and \
+            not cfg.standardize
+        with timer('gram'):
+            if not needs_gram:
+                rows, K = None, None
+            elif _is_split_free(spec):
+                if shared is None:
+                    shared = (X, X @ X.T)
+                rows, K = np.arange(len(y)), shared[1]
+            else:
+                largest = max(trains)
+                rows = np.flatnonzero(sets[largest][0] | sets[largest][1])
+                Xr = X[rows]
+                K = Xr @ Xr.T
+        pos = np.full(len(y), -1, dtype=np.int64)
+        if rows is not None:
+            pos[rows] = np.arange(len(rows))
+        for train in sorted(trains, reverse=True):
+            dev, val, test = sets[train]
+            dag_fit = None
+            for method in sorted(trains[train]):
+                t0 = time.perf_counter()
+                if method in ('dagsvm', 'std'):
+                    standardize = cfg.standardize or method == 'std'
+                    gram = None
+                    if not standardize:
+                        idx = np.concatenate([np.flatnonzero(dev), np.flatnonzero(val)])
+                        if np.any(pos[idx] < 0):
+                            raise RuntimeError(f'{key}: training set of {train}% is not nested in '
+                                               'the Gram rows')
+                        with timer('gram'):
+                            gram = K[np.ix_(pos[idx], pos[idx])]
+                    info = {}
+                    model, best_C, val_scores = fit_with_validation(
+                        X[dev], y[dev], X[val], y[val], C_grid, standardize=standardize,
+                        max_iter=cfg.max_iter, patience=cfg.patience, gram=gram, timings=totals,
+                        info=info)
+                    edge = {'edge': info['best_on_edge'], 'saturated': bool(info['saturated']),
+                            'best_C_rel_log2': float(np.log2(best_C / info['C_unit']))}
+                    with timer('test'):
+                        pred = model.predict(X[test])
+                    conv = float(np.mean(model.converged_))
+                    if method == 'dagsvm':
+                        dag_fit = (model, best_C, val_scores, edge)
+                elif method == 'ovo':
+                    # voting on the very pairwise SVMs of this cell's DAGSVM (planned with 'dagsvm')
+                    model, best_C, val_scores, edge = dag_fit
+                    with timer('test'):
+                        pred = model.predict_ovo_votes(X[test])
+                    conv = float(np.mean(model.converged_))
+                elif method in ('ovr', 'rbf'):
+                    fit = baselines.fit_predict_ovr if method == 'ovr' else baselines.fit_predict_rbf
+                    with timer('baselines'):
+                        pred, best_C, val_scores = fit(X[dev], y[dev], X[val], y[val], X[test],
+                                                       base_grid)
+                    conv = None
+                    edge = {'edge': 'low' if best_C == base_grid.min() else
+                            'high' if best_C == base_grid.max() else None, 'saturated': False,
+                            'best_C_rel_log2': None}
+                else:
+                    raise ValueError(f'unknown method {method!r}')
+                r = {'feature': key, 'feature_name': spec.name, 'signal_size': spec.dim,
+                     'train_pct': train, 'method': method, 'split': split_index,
+                     'n_dev': int(dev.sum()), 'n_val': int(val.sum()), 'n_test': int(test.sum()),
+                     'accuracy': float(np.mean(pred == y[test])), 'best_C': best_C,
+                     'best_C_on_edge': edge['edge'] is not None, **edge,
+                     'val_scores': [None if np.isnan(v) else float(v) for v in val_scores],
+                     'converged_frac': conv, 'seconds': time.perf_counter() - t0, **extra}
+                if method == 'dagsvm' and (key, train) == tuple(cfg.confusion):
+                    r['confusion'] = _confusion(y[test], pred, M).tolist()
+                out.append(r)
+        if not _is_split_free(spec):
+            K = None
+    return out, totals
 
 
 def _summary(values) -> dict:
@@ -199,11 +287,10 @@ def _summary(values) -> dict:
 
 
 def _software() -> dict:
-    import numba
     import scipy
     import sklearn
     return {'python': platform.python_version(), 'numpy': np.__version__, 'scipy': scipy.__version__,
-            'scikit-learn': sklearn.__version__, 'numba': numba.__version__,
+            'scikit-learn': sklearn.__version__, 'svm_solver': 'libsvm (sklearn.svm.SVC, precomputed)',
             'platform': platform.platform(), 'machine': platform.machine()}
 
 
@@ -225,18 +312,25 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     if perts.size < 3 or np.any(perts < 0):
         raise ValueError('dataset needs at least 3 distinct non-negative perturbation indices to '
                          f'split by perturbation (got {perts.size})')
-    C_grid = default_C_grid(cfg.C_step_log2)
+    C_grid = default_C_grid(cfg.C_step_log2, tuple(cfg.C_log2_range))
     cells = plan(cfg)
-    jobs = [(key, s, trains) for key, trains in cells.items() for s in range(cfg.n_splits)]
+    jobs = list(cells.items())
     # most expensive first (large dimension, large training sets) so the pool finishes together
-    jobs.sort(key=lambda j: -signal_size_of(j[0]) * max(j[2]) * len(j[2]))
+    jobs.sort(key=lambda j: -signal_size_of(j[0]) * max(j[1]) * sum(len(m) for m in j[1].values()))
     records = []
-    bar = tqdm(total=len(jobs), desc='reproduce', unit='job', disable=not progress)
-    with ThreadPoolExecutor(max_workers=max(1, cfg.workers)) as pool:
-        futures = [pool.submit(_run_job, dataset, key, s, trains, cfg, C_grid, perts)
-                   for key, s, trains in jobs]
+    stages: dict = {}
+    from threadpoolctl import threadpool_limits
+    bar = tqdm(total=len(jobs), desc='reproduce', unit='feature', disable=not progress)
+    # the workers run in parallel: one BLAS thread each, not 2 x 2 on two cores
+    with threadpool_limits(limits=1 if cfg.workers > 1 else None, user_api='blas'), \
+            ThreadPoolExecutor(max_workers=max(1, cfg.workers)) as pool:
+        futures = [pool.submit(_run_job, dataset, key, trains, cfg, C_grid, perts)
+                   for key, trains in jobs]
         for f in futures:
-            records.extend(f.result())
+            recs, t = f.result()
+            records.extend(recs)
+            for k, v in t.items():
+                stages[k] = stages.get(k, 0.0) + v
             bar.update(1)
     bar.close()
     records.sort(key=lambda r: (r['feature'], r['train_pct'], r['method'], r['split']))
@@ -250,6 +344,11 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
              'accuracy': _summary([r['accuracy'] for r in rs]),
              'accuracy_per_split': [r['accuracy'] for r in rs],
              'best_C': [r['best_C'] for r in rs],
+             'best_C_on_edge': int(sum(r['best_C_on_edge'] for r in rs)),
+             'edge_low': int(sum(r['edge'] == 'low' for r in rs)),
+             'edge_high': int(sum(r['edge'] == 'high' for r in rs)),
+             'edge_low_saturated': int(sum(r['edge'] == 'low' and r['saturated'] for r in rs)),
+             'best_C_rel_log2': [r['best_C_rel_log2'] for r in rs],
              'seconds': float(sum(r['seconds'] for r in rs))}
         conv = [r['converged_frac'] for r in rs if r['converged_frac'] is not None]
         if conv:
@@ -266,6 +365,7 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     wall, cpu = time.perf_counter() - t_start, time.process_time() - cpu_start
     settings = asdict(cfg)
     settings['C_grid'] = C_grid.tolist()
+    settings['baseline_C_grid'] = default_C_grid(cfg.baseline_C_step_log2, BASELINE_C_LOG2_RANGE).tolist()
     settings['train_settings'] = {str(k): v for k, v in TRAIN_SETTINGS.items()}
     return {
         'settings': settings,
@@ -280,6 +380,11 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
         'confusion': {'feature': cfg.confusion[0], 'train_pct': cfg.confusion[1],
                       'percent': pct.tolist(), 'counts': np.asarray(counts).astype(int).tolist()},
         'wall_time_s': wall,
+        'stage_seconds': {k: float(v) for k, v in sorted(stages.items())},
+        'stage_note': 'seconds summed over the worker threads (they overlap in wall time): '
+                      'features = building X, gram = X X^T and its slices, search = the C grid '
+                      'search on validation, final = the refit on dev + val, test = test '
+                      'predictions, baselines = ovr / rbf comparison classifiers',
         'cpu_time_s': cpu,
         'wall_time_note': 'measured experiment time (excluding dataset generation/loading) on a '
                           'shared 2-core machine; noisy',

@@ -76,42 +76,6 @@ def spec_differences(expected: MeasurementSpec, got: MeasurementSpec) -> str:
     return ', '.join(diffs) or 'none'
 
 
-class SingleFrameDAG:
-    """DAG elimination for ONE feature vector in ~10 us (``DAGSVM.predict`` on a (1, d) batch
-    costs ~0.5 ms: it is vectorised for batches). Uses the fitted model's own arrays; the
-    constructor checks that it agrees with ``model.predict`` and refuses to be used otherwise.
-    """
-
-    def __init__(self, model, rng_seed: int = 0):
-        self.classes = list(model.classes_)
-        self.mean = np.asarray(model.mean_, dtype=np.float64)
-        self.scale = np.asarray(model.scale_, dtype=np.float64)
-        self.coef = np.ascontiguousarray(model.coef_, dtype=np.float64)
-        self.intercept = np.asarray(model.intercept_, dtype=np.float64)
-        m = len(self.classes)
-        table = [[-1] * m for _ in range(m)]
-        for p, (i, j) in enumerate(np.asarray(model.pairs_).tolist()):
-            table[i][j] = p
-        self.table = table
-        # agreement check on points around the training distribution
-        rng = np.random.default_rng(rng_seed)
-        probe = self.mean + self.scale * rng.standard_normal((64, self.mean.size))
-        expected = np.asarray(model.predict(probe))
-        got = [self.predict(x) for x in probe]
-        if any(a != b for a, b in zip(expected.tolist(), got)):
-            raise ValueError('single-frame DAG disagrees with model.predict')
-
-    def predict(self, x: np.ndarray):
-        s = (self.coef @ ((x - self.mean) / self.scale) + self.intercept).tolist()
-        lo, hi, table = 0, len(self.classes) - 1, self.table
-        while lo < hi:
-            if s[table[lo][hi]] > 0:
-                hi -= 1
-            else:
-                lo += 1
-        return self.classes[lo]
-
-
 class ClassifierNode(Node):
     """Measurements (or images) in, one ``Header`` label per frame out."""
 
@@ -122,12 +86,6 @@ class ClassifierNode(Node):
             self.model, self.features = load_model(self.p['model_path'])
         except (ValueError, OSError) as exc:  # InvalidFileError names the file
             raise StartupError(f'cannot load model_path {self.p["model_path"]!r}: {exc}') from None
-        try:
-            self._dag = SingleFrameDAG(self.model)
-        except (ValueError, AttributeError) as exc:
-            self.get_logger().warning(f'single-frame predictor unavailable ({exc}); '
-                                      'using model.predict per frame')
-            self._dag = None
         names = self.model.class_names_  # saved with the model (load_model validates them)
         if self.p['catalogue']:
             self._check_catalogue(tuple(names))
@@ -268,10 +226,8 @@ class ClassifierNode(Node):
         self._publish(x.reshape(1, -1), msg.header.stamp)
 
     def _publish(self, features: np.ndarray, stamp):
-        if self._dag is not None:
-            label = self._dag.predict(features.reshape(-1))
-        else:
-            label = self.model.predict(features)[0]
+        # DAGSVM.predict is the one evaluator (~8 us for one frame: folded weights cached at load)
+        label = self.model.predict(features)[0]
         self._label_pub.publish(Header(stamp=stamp, frame_id=self._names[label]))
         self.counter.published += 1
 
