@@ -58,7 +58,8 @@ def train_model(path_stem, objects, m: int, phi_seed: int, train_seed: int):
     op = make_operator('sbhe', n=4096, m=m, block_size=32, seed=phi_seed)
     X = op.apply(ds.raw[64].reshape(len(ds), -1))
     y = np.array([CLASS_NAMES.index(ds.class_names[k]) for k in ds.labels])
-    model = DAGSVM(C=0.05).fit(X, y)
+    # the soak tests the graph, not the protocol: keep the model its README numbers were measured with
+    model = DAGSVM(C=0.05, standardize=True).fit(X, y)
     npz, _ = save_model(model, FeatureSpec.compressed(op.spec), path_stem, class_names=CLASS_NAMES)
     return str(npz)
 

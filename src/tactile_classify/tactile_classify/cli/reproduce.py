@@ -32,6 +32,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
     p.add_argument('--workers', type=int, default=2, help='parallel jobs (threads)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--taxel-radius-mm', type=float, default=None,
+                   help='simulation ablation: taxel sphere radius on every array (default: pitch/2; '
+                        '2 = the 64x64 array\'s spheres on the coarse arrays too)')
     p.add_argument('--standardize', action='store_true',
                    help='ablation: standardise every feature for every DAGSVM (the paper, and the '
                         'default, train on the measured values; the default run already reports '
@@ -41,6 +44,27 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _loadavg() -> str:
+    try:
+        return ' '.join(Path('/proc/loadavg').read_text().split()[:3])
+    except OSError:
+        return '?'
+
+
+def _commit() -> str:
+    """The code's git commit (+ '-dirty' if src/ has uncommitted changes), or '?'."""
+    import subprocess
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short', 'HEAD'],
+                             capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--', str(here.parents[2])],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return '?'
+    return rev + ('-dirty' if dirty else '')
+
+
 def load_or_generate(args):
     """-> (dataset, description string)."""
     from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
@@ -48,17 +72,20 @@ def load_or_generate(args):
     if args.dataset:
         return read_dataset_bag(args.dataset), f'bag {args.dataset}'
     mesh = str(Path(args.mesh_dir).resolve()) if args.mesh_dir else 'standin'
-    tag = hashlib.sha256(mesh.encode()).hexdigest()[:8]
+    radius = getattr(args, 'taxel_radius_mm', None)
+    tag = hashlib.sha256(mesh.encode()).hexdigest()[:8] + (f'_r{radius:g}mm' if radius else '')
     cache = Path(args.out) / 'cache' / f'dataset_seed{args.seed}_{tag}'
     if cache.exists():
         try:
             ds = read_dataset_bag(cache)
-            if ds.meta.get('seed') == args.seed:
+            if ds.meta.get('seed') == args.seed and ds.meta.get('taxel_radius') == \
+                    (None if radius is None else radius * 1e-3):
                 return ds, f'cached bag {cache}'
         except ValueError as exc:  # an older format or a damaged cache: simulate again
             print(f'reproduce: cached dataset unusable ({exc}); regenerating', file=sys.stderr)
     from tactile_sim.core.dataset import generate_dataset
-    ds = generate_dataset(seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet)
+    ds = generate_dataset(seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet,
+                          taxel_radius=None if radius is None else radius * 1e-3)
     write_dataset_bag(ds, cache, overwrite=True)
     return ds, f'generated (seed {args.seed}, mesh_dir {args.mesh_dir}), cached at {cache}'
 
@@ -78,6 +105,8 @@ def main(argv=None) -> int:
             return 2
         print(f'reproduce: wrote {", ".join(str(p) for p in paths.values())}')
         return 0
+    run_meta = {'command': 'reproduce ' + ' '.join(sys.argv[1:] if argv is None else argv),
+                'commit': _commit(), 'loadavg_start': _loadavg()}
     try:
         t0 = time.perf_counter()
         ds, source = load_or_generate(args)
@@ -90,6 +119,8 @@ def main(argv=None) -> int:
         results = run(ds, cfg, progress=not args.quiet)
         results['dataset']['source'] = source
         results['dataset_seconds'] = t_data
+        run_meta['loadavg'] = run_meta['loadavg_start'] + ' → ' + _loadavg()
+        results['run'] = run_meta
         t0 = time.perf_counter()
         paths = write_outputs(results, args.out)
         t_out = time.perf_counter() - t0

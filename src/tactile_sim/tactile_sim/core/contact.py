@@ -122,9 +122,21 @@ def _clearance_many(cx, cy, cz, rad, cos_t, sin_t, dx, dy, n, pitch, half, top, 
         _clearance_one(cx, cy, cz, rad, cos_t[p], sin_t[p], dx[p], dy[p], n, pitch, half, top, out[p])
 
 
-def _clearance(c, r, top, poses_m_rad: np.ndarray, n: int, array_size: float) -> np.ndarray:
+def _taxel_radius(n: int, array_size: float, taxel_radius) -> float:
+    """R (m): ``pitch / 2`` by default (taxels touching their neighbours), else the given value."""
+    if taxel_radius is None:
+        return 0.5 * array_size / n
+    if isinstance(taxel_radius, bool) or not isinstance(taxel_radius, numbers.Real) \
+            or not math.isfinite(taxel_radius) or taxel_radius <= 0:
+        raise ValueError(f'taxel_radius must be a positive number of metres or None, got {taxel_radius!r}')
+    return float(taxel_radius)
+
+
+def _clearance(c, r, top, poses_m_rad: np.ndarray, n: int, array_size: float,
+               taxel_radius=None) -> np.ndarray:
     """``(P, n, n)`` float64 clearance ``T + R - g`` for poses ``(P, 3)`` = (dx m, dy m, rot rad)."""
     pitch = array_size / n
+    half = _taxel_radius(n, array_size, taxel_radius)
     out = np.empty((poses_m_rad.shape[0], n, n), dtype=np.float64)
     cols = (np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), np.ascontiguousarray(c[:, 2]), r)
     cos_t, sin_t = np.cos(poses_m_rad[:, 2]), np.sin(poses_m_rad[:, 2])
@@ -132,9 +144,9 @@ def _clearance(c, r, top, poses_m_rad: np.ndarray, n: int, array_size: float) ->
     if poses_m_rad.shape[0] == 1:
         # One pose runs serially: with the other core busy, waking a second thread can cost a
         # scheduler time slice, more than the press itself.
-        _clearance_one(*cols, cos_t[0], sin_t[0], dx[0], dy[0], n, pitch, 0.5 * pitch, top, out[0])
+        _clearance_one(*cols, cos_t[0], sin_t[0], dx[0], dy[0], n, pitch, half, top, out[0])
     else:
-        _clearance_many(*cols, cos_t, sin_t, dx, dy, n, pitch, 0.5 * pitch, top, out)
+        _clearance_many(*cols, cos_t, sin_t, dx, dy, n, pitch, half, top, out)
     return out
 
 
@@ -176,7 +188,8 @@ def poses_to_si(poses) -> np.ndarray:
 
 
 def press_batch(obj: SphereObject, poses, n_side: int, press_depth: float = PRESS_DEPTH, *,
-                array_size: float = ARRAY_SIZE, travel: float = TRAVEL, stiffness: float = 1.0) -> np.ndarray:
+                array_size: float = ARRAY_SIZE, travel: float = TRAVEL, stiffness: float = 1.0,
+                taxel_radius: float | None = None) -> np.ndarray:
     """Presses of one object under many pose perturbations, in parallel over poses.
 
     Each pose ``(dx_mm, dy_mm, rot_deg)`` applies ``R_z(rot)`` about the object origin, then the
@@ -186,6 +199,8 @@ def press_batch(obj: SphereObject, poses, n_side: int, press_depth: float = PRES
         obj: the object in its press frame.
         poses: ``(P, 3)`` float (dx mm, dy mm, rot degrees), e.g. ``perturbation_grid()``.
         n_side, press_depth, array_size, travel, stiffness: as in :func:`press`.
+        taxel_radius: taxel sphere radius R, metres; ``None`` = pitch / 2 (an ablation option:
+            e.g. 0.002 keeps the 64 x 64 array's 2 mm spheres on the coarse arrays).
 
     Returns:
         ``(P, N, N)`` float32 forces in newtons.
@@ -193,7 +208,7 @@ def press_batch(obj: SphereObject, poses, n_side: int, press_depth: float = PRES
     n, depth, size, trav, k = _check_params(n_side, press_depth, array_size, travel, stiffness)
     si = poses_to_si(poses)
     c, r, top = _reachable(obj.centers, obj.radii, depth)
-    return _forces(_clearance(c, r, top, si, n, size), depth, trav, k)
+    return _forces(_clearance(c, r, top, si, n, size, taxel_radius), depth, trav, k)
 
 
 def press_sequence(obj: SphereObject, n_side: int, depths, *, pose=(0.0, 0.0, 0.0), array_size: float = ARRAY_SIZE,

@@ -200,7 +200,8 @@ def _numba_threads(workers):
 
 def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: float = PRESS_DEPTH,
                      noise_sigma: float = 0.001, force_range=(0.0, TRAVEL), seed: int = 0, mesh_dir=None,
-                     perturbations=None, workers: int | None = None, progress: bool = True) -> TactileDataset:
+                     perturbations=None, workers: int | None = None, progress: bool = True,
+                     taxel_radius: float | None = None) -> TactileDataset:
     """Simulate every (object, perturbation) press at every resolution, noiseless and noisy.
 
     Args:
@@ -217,6 +218,9 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
             custom ``(P, 3)`` poses (dx_mm, dy_mm, rot_deg).
         workers: numba threads for the press kernel (``None``: numba's default, all cores).
         progress: show a tqdm bar on stderr.
+        taxel_radius: taxel sphere radius for every resolution, metres (``None``: pitch / 2, the
+            default reading of the paper; 0.002 = the 64 x 64 array's spheres on every array, an
+            ablation recorded in ``meta['taxel_radius']``).
 
     Returns:
         :class:`TactileDataset` with ``K = len(objects) * P`` observations.
@@ -234,7 +238,8 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
                                        desc='simulating') as bar:
         for i, obj in enumerate(objs):
             for n in res:
-                clean[n][i * n_pose:(i + 1) * n_pose] = press_batch(obj, poses, n, press_depth)
+                clean[n][i * n_pose:(i + 1) * n_pose] = press_batch(obj, poses, n, press_depth,
+                                                                    taxel_radius=taxel_radius)
                 bar.update(n_pose)
     raw = {n: add_noise(clean[n], noise_sigma, (lo, hi),
                         np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(n,))))
@@ -254,6 +259,8 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
         'n_spheres': {o.name: int(o.radii.shape[0]) for o in objs},
         'perturbation_grid': on_grid,
     }
+    if taxel_radius is not None:        # only when set: default datasets keep their meta (and hash)
+        meta['taxel_radius'] = float(taxel_radius)
     return TactileDataset(
         class_names=tuple(o.name for o in objs),
         labels=np.repeat(np.arange(n_obj, dtype=np.int64), n_pose),
