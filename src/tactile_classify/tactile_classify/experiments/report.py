@@ -251,7 +251,8 @@ def claims(results) -> list[dict]:
             out.append({'claim': f'compressed beats raw of the same size at every m < 4096 ({t}% training)',
                         'criterion': 'compressed − raw > 0 at every m',
                         'holds': all(d > 0 for _, d in diffs),
-                        'evidence': ', '.join(f'm={m}: {d:+.1f}' for m, d in diffs)})
+                        'evidence': ', '.join(f'm={m}: {d:+.2f}' if abs(d) < 0.05 else f'm={m}: {d:+.1f}'
+                                              for m, d in diffs)})
     for t in s['signal_train']:
         r64, c16 = _acc(results, 'raw:8', t), _acc(results, 'sbhe:16', t)
         if r64 is not None and c16 is not None:
@@ -468,21 +469,23 @@ def ablation_markdown(base: dict, variants: dict) -> str:
     """The paper's statements under the default reading (``base``) and each simulation ablation
     (``variants``: {name: results}); a verdict changes where the reading matters."""
     yes = {True: 'holds', False: '**differs**', None: '–'}
-    rows = {name: {r['setting']: r for r in paper_rows(res) + [
-        {'setting': c['claim'], 'ours': c['evidence'], 'holds': c['holds'], 'criterion': c['criterion']}
-        for c in claims(res) if c['holds'] is not None]} for name, res in (('default', base), *variants.items())}
-    order = [r['setting'] for r in paper_rows(base) if not r['paper'].startswith('≈ 0')] + \
-        [c['claim'] for c in claims(base) if c['holds'] is not None]
+    def keyed(res):
+        items = [r for r in paper_rows(res) if not r['paper'].startswith('≈ 0')] + [
+            {'setting': c['claim'], 'ours': c['evidence'], 'holds': c['holds'],
+             'criterion': c['criterion']} for c in claims(res) if c['holds'] is not None]
+        return {(r['setting'], r['criterion']): r for r in items}
+
+    rows = {name: keyed(res) for name, res in (('default', base), *variants.items())}
+    order = list(rows['default'])
     names = list(rows)
     lines = [ABLATION_BEGIN, '',
              '| statement | criterion | ' + ' | '.join(names) + ' |', '|---|---|' + '---|' * len(names)]
-    for setting in order:
-        crit = rows['default'][setting]['criterion']
+    for key in order:
         cells = []
         for name in names:
-            r = rows[name].get(setting)
+            r = rows[name].get(key)
             cells.append('not run' if r is None else f"{r['ours']} ({yes[r['holds']]})")
-        lines.append(f'| {setting} | {crit} | ' + ' | '.join(cells) + ' |')
+        lines.append(f'| {key[0]} | {key[1]} | ' + ' | '.join(cells) + ' |')
     counts = {name: sum(1 for s in order if rows[name].get(s, {}).get('holds') is True) for name in names}
     lines += ['', 'Statements that hold: ' + ', '.join(f'{n} {counts[n]} of {len(order)}' for n in names)
               + '.', '', ABLATION_END]
