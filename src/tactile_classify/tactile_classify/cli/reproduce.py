@@ -105,7 +105,7 @@ def main(argv=None) -> int:
             return 2
         print(f'reproduce: wrote {", ".join(str(p) for p in paths.values())}')
         return 0
-    run_meta = {'command': 'reproduce ' + ' '.join(sys.argv[1:] if argv is None else argv),
+    run_meta = {'command': 'tactile reproduce ' + ' '.join(sys.argv[1:] if argv is None else argv),
                 'commit': _commit(), 'loadavg_start': _loadavg()}
     try:
         t0 = time.perf_counter()
