@@ -181,3 +181,17 @@ def test_loaded_model_refuses_other_phi(saved):
     other = make_operator('sbhe', 4096, 16, 32, 1).spec
     with pytest.raises(ValueError, match=f'{spec.measurement.fingerprint}.*{other.fingerprint}'):
         spec.require_compatible(other)
+
+
+def test_standardised_model_round_trip_uses_folded_weights(synth_small, tmp_path):
+    """Format version 1 files carry mean/scale (the former default standardised): loading folds
+    them into the cached weights once, and predictions equal the fitted model's."""
+    spec = FeatureSpec.compressed(make_operator('sbhe', 4096, 16, 32, 0).spec)
+    X = make_features(synth_small, spec)
+    model = DAGSVM(C=1.0, standardize=True, max_iter=20_000).fit(X, synth_small.labels)
+    save_model(model, spec, tmp_path / 's')
+    loaded, _ = load_model(tmp_path / 's')
+    assert loaded.standardize is True and np.any(loaded.scale_ != 1.0)
+    assert np.array_equal(loaded.predict(X), model.predict(X))
+    np.testing.assert_allclose(loaded._W, model.coef_ / model.scale_)
+    assert [loaded.predict(X[k:k + 1])[0] for k in range(0, len(X), 37)] == model.predict(X[::37]).tolist()
