@@ -86,7 +86,8 @@ def dag_decide(scores: np.ndarray, n_classes: int, return_path: bool = False):
         lo, hi, path = 0, n_classes - 1, []
         while lo < hi:
             p = rows[lo][hi]
-            path.append(p)
+            if return_path:
+                path.append(p)
             if s[p] > 0:
                 hi -= 1
             else:
@@ -386,6 +387,7 @@ class DAGSVM(_EstimatorProtocol):
                              f'intercept {self.intercept_.shape}')
         W = self.coef_ / self.scale_
         self._W = np.ascontiguousarray(W)
+        self._WT = np.ascontiguousarray(W.T)       # (d, P): X @ _WT is one contiguous GEMV
         self._b = self.intercept_ - W @ self.mean_
         self._M = M
         # plain float arrays of the right width skip sklearn's validation (a model fitted on a
@@ -400,7 +402,9 @@ class DAGSVM(_EstimatorProtocol):
             # fast path for plain float arrays (the node's single frame): the checks that matter
             if not np.isfinite(X).all():
                 raise ValueError('Input X contains NaN or infinity.')
-            return X @ self._W.T + self._b
+            s = X @ self._WT
+            s += self._b
+            return s
         from sklearn.utils.validation import check_is_fitted, validate_data
 
         check_is_fitted(self, '_W')
