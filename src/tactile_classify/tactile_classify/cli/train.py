@@ -5,8 +5,8 @@
 BAG is either a dataset bag (``tactile_sim generate``; has ``/dataset/info``; split by
 perturbation as in the paper) or a bag recorded from the live graph (``/tactile/image`` +
 ``/tactile/true_label``; no perturbation indices, so observations are split at random).
-C is chosen on the validation split (grid 2^-5..2^25; features are not standardised unless
---standardize), the model retrained on dev + val, and the
+C is chosen on the validation split (grid C = 2^k / mean ||x||^2, k = -15..15; features are not
+standardised unless --standardize), the model retrained on dev + val, and the
 accuracy on the held-out rest is printed and stored in the model's training summary.
 """
 
@@ -32,7 +32,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--dev-frac', type=float, default=0.40)
     p.add_argument('--val-frac', type=float, default=0.20)
     p.add_argument('--split-seed', type=int, default=0)
-    p.add_argument('--c-step', type=int, default=2, help='log2 step of the C grid (2^-5 .. 2^25)')
+    p.add_argument('--c-step', type=int, default=2,
+                   help='log2 step of the C grid (C = 2^k / mean ||x||^2, k = -15..15)')
     p.add_argument('--standardize', action='store_true',
                    help='standardise each feature with training statistics (an ablation; the '
                         'paper, and the default, train on the measured values)')
