@@ -95,3 +95,42 @@ def test_simulator_node_presses_the_catalogue_objects(made, ctx):
         SimulatorNode(context=ctx, parameter_overrides=[
             Parameter('catalogue', value=str(made / 'mine.yaml')),
             Parameter('objects', value=['banana'])])
+
+
+def test_reproduce_takes_a_catalogue(made, tmp_path):
+    """reproduce simulates the catalogue's classes; chance and class names follow it."""
+    from tactile_classify.cli import reproduce
+    assert reproduce.main(['--catalogue', str(made / 'mine.yaml'), '--quick', '--splits', '1',
+                           '--out', str(tmp_path / 'res'), '--quiet']) == 0
+    results = json.loads((tmp_path / 'res' / 'results.json').read_text())
+    assert results['dataset']['class_names'] == ['puck', 'brick', 'marble_big']
+    assert 'catalogue' in results['dataset']['source']
+    assert (tmp_path / 'res' / 'signal_size.png').is_file()
+
+
+def test_reproduce_and_demo_refuse_a_bad_catalogue_before_simulating(tmp_path, capsys):
+    from tactile_classify.cli import demo, reproduce
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(CATALOGUE.replace('ball: {radius: 0.06}', 'sphere: {radius: 0.06}'))
+    assert reproduce.main(['--catalogue', str(bad), '--quick', '--out', str(tmp_path / 'res'),
+                           '--quiet']) == 2
+    assert 'marble_big' in capsys.readouterr().err
+    assert not (tmp_path / 'res' / 'cache').exists()
+    args = demo.parse_args(['--catalogue', str(bad), '--cache-dir', str(tmp_path / 'cache')])
+    with pytest.raises(ValueError, match='marble_big'):
+        demo.prepare(args, lambda *_: None)
+    assert not (tmp_path / 'cache').exists()
+
+
+def test_demo_streams_the_catalogue_objects(made, tmp_path):
+    """The demo's graph: the simulator presses the catalogue's classes, the classifier checks
+    its model against the same catalogue, and the frame count follows the class count."""
+    from tactile_classify.cli import demo
+    args = demo.parse_args(['--catalogue', str(made / 'mine.yaml'), '--touches-per-object', '4',
+                            '--cache-dir', str(tmp_path / 'cache')])
+    setup = demo.DemoSetup(tmp_path / 'model.json', list(range(10)), 0, 64)
+    graph = demo.demo_graph(args, setup)
+    params = {n.name: dict(n.parameters) for n in graph.nodes}
+    assert params['simulator_node']['catalogue'] == str((made / 'mine.yaml').resolve())
+    assert params['classifier_node']['catalogue'] == str((made / 'mine.yaml').resolve())
+    assert params['simulator_node']['max_frames'] == 3 * 4

@@ -43,13 +43,16 @@ def parse_args(argv):
                    help="one-process mode: rclpy's C++ EventsExecutor (default) or the "
                         'SingleThreadedExecutor')
     p.add_argument('--touches-per-object', type=int, default=20,
-                   help='held-out test touches streamed per object (default 20; 16 objects)')
+                   help='held-out test touches streamed per object (default 20)')
     p.add_argument('--rate', type=float, default=100.0, help='simulator frames per second (default 100)')
     p.add_argument('--m', type=int, default=64, help='SBHE measurements per frame (default 64)')
     p.add_argument('--seed', type=int, default=0,
                    help='seed of the dataset, the split, the SBHE matrix and the stream noise (default 0)')
     p.add_argument('--mesh-dir', default=None,
                    help='directory with the real YCB meshes (banana.ply, ...); default: built-in stand-ins')
+    p.add_argument('--catalogue', default=None, metavar='YAML',
+                   help="object catalogue (tactile_sim YAML) to simulate, train on and stream; "
+                        "default: the paper's 16 classes")
     p.add_argument('--cache-dir', type=Path, default=DEFAULT_CACHE,
                    help=f'where the dataset and model are cached (default {DEFAULT_CACHE})')
     p.add_argument('--graph', default='demo',
@@ -65,7 +68,19 @@ def parse_args(argv):
 
 def _cache_tag(args) -> str:
     mesh = 'ycb' if args.mesh_dir else 'standin'
+    if args.catalogue:  # a different catalogue (or an edited one) is a different dataset and model
+        import hashlib
+        mesh += '_cat' + hashlib.sha256(Path(args.catalogue).read_bytes()).hexdigest()[:12]
     return f'r64_seed{args.seed}_{mesh}'
+
+
+def demo_objects(args):
+    """The catalogue's SphereObjects (validated before anything is simulated), or None for the
+    paper's 16 classes."""
+    if not args.catalogue:
+        return None
+    from tactile_sim.core.catalogue import load_catalogue
+    return load_catalogue(args.catalogue).objects(args.mesh_dir)
 
 
 def prepare(args, log) -> DemoSetup:
@@ -81,6 +96,7 @@ def prepare(args, log) -> DemoSetup:
 
     # the split train_on_split makes of the 360 perturbations: its test set is streamed live
     split = perturbation_splits(n_splits=1, seed=args.seed)[0]
+    objects = demo_objects(args)
     # 'libsvm-nostd': the paper's protocol (no standardisation); older cached models were standardised
     setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}_libsvm-nostd.json',
                       test_perturbations=split.test.tolist(), phi_seed=args.seed, m=args.m)
@@ -101,8 +117,8 @@ def prepare(args, log) -> DemoSetup:
         except ValueError as exc:
             log(f'cached dataset unusable ({exc}); regenerating')
     if dataset is None:
-        log('simulating the 16 objects x 360 poses at 64 x 64 ...')
-        dataset = generate_dataset(resolutions=(64,), seed=args.seed, mesh_dir=args.mesh_dir,
+        log(f'simulating the {len(objects) if objects else 16} objects x 360 poses at 64 x 64 ...')
+        dataset = generate_dataset(objects, resolutions=(64,), seed=args.seed, mesh_dir=args.mesh_dir,
                                    progress=not args.quiet)
         args.cache_dir.mkdir(parents=True, exist_ok=True)
         write_dataset_bag(dataset, bag, overwrite=True)
@@ -125,15 +141,25 @@ def demo_graph(args, setup: DemoSetup):
     """The shipped ``demo`` graph (or ``--graph``) with this run's parameters: the model, the
     held-out touches with fresh noise, the measurement matrix it was trained on."""
     from tactile_common.core.graph import find_graph, load_graph
-    n_objects = 16
+    if args.catalogue:
+        from tactile_sim.core.catalogue import load_catalogue
+        n_objects = len(load_catalogue(args.catalogue).class_names)
+    else:
+        n_objects = 16  # the paper's classes
     graph = load_graph(find_graph(args.graph))
     graph = graph.with_parameters({'model_path': str(setup.model_path)}, only='classifier_node')
     graph = graph.with_parameters({'m': setup.m, 'seed': setup.phi_seed}, only='compressor_node')
-    return graph.with_parameters(
+    graph = graph.with_parameters(
         {'rate_hz': float(args.rate), 'seed': args.seed + 1,   # fresh noise
          'perturbations': setup.test_perturbations[:args.touches_per_object],
          'max_frames': n_objects * min(args.touches_per_object, len(setup.test_perturbations)),
-         'wait_for_subscribers': 1, 'mesh_dir': args.mesh_dir or ''}, only='simulator_node')
+         'wait_for_subscribers': 1, 'mesh_dir': args.mesh_dir or '',
+         'catalogue': str(Path(args.catalogue).resolve()) if args.catalogue else ''},
+        only='simulator_node')
+    if args.catalogue:  # the classifier refuses a model of other classes than the catalogue's
+        graph = graph.with_parameters({'catalogue': str(Path(args.catalogue).resolve())},
+                                      only='classifier_node')
+    return graph
 
 
 def _printer(quiet: bool):

@@ -24,6 +24,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, default=0, help='dataset noise seed when generating')
     p.add_argument('--mesh-dir', default=None,
                    help='YCB meshes for generating (default: built-in stand-ins)')
+    p.add_argument('--catalogue', default=None, metavar='YAML',
+                   help="object catalogue to simulate (default: the paper's 16 classes); the "
+                        "paper's claims are checked only for the classes they name")
     p.add_argument('--out', default='results', help='output directory')
     p.add_argument('--quick', action='store_true',
                    help='2 splits, coarse C grid, a subset of settings (for tests)')
@@ -73,6 +76,12 @@ def load_or_generate(args):
         return read_dataset_bag(args.dataset), f'bag {args.dataset}'
     mesh = str(Path(args.mesh_dir).resolve()) if args.mesh_dir else 'standin'
     radius = getattr(args, 'taxel_radius_mm', None)
+    objects = None
+    catalogue_path = getattr(args, 'catalogue', None)
+    if catalogue_path:  # validated before anything is simulated or written
+        from tactile_sim.core.catalogue import load_catalogue
+        objects = load_catalogue(catalogue_path).objects(args.mesh_dir)
+        mesh += '|catalogue:' + hashlib.sha256(Path(catalogue_path).read_bytes()).hexdigest()
     tag = hashlib.sha256(mesh.encode()).hexdigest()[:8] + (f'_r{radius:g}mm' if radius else '')
     cache = Path(args.out) / 'cache' / f'dataset_seed{args.seed}_{tag}'
     if cache.exists():
@@ -84,10 +93,11 @@ def load_or_generate(args):
         except ValueError as exc:  # an older format or a damaged cache: simulate again
             print(f'reproduce: cached dataset unusable ({exc}); regenerating', file=sys.stderr)
     from tactile_sim.core.dataset import generate_dataset
-    ds = generate_dataset(seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet,
+    ds = generate_dataset(objects, seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet,
                           taxel_radius=None if radius is None else radius * 1e-3)
     write_dataset_bag(ds, cache, overwrite=True)
-    return ds, f'generated (seed {args.seed}, mesh_dir {args.mesh_dir}), cached at {cache}'
+    what = f', catalogue {catalogue_path}' if catalogue_path else ''
+    return ds, f'generated (seed {args.seed}, mesh_dir {args.mesh_dir}{what}), cached at {cache}'
 
 
 def main(argv=None) -> int:

@@ -9,7 +9,6 @@ import numpy as np
 
 from tactile_classify.experiments.reproduce import signal_size_key
 
-CHANCE = 1.0 / 16
 
 
 def _cell(results, feature, train, method='dagsvm'):
@@ -44,6 +43,7 @@ def _label(key: str) -> str:
 
 def plot_figures(results: dict, out: Path) -> list[Path]:
     """Write signal_size.png, training_size.png and confusion.png into ``out``."""
+    n_classes = len(results['dataset']['class_names'])  # chance = 1/M (16 for the paper)
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -62,7 +62,7 @@ def plot_figures(results: dict, out: Path) -> list[Path]:
             ax.errorbar(x, y, yerr=e, marker=marker, linestyle=style, capsize=3,
                         label=f"{'compressed (SBHE)' if compressed else 'raw (coarser array)'}, "
                               f'{train}% training')
-    ax.axhline(100 * CHANCE, color='k', linestyle=':', label='chance (1/16)')
+    ax.axhline(100 / n_classes, color='k', linestyle=':', label=f'chance (1/{n_classes})')
     ax.set_xscale('log', base=2)
     ax.set_xticks(sizes, [str(v) for v in sizes])
     ax.invert_xaxis()
@@ -84,7 +84,7 @@ def plot_figures(results: dict, out: Path) -> list[Path]:
         ax.errorbar([p[0] for p in pts], [100 * p[1]['accuracy']['mean'] for p in pts],
                     yerr=[100 * p[1]['accuracy']['std'] for p in pts], marker='o', capsize=3,
                     label=_label(key))
-    ax.axhline(100 * CHANCE, color='k', linestyle=':', label='chance (1/16)')
+    ax.axhline(100 / n_classes, color='k', linestyle=':', label=f'chance (1/{n_classes})')
     ax.set_xscale('log')
     ax.set_xticks(trains, [str(t) for t in trains])
     ax.invert_xaxis()
