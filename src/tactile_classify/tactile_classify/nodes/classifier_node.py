@@ -33,8 +33,11 @@ from tactile_common.ros.diagnostics import (
     warn_drop,
 )
 from tactile_common.ros.node_main import run_node
+from tactile_common.ros.qos import LOSSLESS_QOS
 from tactile_common.ros.params import (
     FORCE_LIMIT_PARAMS,
+    INPUT_HEALTH_PARAMS,
+    RELIABLE_INPUT_PARAM,
     Param,
     StartupError,
     declare,
@@ -61,7 +64,8 @@ PARAMS = (
     Param('spec_timeout_s', 0.0, 'Compressed models: seconds to wait at startup for the latched '
           'tactile/measurement_spec before giving up with exit code 3; 0 = wait forever (the '
           'compressor may start later).', range=(0.0, 1e6), read_only=True),
-) + tuple(replace(p, read_only=True) for p in FORCE_LIMIT_PARAMS)  # raw models read /tactile/image
+) + tuple(replace(p, read_only=True) for p in FORCE_LIMIT_PARAMS) + INPUT_HEALTH_PARAMS + (
+    RELIABLE_INPUT_PARAM,)  # raw models read /tactile/image
 
 
 def spec_differences(expected: MeasurementSpec, got: MeasurementSpec) -> str:
@@ -121,12 +125,15 @@ class ClassifierNode(Node):
             if kind == 'block_average':
                 side = FULL_SIDE
             self._image_shape = (side, side)
-            self._sub = topics.IMAGE.subscription(self, self._on_image)
+            self._sub = topics.IMAGE.subscription(self, self._on_image, self._input_qos())
             self.get_logger().info(f'model {self.p["model_path"]} ({kind}, {side}x{side} input, '
                                    f'dim {self.features.dim}): {self._sub.topic_name} -> '
                                    f'{self._label_pub.topic_name}')
         else:
             raise StartupError(f'model {self.p["model_path"]}: unsupported feature kind {kind!r}')
+
+    def _input_qos(self):
+        return LOSSLESS_QOS if self.p['reliable_input'] else None
 
     def _wait_limit_text(self) -> str:
         t = self.p['spec_timeout_s']
@@ -186,7 +193,8 @@ class ClassifierNode(Node):
                     f'{self.resolve_topic_name(topics.MEASUREMENTS.name)} -> {self._label_pub.topic_name}')
             self.spec_state = 'matched'
             if self._sub is None:
-                self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement)
+                self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement,
+                                                              self._input_qos())
             return
         text = (f'measurement spec mismatch: the compressor publishes {spec.fingerprint}, the model '
                 f'{self.p["model_path"]} was trained on {self.fingerprint} (model vs compressor: '

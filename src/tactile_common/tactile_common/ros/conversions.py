@@ -68,27 +68,36 @@ def array_to_image(values: np.ndarray, stamp: Time, frame_id: str) -> Image:
 def image_to_array(msg: Image, shape: tuple[int, int] | None = None,
                    finite: bool = True,
                    value_range: tuple[float, float] | None = None) -> np.ndarray:
-    """``sensor_msgs/Image`` ``32FC1`` -> ``(height, width)`` float32 view of the message data.
+    """``sensor_msgs/Image`` ``32FC1`` -> ``(height, width)`` float32 array of the message data.
 
-    Raises :class:`MessageError` naming the problem for a wrong encoding, endianness, step, data
-    length, unexpected shape, (with ``finite``) NaN/Inf values or (with ``value_range`` = (lo, hi))
-    values outside [lo, hi].
+    Every valid layout is accepted: rows padded to ``step >= 4 * width`` bytes (the padding is
+    skipped) and big-endian data (``is_bigendian``, byte-swapped to native order). The common case
+    (little endian, ``step == 4 * width``) is a zero-copy view; the others cost one copy.
+
+    Raises :class:`MessageError` naming the problem for a wrong encoding, ``step < 4 * width``,
+    ``len(data) != step * height``, an unexpected shape, (with ``finite``) NaN/Inf values or (with
+    ``value_range`` = (lo, hi)) values outside [lo, hi].
     """
     if msg.encoding != FLOAT_ENCODING:
         raise MessageError(f'encoding {msg.encoding!r}, expected {FLOAT_ENCODING!r}', 'encoding')
-    if msg.is_bigendian:
-        raise MessageError('big-endian image data is not supported', 'encoding')
-    h, w = int(msg.height), int(msg.width)
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if h < 1 or w < 1:
         raise MessageError(f'empty image ({h} x {w})', 'shape')
     if shape is not None and (h, w) != tuple(shape):
         raise MessageError(f'image is {h} x {w}, expected {shape[0]} x {shape[1]}', 'shape')
-    if msg.step != 4 * w:
-        raise MessageError(f'step {msg.step} does not match width {w} x 4 bytes', 'layout')
-    if len(msg.data) != 4 * h * w:
-        raise MessageError(f'data has {len(msg.data)} bytes, expected {4 * h * w} for {h} x {w} 32FC1',
-                           'layout')
-    a = np.frombuffer(msg.data, dtype='<f4').reshape(h, w)
+    if step < 4 * w:
+        raise MessageError(f'step {step} is shorter than a row of {w} x 4 bytes', 'layout')
+    if len(msg.data) != step * h:
+        raise MessageError(f'data has {len(msg.data)} bytes, expected step {step} x height {h} = '
+                           f'{step * h} for {h} x {w} 32FC1', 'layout')
+    dtype = '>f4' if msg.is_bigendian else '<f4'
+    if step == 4 * w:
+        a = np.frombuffer(msg.data, dtype=dtype).reshape(h, w)
+    else:  # padded rows: keep the first 4 * w bytes of each
+        rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(h, step)[:, :4 * w]
+        a = np.ascontiguousarray(rows).view(dtype).reshape(h, w)
+    if msg.is_bigendian:
+        a = a.astype(np.float32)  # native byte order
     if finite and not np.isfinite(a).all():
         raise MessageError('image contains NaN or Inf', 'non_finite')
     if value_range is not None:

@@ -1,14 +1,19 @@
-"""Per-node message counters and their ``/diagnostics`` report.
+"""Per-node message counters, input health and their ``/diagnostics`` report.
 
 Every node counts what it received, what it published and what it dropped, per reason (the
 ``reason`` code of :class:`tactile_common.ros.conversions.MessageError`, or a node-specific one such
-as ``'foreign_spec'``). :class:`DiagnosticsPublisher` publishes the counts as one
-``diagnostic_msgs/DiagnosticStatus`` (key/value pairs) at 1 Hz, the way ``diagnostic_updater``
-does for C++ drivers, so ``ros2 topic echo /diagnostics`` (or rqt_runtime_monitor) shows them.
+as ``'foreign_spec'``). Every subscription made through :meth:`tactile_common.ros.topics.Topic.subscription`
+also gets an :class:`InputMonitor`: messages that never arrived (gaps in the publisher's sequence
+numbers, plus the middleware's own ``message_lost`` events) and when the last one arrived.
+:class:`DiagnosticsPublisher` publishes all of it as one ``diagnostic_msgs/DiagnosticStatus``
+(key/value pairs) at 1 Hz on the steady clock, the way ``diagnostic_updater`` does for C++
+drivers, so ``ros2 topic echo /diagnostics`` (or rqt_runtime_monitor) shows them. What each key
+and level means: docs/reliability.md.
 """
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from typing import Callable
 
@@ -18,15 +23,84 @@ from tactile_common.ros.qos import PUBLISHER_QOS
 
 DIAGNOSTICS_TOPIC = '/diagnostics'  # absolute: one aggregator for every namespace
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+#: Defaults of the input-health parameters (:data:`tactile_common.ros.params.INPUT_HEALTH_PARAMS`).
+DEFAULT_STALE_TIMEOUT_S = 1.0
+DEFAULT_MIN_RATE_HZ = 0.0
+#: use_sim_time: warn when the ROS clock has not moved for this long (steady time).
+SIM_TIME_STALL_S = 2.0
+#: ... at most this often.
+SIM_TIME_WARN_PERIOD_S = 10.0
+
+
+class InputMonitor:
+    """What arrived on one subscription, and what never did.
+
+    ``lost`` counts messages the publisher sent that this subscription never got: each message's
+    ``publication_sequence_number`` (reported by the middleware with the message) should be the
+    previous one + 1, whatever dropped it (the writer's or this reader's KEEP_LAST history
+    overflowing, the transport). The number sequence is per publisher and the message info does
+    not say which publisher sent it, so gaps are only counted while the topic has one publisher
+    (``publishers``, refreshed at most every second); a publisher restart (the sequence starts
+    over) or a late join starts a new baseline. ``lost_event`` is the middleware's own
+    ``message_lost`` total (Fast DDS: samples it knows it lost; it does *not* fire for a KEEP_LAST
+    queue overflowing inside the subscriber - measured, see docs/reliability.md).
+    """
+
+    def __init__(self, topic: str, stream: bool = True, count_publishers: Callable[[], int] | None = None):
+        self.topic = topic
+        self.stream = stream      # a sensor stream (watched for silence) vs. a latched topic
+        self.received = 0
+        self.lost = 0
+        self.lost_event = 0
+        self.last_rx: float | None = None   # time.monotonic() of the last message
+        self.created = time.monotonic()
+        self._last_seq: int | None = None
+        self._count_publishers = count_publishers
+        self._publishers = 1
+        self._publishers_at = -1e9
+
+    def publishers(self) -> int:
+        """Publishers of the topic (graph query, cached for 1 s)."""
+        now = time.monotonic()
+        if self._count_publishers is not None and now - self._publishers_at > 1.0:
+            self._publishers, self._publishers_at = self._count_publishers(), now
+        return self._publishers
+
+    def on_message(self, info: dict | None) -> None:
+        """Count one message; ``info`` is rclpy's message info dict (or None)."""
+        self.received += 1
+        self.last_rx = time.monotonic()
+        seq = info.get('publication_sequence_number', 0) if info else 0
+        if not seq:             # the middleware reports none
+            return
+        last, self._last_seq = self._last_seq, seq
+        if last is not None and seq > last + 1 and self.publishers() <= 1:
+            self.lost += seq - last - 1
+
+    def on_message_lost(self, event) -> None:
+        """``SubscriptionEventCallbacks(message_lost=...)``: the middleware's running total."""
+        self.lost_event = int(event.total_count)
+
+    @property
+    def total_lost(self) -> int:
+        """Messages known lost: the larger of the two counts (they may see the same loss)."""
+        return max(self.lost, self.lost_event)
+
+    def silent_s(self, now: float | None = None) -> float:
+        """Seconds since the last message (since creation if none arrived yet)."""
+        now = time.monotonic() if now is None else now
+        return now - (self.last_rx if self.last_rx is not None else self.created)
 
 
 class DropCounter:
-    """Counts received / published messages and drops per reason (plain integers, ~0.1 us each)."""
+    """Counts received / published messages and drops per reason (plain integers, ~0.1 us each),
+    and holds the :class:`InputMonitor` of each subscription (``inputs``, by resolved topic)."""
 
     def __init__(self):
         self.received = 0
         self.published = 0
         self.dropped: Counter = Counter()
+        self.inputs: dict[str, InputMonitor] = {}
 
     def drop(self, reason: str, n: int = 1) -> int:
         """Count ``n`` dropped messages under ``reason``; return that reason's total so far."""
@@ -37,15 +111,25 @@ class DropCounter:
     def total_dropped(self) -> int:
         return sum(self.dropped.values())
 
+    @property
+    def total_lost(self) -> int:
+        return sum(m.total_lost for m in self.inputs.values())
+
     def summary(self) -> str:
         """``'shape: 2, non_finite: 1'`` (empty string when nothing was dropped)."""
         return ', '.join(f'{k}: {v}' for k, v in sorted(self.dropped.items()))
 
     def snapshot(self) -> dict[str, int]:
-        """All counts as a flat dict: ``received``, ``published``, ``dropped``, ``dropped.<reason>``."""
+        """All counts as a flat dict: ``received``, ``published``, ``dropped``, ``dropped.<reason>``,
+        ``lost`` and, per input topic, ``received.<topic>``, ``lost.<topic>``, ``lost_event.<topic>``."""
         out = {'received': self.received, 'published': self.published,
                'dropped': self.total_dropped}
         out.update({f'dropped.{k}': v for k, v in sorted(self.dropped.items())})
+        out['lost'] = self.total_lost
+        for topic, m in sorted(self.inputs.items()):
+            out[f'received.{topic}'] = m.received
+            out[f'lost.{topic}'] = m.lost
+            out[f'lost_event.{topic}'] = m.lost_event
         return out
 
 
@@ -78,8 +162,22 @@ def diagnostic_status(name: str, counter: DropCounter, *, hardware_id: str = '',
                             values=values)
 
 
+def _steady_clock():
+    from rclpy.clock import Clock, ClockType
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
 class DiagnosticsPublisher:
-    """Publishes a node's :class:`DropCounter` on ``/diagnostics`` every ``period_s`` seconds.
+    """Publishes a node's :class:`DropCounter` and input health on ``/diagnostics`` every
+    ``period_s`` seconds of steady time (so it keeps reporting when use_sim_time freezes the ROS
+    clock).
+
+    Level, most severe first: ``status_fn``'s override (e.g. ERROR on a foreign measurement spec);
+    WARN when something was dropped or lost since the last report, a stream input has been silent
+    for more than the node's ``stale_timeout_s`` parameter (default 1 s), its rate over the last
+    report fell below ``min_rate_hz`` (default 0 = off), or use_sim_time is on and the ROS clock
+    does not advance; OK otherwise. Each input's change of state (waiting / ok / stale / slow) is
+    logged once.
 
     Args:
         node: the owning node (publisher and timer are created on it).
@@ -99,21 +197,115 @@ class DiagnosticsPublisher:
         self._status_fn = status_fn
         self._extra_fn = extra_fn
         self._last_dropped = 0
+        self._last_lost = 0
+        self._input_state: dict[str, str] = {}
+        self._input_count: dict[str, tuple[int, float]] = {}
+        self._clock_seen = (None, time.monotonic())   # (ROS clock ns, steady time it was read)
+        self._sim_warned_at = -1e9
+        self.sim_time_stalled = False
         self._name = f'{node.get_fully_qualified_name()}: messages'
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS)
-        self._timer = node.create_timer(period_s, self.publish)
+        self._timer = node.create_timer(period_s, self.publish, clock=_steady_clock())
+
+    def _limits(self) -> tuple[float, float]:
+        p = getattr(self._node, 'p', None) or {}
+        return (float(p.get('stale_timeout_s', DEFAULT_STALE_TIMEOUT_S)),
+                float(p.get('min_rate_hz', DEFAULT_MIN_RATE_HZ)))
+
+    def input_problems(self, now: float | None = None) -> list[str]:
+        """Update each stream input's state, log its changes; the problems, for the message."""
+        now = time.monotonic() if now is None else now
+        stale_s, min_rate = self._limits()
+        logger = self._node.get_logger()
+        problems = []
+        for topic, m in sorted(self._counter.inputs.items()):
+            if not m.stream:
+                continue
+            count0, t0 = self._input_count.get(topic, (m.received, m.created))
+            self._input_count[topic] = (m.received, now)
+            rate = (m.received - count0) / (now - t0) if now > t0 else 0.0
+            silent = m.silent_s(now)
+            if silent > stale_s:
+                state = 'waiting' if m.last_rx is None else 'stale'
+                text = (f'no message on {topic} yet ({silent:.1f} s)' if m.last_rx is None else
+                        f'{topic} silent for {silent:.1f} s (stale_timeout_s {stale_s:g})')
+            elif min_rate > 0 and rate < min_rate and now - m.created > stale_s:
+                state, text = 'slow', f'{topic} at {rate:.1f} Hz, below min_rate_hz {min_rate:g}'
+            else:
+                state, text = ('ok', '') if m.last_rx is not None else ('starting', '')
+            previous = self._input_state.get(topic, 'starting')
+            if state != previous:
+                self._input_state[topic] = state
+                if text:
+                    logger.warning(f'input {text}')
+                elif previous != 'starting':
+                    logger.info(f'input {topic} receiving again ({rate:.1f} Hz)')
+            if text:
+                problems.append(text)
+        return problems
+
+    def sim_time_problem(self, now: float | None = None) -> str | None:
+        """Why the ROS clock does not advance under use_sim_time (warned every 10 s), or None."""
+        now = time.monotonic() if now is None else now
+        node = self._node
+        try:
+            sim = node.get_parameter('use_sim_time').value
+        except Exception:  # noqa: BLE001 - a node without the parameter cannot be on sim time
+            sim = False
+        if not sim:
+            self.sim_time_stalled = False
+            self._clock_seen = (None, now)
+            return None
+        clock_ns = node.get_clock().now().nanoseconds
+        seen_ns, since = self._clock_seen
+        if seen_ns != clock_ns:
+            self._clock_seen = (clock_ns, now)
+            self.sim_time_stalled = False
+            return None
+        if now - since < SIM_TIME_STALL_S:
+            return None
+        self.sim_time_stalled = True
+        publishers = node.count_publishers('/clock')
+        why = ('no node publishes /clock' if publishers == 0 else
+               f'{publishers} /clock publisher(s) matched, but they publish nothing')
+        text = (f'use_sim_time is true and the ROS clock has not advanced for {now - since:.0f} s '
+                f'(it reads {clock_ns / 1e9:.3f} s): {why}, so timers on the ROS clock do not fire '
+                'and stamps stand still; publish /clock or set use_sim_time:=false')
+        if now - self._sim_warned_at >= SIM_TIME_WARN_PERIOD_S:
+            self._sim_warned_at = now
+            node.get_logger().warning(text)
+        return text
 
     def publish(self) -> DiagnosticStatus:
+        now = time.monotonic()
         total = self._counter.total_dropped
         new_drops, self._last_dropped = total - self._last_dropped, total
-        level = message = None
+        lost = self._counter.total_lost
+        new_lost, self._last_lost = lost - self._last_lost, lost
+        problems = []
+        if new_drops > 0:
+            problems.append(f'dropped {new_drops} message(s) since last report '
+                            f'({self._counter.summary()})')
+        if new_lost > 0:
+            per_topic = ', '.join(f'{t}: {m.total_lost}' for t, m in sorted(self._counter.inputs.items())
+                                  if m.total_lost)
+            problems.append(f'lost {new_lost} message(s) in transport since last report '
+                            f'(total {per_topic})')
+        problems += self.input_problems(now)
+        sim = self.sim_time_problem(now)
+        if sim:
+            problems.append(sim)
+        level, message = (WARN, '; '.join(problems)) if problems else (OK, 'ok')
         if self._status_fn is not None:
             override = self._status_fn()
             if override is not None:
                 level, message = override
+        extra = {f'silent_s.{t}': f'{m.silent_s(now):.2f}'
+                 for t, m in sorted(self._counter.inputs.items()) if m.stream}
+        extra['sim_time_stalled'] = self.sim_time_stalled
+        extra.update(self._extra_fn() if self._extra_fn else {})
         status = diagnostic_status(self._name, self._counter, hardware_id=self.hardware_id,
-                                   level=level, message=message, new_drops=new_drops,
-                                   extra=self._extra_fn() if self._extra_fn else None)
+                                   level=level, message=message, extra=extra)
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(msg)

@@ -3,22 +3,40 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 from tactile_common.ros.env import apply_ros_defaults
 from tactile_common.ros.params import StartupError, format_params, wants_help
+
+_STOP = threading.Event()
+
+
+def shutdown_requested() -> bool:
+    """Whether SIGINT/SIGTERM asked the running :func:`run_node` to stop (for startup loops
+    that spin by themselves, such as the classifier's wait for the spec)."""
+    return _STOP.is_set()
 
 
 def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
              before_spin: Callable[['rclpy.node.Node'], None] | None = None,
              params=None) -> int:
     """Build the node with ``make_node()``, run ``before_spin(node)`` (may raise StartupError),
-    spin until Ctrl-C or shutdown; return the process exit code (0, or the StartupError's code).
-    The executor is ``$TACTILE_EXECUTOR`` (``events``, the default, or ``single``).
+    spin until SIGINT/SIGTERM or shutdown; return the process exit code (0, or the StartupError's
+    code). The executor is ``$TACTILE_EXECUTOR`` (``events``, the default, or ``single``).
+
+    Clean shutdown at any moment: our own handlers replace rclpy's. Once spinning, a signal only
+    sets a flag; the loop stops between callbacks and the node is destroyed *before* the context
+    is shut down, so no callback ever publishes on an invalid context (rclpy's handler shut the
+    context down under a running callback: ``Failed to publish: publisher's context is invalid``
+    and exit 1). Before spinning (node construction), a signal raises KeyboardInterrupt, which
+    ends the process with 0 too.
 
     A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
     With ``params`` (the node's Param table), ``-h``/``--help`` prints them and returns 0 before
@@ -28,18 +46,28 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         sys.stdout.write(format_params(name, params))
         return 0
     apply_ros_defaults()           # before rclpy.init: the RMW reads it when the participant starts
-    rclpy.init(args=args)
-    node = None
+    _STOP.clear()
+    spinning = [False]
+
+    def on_signal(signum, frame):
+        _STOP.set()
+        if not spinning[0]:
+            raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = executor = None
     code = 0
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
+        spinning[0] = True
         if before_spin is not None:
             before_spin(node)
         executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), node.context)
         executor.add_node(node)
         # spin_once in a loop: EventsExecutor.spin() in these wheels never returns to Python
         # (its timers stall and Ctrl-C is not seen); spin_once hands control back every 0.1 s
-        while rclpy.ok(context=node.context):
+        while not _STOP.is_set() and rclpy.ok(context=node.context):
             executor.spin_once(timeout_sec=0.1)
             # a node that gives up after starting (e.g. the classifier: no or a foreign
             # measurement spec) sets startup_error; it ends the process with its exit code
@@ -47,15 +75,23 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
             if failure is not None:
                 raise failure
     except StartupError as exc:
-        if not exc.logged:
-            rclpy.logging.get_logger(name).error(str(exc))
-        code = exc.exit_code
+        if _STOP.is_set():
+            pass                   # interrupted while starting: not a configuration error
+        else:
+            if not exc.logged:
+                rclpy.logging.get_logger(name).error(str(exc))
+            code = exc.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        spinning[0] = True         # no KeyboardInterrupt in the middle of the clean-up
+        if executor is not None and node is not None:
+            executor.remove_node(node)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 

@@ -199,3 +199,21 @@ def wants_help(argv: Sequence[str]) -> bool:
         if arg in ('-h', '--help'):
             return True
     return False
+
+
+#: Input health on /diagnostics (read by :class:`tactile_common.ros.diagnostics.DiagnosticsPublisher`
+#: at every report, so both are runtime-settable).
+INPUT_HEALTH_PARAMS = (
+    Param('stale_timeout_s', 1.0, '/diagnostics goes WARN when a stream input has been silent for '
+          'longer than this (seconds), and back to OK when data returns.', range=(0.01, 1e6)),
+    Param('min_rate_hz', 0.0, '/diagnostics goes WARN when a stream input arrives slower than this '
+          '(messages per second over the last report period); 0 = no rate check.',
+          range=(0.0, 1e6)),
+)
+
+#: Lossless chains (replay --rate 0): a reliable keep-all input and keep-all outputs.
+RELIABLE_INPUT_PARAM = Param(
+    'reliable_input', False, 'Subscribe the input stream RELIABLE + KEEP_ALL and publish the '
+    'outputs KEEP_ALL, so a reliable keep-all publisher (replay --rate 0) is slowed down instead '
+    'of losing messages. Default: best effort (REP 2003), the freshest data under load.',
+    read_only=True)

@@ -26,3 +26,35 @@ SENSOR_SUBSCRIBER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Lossless input (``reliable_input``): every sample is kept until the callback takes it, and the
+#: reliable protocol holds the publisher back instead of overwriting.
+LOSSLESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+#: A keep-all publisher gives up on subscribers that have not acknowledged for this long.
+STALL_TIMEOUT_S = 10.0
+
+
+def publish_waiting(publisher, msg, timeout_s: float = STALL_TIMEOUT_S, stop=lambda: False) -> bool:
+    """Publish on a keep-all publisher, waiting while its history is full.
+
+    Fast DDS blocks a keep-all ``publish`` up to 100 ms when the history holds only samples that
+    reliable subscribers have not acknowledged, then refuses it (``RCLError``). Retry until they
+    catch up; return False after ``timeout_s`` without progress or when ``stop()`` says so.
+    """
+    import time
+
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    deadline = None
+    while True:
+        try:
+            publisher.publish(msg)
+            return True
+        except rclpy_implementation.RCLError:
+            deadline = deadline or time.monotonic() + timeout_s
+            if stop() or time.monotonic() > deadline:
+                return False
+            time.sleep(0.001)

@@ -13,14 +13,17 @@ transient local, depth 1) on both sides so a late joiner gets it.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
+from tactile_common.ros.diagnostics import InputMonitor
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
 
@@ -34,15 +37,62 @@ class Topic:
     subscriber_qos: QoSProfile
     description: str
 
-    def publisher(self, node):
-        """``node.create_publisher`` for this topic (resolved in the node's namespace)."""
-        return node.create_publisher(self.msg_type, self.name, self.publisher_qos)
+    def publisher(self, node, qos: QoSProfile | None = None):
+        """``node.create_publisher`` for this topic (resolved in the node's namespace); ``qos``
+        overrides the contract's publisher QoS (e.g. keep-all in a lossless chain)."""
+        return node.create_publisher(self.msg_type, self.name,
+                                     qos if qos is not None else self.publisher_qos)
 
-    def subscription(self, node, callback, qos: QoSProfile | None = None, **kwargs):
+    def subscription(self, node, callback, qos: QoSProfile | None = None, *, counter=None,
+                     **kwargs):
         """``node.create_subscription`` for this topic; ``qos`` overrides the contract's
-        subscriber QoS (e.g. a reliable input for lossless replay)."""
-        return node.create_subscription(self.msg_type, self.name, callback,
-                                        qos if qos is not None else self.subscriber_qos, **kwargs)
+        subscriber QoS (e.g. a reliable input for lossless replay).
+
+        Every message is counted by an :class:`InputMonitor` (``subscription.monitor``; also
+        registered in ``counter.inputs`` under the resolved topic, ``counter`` defaulting to
+        ``node.counter``): arrival time, and messages that never arrived, from the publisher's
+        sequence numbers and the middleware's ``message_lost`` event. ``callback(msg)`` is
+        called as usual.
+        """
+        counter = counter if counter is not None else getattr(node, 'counter', None)
+        topic = node.resolve_topic_name(self.name)
+        monitor = InputMonitor(topic, stream=self.publisher_qos is not LATCHED_QOS,
+                               count_publishers=lambda: node.count_publishers(topic))
+        events = kwargs.pop('event_callbacks', None) or SubscriptionEventCallbacks()
+        events.message_lost = monitor.on_message_lost
+        sub = node.create_subscription(self.msg_type, self.name, _Counted(callback, monitor),
+                                       qos if qos is not None else self.subscriber_qos,
+                                       event_callbacks=events, **kwargs)
+        sub.monitor = monitor
+        if counter is not None:
+            counter.inputs[topic] = monitor
+        return sub
+
+
+class _Counted:
+    """A subscription callback that takes the message info, counts the message in its
+    :class:`InputMonitor` and calls ``callback(msg)``.
+
+    It declares two parameters so rclpy hands it the message info. It also accepts the
+    ``(msg, info)`` tuple as one argument: that is how rclpy's EventsExecutor in these wheels
+    calls a message-info callback (a plain ``def cb(msg, info)`` fails there with
+    ``SystemError: null argument to internal routine``).
+    """
+
+    __signature__ = inspect.Signature([
+        inspect.Parameter('msg', inspect.Parameter.POSITIONAL_ONLY),
+        inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+    def __init__(self, callback, monitor: InputMonitor):
+        self._callback = callback
+        self._monitor = monitor
+
+    def __call__(self, *args):
+        if len(args) == 1:      # EventsExecutor: one (msg, info) tuple
+            args = args[0]
+        msg, info = args
+        self._monitor.on_message(info)
+        return self._callback(msg)
 
 
 def _stream(name: str, msg_type: type, description: str) -> Topic:

@@ -19,8 +19,11 @@ from tactile_common.ros import topics
 from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_common.ros.node_main import run_node
+from tactile_common.ros.qos import LOSSLESS_QOS, STALL_TIMEOUT_S, publish_waiting
 from tactile_common.ros.params import (
     FORCE_LIMIT_PARAMS,
+    INPUT_HEALTH_PARAMS,
+    RELIABLE_INPUT_PARAM,
     Param,
     declare,
     force_limits_problem,
@@ -41,7 +44,7 @@ PARAMS = (
     Param('seed', 0, 'Seed of Phi (permutation and row selection).', range=(0, INT_MAX)),
     Param('kind', 'sbhe', 'Measurement operator.', choices=KINDS),
     Param('resolution', 64, 'Expected input image side N (n = N*N taxels).', range=(1, 1024)),
-) + FORCE_LIMIT_PARAMS
+) + FORCE_LIMIT_PARAMS + INPUT_HEALTH_PARAMS + (RELIABLE_INPUT_PARAM,)
 
 
 def config_problem(p: dict) -> str | None:
@@ -64,7 +67,8 @@ class CompressorNode(Node):
         super().__init__('compressor_node', **kwargs)
         self.p = declare(self, PARAMS, cross_check=config_problem)
         self.counter = DropCounter()
-        self._meas_pub = topics.MEASUREMENTS.publisher(self)
+        lossless = self.p['reliable_input']
+        self._meas_pub = topics.MEASUREMENTS.publisher(self, LOSSLESS_QOS if lossless else None)
         self._spec_pub = topics.MEASUREMENT_SPEC.publisher(self)
         self._image_topic = self.resolve_topic_name(topics.IMAGE.name)
         self._diag = DiagnosticsPublisher(self, self.counter,
@@ -72,7 +76,8 @@ class CompressorNode(Node):
                                                             'input': self._image_topic,
                                                             'output': self._meas_pub.topic_name})
         self._rebuild()
-        self._sub = topics.IMAGE.subscription(self, self._on_image)
+        self._sub = topics.IMAGE.subscription(self, self._on_image,
+                                              LOSSLESS_QOS if lossless else None)
         install_validator(self, PARAMS, lambda: self.p, cross_check=config_problem)
         self.add_post_set_parameters_callback(self._on_params_set)
 
@@ -108,7 +113,17 @@ class CompressorNode(Node):
         except (MessageError, ValueError) as exc:
             warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
-        self._meas_pub.publish(array_to_image(y.reshape(1, -1), msg.header.stamp, self.fingerprint))
+        out = array_to_image(y.reshape(1, -1), msg.header.stamp, self.fingerprint)
+        if self.p['reliable_input']:
+            if not publish_waiting(self._meas_pub, out):
+                count = self.counter.drop('output_stalled')
+                self.get_logger().warning(
+                    f'{self._meas_pub.topic_name}: reliable subscribers stopped acknowledging for '
+                    f'{STALL_TIMEOUT_S:g} s; measurement dropped ({count} so far)',
+                    throttle_duration_sec=5.0)
+                return
+        else:
+            self._meas_pub.publish(out)
         self.counter.published += 1
 
 

@@ -19,7 +19,7 @@ from tactile_common.ros import topics
 from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_common.ros.node_main import run_node
-from tactile_common.ros.params import Param, declare
+from tactile_common.ros.params import INPUT_HEALTH_PARAMS, Param, declare
 from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
 from tactile_cs.core.recovery import WaveletRecovery
@@ -36,7 +36,7 @@ PARAMS = (
     Param('queue_depth', 5, 'Measurement subscription depth; recovery is slower than the stream, '
           'so a short queue keeps the output recent (older measurements are dropped by DDS).',
           range=(1, 1000), read_only=True),
-)
+) + INPUT_HEALTH_PARAMS
 
 
 class RecoveryNode(Node):
