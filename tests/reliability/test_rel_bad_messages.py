@@ -111,8 +111,9 @@ def bad_images(shape, frame_id='tactile_skin'):
     m.encoding = '64FC1'
     add('encoding_64FC1', m, {'encoding'})
     m = image_msg(good, BAD_SEC, frame_id)
-    m.is_bigendian = 1
-    add('big_endian', m, {'encoding'})
+    m.is_bigendian = 1   # big endian is valid now: a big-endian NaN is dropped for its value
+    m.data = array.array('B', np.full(shape, np.nan, '<f4').astype('>f4').tobytes())
+    add('big_endian_nan', m, {'non_finite'})
     m = image_msg(good, BAD_SEC, frame_id)
     if h == 1:
         m.height, m.width = 2, w // 2

@@ -83,7 +83,8 @@ def test_image_to_array_returns_a_valid_view_or_messageerror(msg, shape, finite)
         return
     assert a.dtype == np.float32 and a.shape == (msg.height, msg.width)
     assert shape is None or a.shape == tuple(shape)
-    assert msg.encoding == '32FC1' and not msg.is_bigendian
+    assert msg.encoding == '32FC1' and msg.step >= 4 * msg.width
+    assert len(msg.data) == msg.step * msg.height
     if finite:
         assert np.isfinite(a).all()
 

@@ -336,6 +336,8 @@ def main(argv=None):
                    rate_hz=args.rate, wall_s=time.monotonic() - started)
     print(f"\naccuracy {summary['accuracy']:.1%} ({report.correct}/{report.labelled} frames), "
           f"{summary['missing']} unlabelled, {report.duplicates} duplicate labels\n"
+          f"end-to-end loss by stamp: {report.missing} frame(s) without a label; lost on the way "
+          f"to the monitor: {report.lost_truths} truth(s), {report.lost_labels} label(s)\n"
           f"{summary['frames_per_s']:.1f} frames/s, latency p50 {summary['latency_p50_ms']:.2f} ms, "
           f"p99 {summary['latency_p99_ms']:.2f} ms (frame stamp -> label), "
           f"total {summary['wall_s']:.1f} s")

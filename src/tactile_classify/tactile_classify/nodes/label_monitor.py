@@ -4,6 +4,11 @@ Subscribes ``/tactile/label`` (predictions) and ``/tactile/true_label`` (the sim
 both ``std_msgs/Header`` with frame_id = class id and the source frame's acquisition stamp.
 Latency is the receive time of a prediction minus that acquisition stamp (both on the system
 clock of this host). Used by the live demo and the pipeline benchmark.
+
+End-to-end loss by stamp: a frame whose truth arrived but whose label never did is ``missing``
+(lost or dropped anywhere between the simulator and here); truths and labels that never reached
+the monitor itself are counted from the publishers' sequence numbers (``lost_truths``,
+``lost_labels``; see :class:`tactile_common.ros.diagnostics.InputMonitor`).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import stamp_to_ns
+from tactile_common.ros.diagnostics import DropCounter
 
 
 @dataclass
@@ -37,6 +43,13 @@ class LabelReport:
     correct: int
     frames_per_s: float     # frames / (last stamp - first stamp)
     latency_ms: np.ndarray  # (labelled,) receive - stamp of the first prediction, milliseconds
+    lost_truths: int = 0    # truths published but never received here (sequence gaps)
+    lost_labels: int = 0    # labels published but never received here (sequence gaps)
+
+    @property
+    def missing(self) -> int:
+        """Frames whose truth arrived without any label: lost end to end, by stamp."""
+        return self.frames - self.labelled
 
     @property
     def accuracy(self) -> float:
@@ -46,7 +59,8 @@ class LabelReport:
         return float(np.percentile(self.latency_ms, q)) if self.latency_ms.size else float('nan')
 
     def as_dict(self) -> dict:
-        return {'frames': self.frames, 'labelled': self.labelled, 'missing': self.frames - self.labelled,
+        return {'frames': self.frames, 'labelled': self.labelled, 'missing': self.missing,
+                'lost_truths': self.lost_truths, 'lost_labels': self.lost_labels,
                 'duplicates': self.duplicates, 'orphans': self.orphans, 'correct': self.correct,
                 'accuracy': self.accuracy, 'frames_per_s': self.frames_per_s,
                 'latency_p50_ms': self.latency_percentile(50),
@@ -62,8 +76,9 @@ class LabelMonitor(Node):
         self.records: dict[int, LabelRecord] = {}
         self.matched = 0   # frames with truth and at least one prediction (kept O(1) per message)
         self._on_match = on_match
-        topics.LABEL.subscription(self, self._on_label)
-        topics.TRUE_LABEL.subscription(self, self._on_truth)
+        self.counter = DropCounter()   # holds the two subscriptions' loss monitors
+        self._label_sub = topics.LABEL.subscription(self, self._on_label)
+        self._truth_sub = topics.TRUE_LABEL.subscription(self, self._on_truth)
 
     def _record(self, msg: Header) -> tuple[int, LabelRecord]:
         stamp = stamp_to_ns(msg.stamp)
@@ -100,4 +115,5 @@ class LabelMonitor(Node):
             orphans=sum(len(r.predictions) for r in self.records.values() if r.truth is None),
             correct=sum(r.predictions[0][0] == r.truth for r in labelled.values()),
             frames_per_s=(len(stamps) - 1) / span_s if span_s > 0 else float('nan'),
-            latency_ms=latency)
+            latency_ms=latency, lost_truths=self._truth_sub.monitor.total_lost,
+            lost_labels=self._label_sub.monitor.total_lost)

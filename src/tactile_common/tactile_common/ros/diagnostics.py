@@ -200,6 +200,7 @@ class DiagnosticsPublisher:
         self._last_lost = 0
         self._input_state: dict[str, str] = {}
         self._input_count: dict[str, tuple[int, float]] = {}
+        self._input_since: dict[str, float] = {}
         self._clock_seen = (None, time.monotonic())   # (ROS clock ns, steady time it was read)
         self._sim_warned_at = -1e9
         self.sim_time_stalled = False
@@ -225,17 +226,21 @@ class DiagnosticsPublisher:
             self._input_count[topic] = (m.received, now)
             rate = (m.received - count0) / (now - t0) if now > t0 else 0.0
             silent = m.silent_s(now)
+            previous = self._input_state.get(topic, 'starting')
+            # the rate is judged over a whole report period of flowing data (not the period in
+            # which data started or resumed)
+            judged = previous in ('ok', 'slow') and t0 >= self._input_since.get(topic, now)
             if silent > stale_s:
                 state = 'waiting' if m.last_rx is None else 'stale'
                 text = (f'no message on {topic} yet ({silent:.1f} s)' if m.last_rx is None else
                         f'{topic} silent for {silent:.1f} s (stale_timeout_s {stale_s:g})')
-            elif min_rate > 0 and rate < min_rate and now - m.created > stale_s:
+            elif min_rate > 0 and judged and rate < min_rate:
                 state, text = 'slow', f'{topic} at {rate:.1f} Hz, below min_rate_hz {min_rate:g}'
             else:
                 state, text = ('ok', '') if m.last_rx is not None else ('starting', '')
-            previous = self._input_state.get(topic, 'starting')
             if state != previous:
                 self._input_state[topic] = state
+                self._input_since[topic] = now
                 if text:
                     logger.warning(f'input {text}')
                 elif previous != 'starting':
