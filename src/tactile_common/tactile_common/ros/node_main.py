@@ -35,8 +35,8 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
     sets a flag; the loop stops between callbacks and the node is destroyed *before* the context
     is shut down, so no callback ever publishes on an invalid context (rclpy's handler shut the
     context down under a running callback: ``Failed to publish: publisher's context is invalid``
-    and exit 1). Before spinning (node construction), a signal raises KeyboardInterrupt, which
-    ends the process with 0 too.
+    and exit 1). During node construction the first signal is noted and honoured once the node is
+    built; a second one raises KeyboardInterrupt, which ends the process with 0 too.
 
     A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
     With ``params`` (the node's Param table), ``-h``/``--help`` prints them and returns 0 before
@@ -50,9 +50,12 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
     spinning = [False]
 
     def on_signal(signum, frame):
-        _STOP.set()
-        if not spinning[0]:
+        # A second signal while the node is still being built forces the way out; the first
+        # only asks (raising at an arbitrary point can land in a ctypes callback of a library
+        # being initialised, which prints "Exception ignored ..." and carries on).
+        if _STOP.is_set() and not spinning[0]:
             raise KeyboardInterrupt
+        _STOP.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = executor = None
@@ -61,7 +64,7 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
         spinning[0] = True
-        if before_spin is not None:
+        if before_spin is not None and not _STOP.is_set():
             before_spin(node)
         executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), node.context)
         executor.add_node(node)

@@ -290,12 +290,12 @@ class Player:
         self.counts = {out: 0 for out in self.publishers}
         self.latched = {remap.get(c.topic, c.topic) for c in self.connections if is_latched(c)}
 
-    def wait_for_subscribers(self, timeout_s: float) -> list[str]:
+    def wait_for_subscribers(self, timeout_s: float, stop=(False,)) -> list[str]:
         """Wait until every output topic has a subscriber; return those that have none."""
         deadline = time.monotonic() + timeout_s
         while True:
             lonely = [t for t, p in self.publishers.items() if p.get_subscription_count() == 0]
-            if not lonely or time.monotonic() >= deadline:
+            if not lonely or time.monotonic() >= deadline or stop[0]:
                 return lonely
             time.sleep(0.02)
 
@@ -364,8 +364,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def handler(signum, frame):
         stop[0] = True
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=argv[:1] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('tactile_replay', enable_rosout=False,
                              start_parameter_services=False)
@@ -374,8 +373,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         player = Player(node, reader, args.topics, args.remap, keep_all=args.rate == 0)
         if args.wait_subscribers > 0:
-            lonely = player.wait_for_subscribers(args.wait_subscribers)
-            if lonely:
+            lonely = player.wait_for_subscribers(args.wait_subscribers, stop)
+            if lonely and not stop[0]:
                 print(f'replay: warning: no subscriber on {" ".join(lonely)} after '
                       f'{args.wait_subscribers:g} s, publishing anyway', file=sys.stderr)
         streams = [t for t, p in player.publishers.items() if t not in player.latched]
@@ -421,6 +420,8 @@ def main(argv: list[str] | None = None) -> int:
         reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
+        for sig, old in previous.items():
+            signal.signal(sig, old)
     return code
 
 

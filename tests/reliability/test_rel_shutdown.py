@@ -1,0 +1,171 @@
+"""Issue 13.4: SIGINT and SIGTERM at any moment, with a 1 kHz stream flowing, end every node
+and the replay tool with exit code 0 and no traceback.
+
+Before: recovery_node under SIGTERM exited 1 with ``Failed to publish: publisher's context is
+invalid`` and a traceback (rclpy's handler shut the context down under a running callback);
+compressor_node did the same on SIGINT now and then.
+
+While a simulator streams 1 kHz images and a compressor its measurements (two processes):
+- each node kind and replay runs its ``main`` 10 times in a row in one process
+  (``shutdown_loop.py``: five SIGINT, five SIGTERM, each at a seeded random moment within ~1 s of
+  its handler being installed: node construction, the classifier's spec wait, spinning with
+  data flowing); the four kinds run concurrently;
+- each kind also runs as its real console script, once per signal, for the process exit code.
+benchmarks/stress_shutdown.py runs many more real processes.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+
+from issue13_helpers import Graph, compressed_model, start
+
+REPEATS = 10
+BAD_OUTPUT = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
+
+
+@pytest.fixture(scope='module')
+def stream(tmp_path_factory):
+    """A 1 kHz simulator and a compressor (images -> measurements + spec), as processes."""
+    model = compressed_model(tmp_path_factory.mktemp('shutdown') / 'model')
+    sim = start('simulator_node', 'objects:=[banana]', 'poses_per_object:=4', 'rate_hz:=1000.0')
+    comp = start('compressor_node')
+    g = Graph()
+    probe = g.add(Node('shutdown_probe', context=g.ctx))
+    g.spin_until(lambda: probe.count_publishers('/tactile/image') >= 1
+                 and probe.count_publishers('/tactile/measurements') >= 1, 60.0, 'the stream')
+    yield g, probe, model
+    g.close()
+    for p in (sim, comp):
+        p.send_signal(signal.SIGINT)
+    for p in (sim, comp):
+        p.communicate(timeout=30)
+
+
+def node_args(kind, model):
+    return {'simulator': ('simulator_node', ('objects:=[banana]', 'poses_per_object:=4',
+                                             'rate_hz:=1000.0')),
+            'compressor': ('compressor_node', ()),
+            'recovery': ('recovery_node', ()),
+            'classifier': ('classifier_node', (f'model_path:={model}',))}[kind]
+
+
+def run_and_signal(graph, probe, starters, seed):
+    """Start every process, signal each at a random moment after its node appears; return
+    [(signal, returncode, output)]."""
+    rng = np.random.default_rng(seed)
+    procs = []
+    for i, (name, make) in enumerate(starters):
+        sig = signal.SIGINT if i % 2 == 0 else signal.SIGTERM
+        procs.append((name, sig, make(), None))
+    pending = {name: (sig, p, float(rng.uniform(0.0, 1.2))) for name, sig, p, _ in procs}
+    seen_at = {}
+    deadline = time.monotonic() + 90.0
+    while pending:
+        assert time.monotonic() < deadline, f'nodes never appeared: {sorted(pending)}'
+        names = {f'{ns.rstrip("/")}/{n}' for n, ns in probe.get_node_names_and_namespaces()}
+        now = time.monotonic()
+        for name in list(pending):
+            sig, p, delay = pending[name]
+            if p.poll() is not None:
+                pytest.fail(f'{name} exited by itself ({p.returncode}): {p.communicate()}')
+            if name in names:
+                seen_at.setdefault(name, now)
+            if name in seen_at and now - seen_at[name] >= delay:
+                p.send_signal(sig)
+                del pending[name]
+        graph.spin_for(0.02)
+    results = []
+    for name, sig, p, _ in procs:
+        out, err = p.communicate(timeout=60)
+        results.append((name, sig, p.returncode, out + err))
+    return results
+
+
+KINDS = ['simulator', 'compressor', 'recovery', 'classifier']
+MODULES = {'simulator': 'tactile_sim.nodes.simulator_node',
+           'compressor': 'tactile_cs.nodes.compressor_node',
+           'recovery': 'tactile_cs.nodes.recovery_node',
+           'classifier': 'tactile_classify.nodes.classifier_node'}
+LOOP = Path(__file__).with_name('shutdown_loop.py')
+
+
+def check(results):
+    failures = [(n, s.name, rc, out[-2000:]) for n, s, rc, out in results
+                if rc != 0 or any(b in out for b in BAD_OUTPUT)]
+    assert not failures, failures
+
+
+def loop(module, n, seed, argv):
+    return subprocess.Popen([sys.executable, str(LOOP), module, str(n), str(seed), *argv],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_every_node_main_ends_cleanly_ten_times_in_a_row(stream):
+    _, _, model = stream
+    procs = {}
+    for seed, kind in enumerate(KINDS):
+        _, params = node_args(kind, model)
+        argv = ['prog', '--ros-args', '-r', f'__node:={kind}_loop']
+        for p in params:
+            argv += ['-p', p]
+        procs[kind] = loop(MODULES[kind], REPEATS, seed, argv)
+    failures = []
+    for kind, p in procs.items():
+        out, err = p.communicate(timeout=300)
+        runs = [line for line in out.splitlines() if line.startswith('run ')]
+        ok = [line for line in runs if ' -> 0 (' in line]
+        if p.returncode != 0 or len(ok) != REPEATS or any(b in out + err for b in BAD_OUTPUT):
+            failures.append((kind, p.returncode, runs, err[-3000:]))
+    assert not failures, failures
+
+
+def test_node_processes_exit_0_on_sigint_and_sigterm(stream):
+    graph, probe, model = stream
+    starters = []
+    for kind in KINDS:
+        exe, params = node_args(kind, model)
+        for i in range(2):      # one SIGINT, one SIGTERM
+            starters.append((f'/{kind}_stop_{i}',
+                             (lambda exe=exe, params=params, kind=kind, i=i:
+                              start(exe, *params, f'__node:={kind}_stop_{i}'))))
+    check(run_and_signal(graph, probe, starters, seed=1))
+
+
+def replay_bag(tmp_path):
+    from rosbags.typesys import Stores, get_typestore
+
+    from tactile_common.io.bag_record import BagRecorder
+
+    types = get_typestore(Stores.ROS2_JAZZY)
+    S = types.types['std_msgs/msg/String']
+    bag = tmp_path / 'bag'
+    with BagRecorder(bag) as rec:
+        rec.add_topic('/shutdown/chatter', 'std_msgs/msg/String')
+        for i in range(5000):   # 1 kHz recorded timing: 5 s of stream
+            rec.write('/shutdown/chatter', bytes(types.serialize_cdr(S(data=str(i)), S.__msgtype__)),
+                      i * 1_000_000)
+    return bag
+
+
+def test_replay_ends_cleanly_ten_times_in_a_row_and_as_a_process(stream, tmp_path):
+    graph, probe, _ = stream
+    bag = replay_bag(tmp_path)
+    looped = loop('tactile_common.tools.replay', REPEATS, 5, [str(bag), '--rate', '1'])
+    out, err = looped.communicate(timeout=300)
+    runs = [line for line in out.splitlines() if line.startswith('run ')]
+    assert looped.returncode == 0 and sum(' -> 0 (' in r for r in runs) == REPEATS, (runs, err)
+    assert not any(b in out + err for b in BAD_OUTPUT), err
+    starters = [(f'/replay_stop_{i}',
+                 (lambda i=i: start('replay', f'__node:=replay_stop_{i}',
+                                    args=(str(bag), '--rate', str(i)))))
+                for i in range(2)]  # --rate 0 (lossless mode) and --rate 1
+    check(run_and_signal(graph, probe, starters, seed=7))
