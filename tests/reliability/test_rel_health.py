@@ -10,10 +10,8 @@ Now: WARN when an input is silent for longer than ``stale_timeout_s`` or slower 
 from __future__ import annotations
 
 import signal
-import time
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter

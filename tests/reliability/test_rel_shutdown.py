@@ -66,27 +66,33 @@ def run_and_signal(graph, probe, starters, seed):
     for i, (name, make) in enumerate(starters):
         sig = signal.SIGINT if i % 2 == 0 else signal.SIGTERM
         procs.append((name, sig, make(), None))
-    pending = {name: (sig, p, float(rng.uniform(0.0, 1.2))) for name, sig, p, _ in procs}
-    seen_at = {}
-    deadline = time.monotonic() + 90.0
-    while pending:
-        assert time.monotonic() < deadline, f'nodes never appeared: {sorted(pending)}'
-        names = {f'{ns.rstrip("/")}/{n}' for n, ns in probe.get_node_names_and_namespaces()}
-        now = time.monotonic()
-        for name in list(pending):
-            sig, p, delay = pending[name]
-            if p.poll() is not None:
-                pytest.fail(f'{name} exited by itself ({p.returncode}): {p.communicate()}')
-            if name in names:
-                seen_at.setdefault(name, now)
-            if name in seen_at and now - seen_at[name] >= delay:
-                p.send_signal(sig)
-                del pending[name]
-        graph.spin_for(0.02)
-    results = []
-    for name, sig, p, _ in procs:
-        out, err = p.communicate(timeout=60)
-        results.append((name, sig, p.returncode, out + err))
+    try:
+        pending = {name: (sig, p, float(rng.uniform(0.0, 1.2))) for name, sig, p, _ in procs}
+        seen_at = {}
+        deadline = time.monotonic() + 90.0
+        while pending:
+            assert time.monotonic() < deadline, f'nodes never appeared: {sorted(pending)}'
+            names = {f'{ns.rstrip("/")}/{n}' for n, ns in probe.get_node_names_and_namespaces()}
+            now = time.monotonic()
+            for name in list(pending):
+                sig, p, delay = pending[name]
+                if p.poll() is not None:
+                    pytest.fail(f'{name} exited by itself ({p.returncode}): {p.communicate()}')
+                if name in names:
+                    seen_at.setdefault(name, now)
+                if name in seen_at and now - seen_at[name] >= delay:
+                    p.send_signal(sig)
+                    del pending[name]
+            graph.spin_for(0.02)
+        results = []
+        for name, sig, p, _ in procs:
+            out, err = p.communicate(timeout=60)
+            results.append((name, sig, p.returncode, out + err))
+    finally:
+        for _, _, p, _ in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)
     return results
 
 
@@ -119,12 +125,18 @@ def test_every_node_main_ends_cleanly_ten_times_in_a_row(stream):
             argv += ['-p', p]
         procs[kind] = loop(MODULES[kind], REPEATS, seed, argv)
     failures = []
-    for kind, p in procs.items():
-        out, err = p.communicate(timeout=300)
-        runs = [line for line in out.splitlines() if line.startswith('run ')]
-        ok = [line for line in runs if ' -> 0 (' in line]
-        if p.returncode != 0 or len(ok) != REPEATS or any(b in out + err for b in BAD_OUTPUT):
-            failures.append((kind, p.returncode, runs, err[-3000:]))
+    try:
+        for kind, p in procs.items():
+            out, err = p.communicate(timeout=300)
+            runs = [line for line in out.splitlines() if line.startswith('run ')]
+            ok = [line for line in runs if ' -> 0 (' in line]
+            if p.returncode != 0 or len(ok) != REPEATS or any(b in out + err for b in BAD_OUTPUT):
+                failures.append((kind, p.returncode, runs, err[-3000:]))
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)
     assert not failures, failures
 
 
@@ -160,7 +172,12 @@ def test_replay_ends_cleanly_ten_times_in_a_row_and_as_a_process(stream, tmp_pat
     graph, probe, _ = stream
     bag = replay_bag(tmp_path)
     looped = loop('tactile_common.tools.replay', REPEATS, 5, [str(bag), '--rate', '1'])
-    out, err = looped.communicate(timeout=300)
+    try:
+        out, err = looped.communicate(timeout=300)
+    finally:
+        if looped.poll() is None:
+            looped.kill()
+            looped.wait(timeout=10)
     runs = [line for line in out.splitlines() if line.startswith('run ')]
     assert looped.returncode == 0 and sum(' -> 0 (' in r for r in runs) == REPEATS, (runs, err)
     assert not any(b in out + err for b in BAD_OUTPUT), err

@@ -1,0 +1,137 @@
+"""Issue 13.2: replay never loses silently.
+
+Before: ``replay --rate 0`` of 5,760 frames printed ``published 5760`` while the compressor got
+1,001 to 2,653 of them and counted no drop; replay ignored ``wait_for_all_acked`` and exited 0.
+Now: with ``reliable_input`` the compressor and the classifier are reliable keep-all
+subscribers and every frame gives one measurement and one label (here 1,200 frames; the full
+5,760-frame dataset: benchmarks/bench_replay_loss.py); without it replay prints what each
+best-effort subscriber received and lost; an acknowledgement wait that times out exits 3.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from tactile_classify.nodes.classifier_node import ClassifierNode
+from tactile_common.io.bag_record import BagRecorder
+from tactile_cs.nodes.compressor_node import CompressorNode
+from tactile_sim.core.dataset import generate_dataset
+from tactile_sim.core.objects import CLASS_NAMES
+from tactile_sim.io.dataset_bag import write_dataset_bag
+
+from issue13_helpers import BIN, Graph, compressed_model
+
+FRAMES = 1200   # 4 objects x 300 perturbations
+
+
+@pytest.fixture(scope='module')
+def dataset_bag(tmp_path_factory):
+    ds = generate_dataset(CLASS_NAMES[:4], resolutions=(64,), perturbations=np.arange(300), seed=3,
+                          progress=False)
+    assert len(ds) == FRAMES
+    return write_dataset_bag(ds, tmp_path_factory.mktemp('replay') / 'ds')
+
+
+@pytest.fixture(scope='module')
+def model(tmp_path_factory):
+    return compressed_model(tmp_path_factory.mktemp('replay_model') / 'model')
+
+
+@pytest.fixture
+def graph():
+    g = Graph('events')
+    yield g
+    g.close()
+
+
+def replay(*args):
+    return subprocess.Popen([str(BIN / 'replay'), *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+
+
+IMAGES = ('--topics', '/dataset/r64/image', '--remap', '/dataset/r64/image:=/tactile/image')
+
+
+def test_lossless_replay_gives_every_measurement_and_label(graph, dataset_bag, model):
+    reliable = [Parameter('reliable_input', value=True)]
+    comp = graph.add(CompressorNode(context=graph.ctx, parameter_overrides=reliable))
+    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=reliable + [
+        Parameter('model_path', value=model)]))
+    graph.spin_until(lambda: clf.spec_state == 'matched' and clf._sub is not None
+                     and comp._meas_pub.get_subscription_count() >= 1, 20.0, 'the classifier')
+    play = replay(dataset_bag, '--rate', '0', *IMAGES)
+    graph.spin_until(lambda: play.poll() is not None and clf.counter.published >= FRAMES
+                     or play.poll() not in (None, 0), 120.0, 'replay and every label')
+    _, err = play.communicate(timeout=30)
+    assert play.returncode == 0, err
+    assert f'published {FRAMES} messages' in err
+    graph.spin_for(0.5)
+    assert comp.counter.received == comp.counter.published == FRAMES   # measurements
+    assert clf.counter.received == clf.counter.published == FRAMES     # labels
+    assert comp.counter.total_lost == clf.counter.total_lost == 0
+
+
+def test_replay_reports_what_a_best_effort_subscriber_received(graph, dataset_bag):
+    comp = graph.add(CompressorNode(context=graph.ctx))   # default: best effort, depth 1000
+    src = graph.add(Node('probe', context=graph.ctx))
+    graph.spin_until(lambda: src.count_subscribers('/tactile/image') >= 1, 10.0, 'the compressor')
+    graph.spin_for(1.5)   # its first /diagnostics report: replay's baseline
+    play = replay(dataset_bag, '--rate', '0', *IMAGES)
+    graph.spin_until(lambda: play.poll() is not None, 120.0, 'replay')
+    _, err = play.communicate(timeout=30)
+    assert play.returncode == 0, err
+    got = comp.counter.inputs['/tactile/image'].received
+    lost = FRAMES - got
+    expected = (f'/tactile/image: best-effort subscriber /compressor_node received {got} of {FRAMES}'
+                + (f', LOST {lost}' if lost else ', lost none'))
+    assert expected in err, err
+    if lost:
+        assert 'reliable_input:=true' in err
+        assert comp.counter.inputs['/tactile/image'].lost <= lost   # the tail is invisible to it
+
+
+STALLED_SUBSCRIBER = '''
+import rclpy, sys
+from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy
+rclpy.init()
+node = rclpy.create_node('stalled_subscriber')
+node.create_subscription(String, '/stall/chatter', lambda m: print('got', m.data, flush=True),
+                         QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+print('ready', flush=True)
+rclpy.spin(node)
+'''
+
+
+def test_replay_exits_3_when_reliable_subscribers_do_not_acknowledge(tmp_path):
+    from rosbags.typesys import Stores, get_typestore
+    types = get_typestore(Stores.ROS2_JAZZY)
+    S = types.types['std_msgs/msg/String']
+    bag = tmp_path / 'chatter'
+    with BagRecorder(bag) as rec:
+        rec.add_topic('/stall/chatter', 'std_msgs/msg/String')
+        for i in range(20):   # the first at 0 s, the others 2 s later
+            t_ns = 0 if i == 0 else 2_000_000_000 + i * 1_000_000
+            rec.write('/stall/chatter', bytes(types.serialize_cdr(S(data=str(i)), S.__msgtype__)), t_ns)
+    sub = subprocess.Popen([sys.executable, '-c', STALLED_SUBSCRIBER], stdout=subprocess.PIPE,
+                           text=True, env=dict(os.environ))
+    try:
+        assert sub.stdout.readline().strip() == 'ready'
+        play = replay(bag, '--rate', '1', '--wait-subscribers', '20', '--ack-timeout', '2')
+        assert sub.stdout.readline().strip() == 'got 0'
+        sub.send_signal(signal.SIGSTOP)   # still in the graph, but acknowledges nothing more
+        _, err = play.communicate(timeout=60)
+        assert play.returncode == 3, err
+        assert 'did not acknowledge every message within --ack-timeout 2 s' in err
+        assert '/stall/chatter' in err
+    finally:
+        sub.send_signal(signal.SIGCONT)
+        sub.kill()
+        sub.wait(timeout=10)
