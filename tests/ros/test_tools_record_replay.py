@@ -352,7 +352,10 @@ def test_replay_rate_zero_waits_for_a_stalled_subscriber(ros, procs, tmp_path):
         got.append(msg.data)
     node.create_subscription(String, '/rr/many', slow_consumer, LOSSLESS)
     play = start(procs, 'replay', bag, '--rate', '0')
-    spin_until(executor, lambda: len(got) >= n or play.poll() not in (None, 0), 40.0,
+    # replay now waits (up to --ack-timeout, 60 s) until this slow subscriber has acknowledged
+    # the tail of its keep-all history, and exits 3 if not; it used to give up after 5 s and
+    # exit 0, and the tail was lost (the flakiness): wait longer than replay can
+    spin_until(executor, lambda: len(got) >= n or play.poll() not in (None, 0), 90.0,
                f'{n} messages')
     _, err = play.communicate(timeout=20)
     assert play.returncode == 0, err
