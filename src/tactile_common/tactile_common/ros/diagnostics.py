@@ -49,6 +49,7 @@ class InputMonitor:
     def __init__(self, topic: str, stream: bool = True, count_publishers: Callable[[], int] | None = None):
         self.topic = topic
         self.stream = stream      # a sensor stream (watched for silence) vs. a latched topic
+        self.loss_expected = False   # loss by design (a keep-recent queue): counted, no WARN
         self.received = 0
         self.lost = 0
         self.lost_event = 0
@@ -285,7 +286,7 @@ class DiagnosticsPublisher:
         now = time.monotonic()
         total = self._counter.total_dropped
         new_drops, self._last_dropped = total - self._last_dropped, total
-        lost = self._counter.total_lost
+        lost = sum(m.total_lost for m in self._counter.inputs.values() if not m.loss_expected)
         new_lost, self._last_lost = lost - self._last_lost, lost
         problems = []
         if new_drops > 0:

@@ -5,7 +5,8 @@ publishes ``tactile/measurements`` (1 x m 32FC1, stamp copied from the image, fr
 ``spec.fingerprint``) and the measurement spec JSON on ``tactile/measurement_spec`` (latched).
 Names are relative to the node's namespace.
 Changing ``m``/``seed``/``kind``/``block_size``/``resolution`` at runtime rebuilds Phi and
-re-publishes the spec.
+re-publishes the spec. ``reliable_input`` (startup only) makes the image input reliable +
+keep-all and the measurement output keep-all: the lossless chain of ``replay --rate 0``.
 """
 
 from __future__ import annotations

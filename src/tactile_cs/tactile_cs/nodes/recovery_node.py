@@ -58,6 +58,8 @@ class RecoveryNode(Node):
                          reliability=SENSOR_SUBSCRIBER_QOS.reliability,
                          durability=SENSOR_SUBSCRIBER_QOS.durability)
         self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement, qos)
+        # the short queue skips measurements by design: counted (lost.<topic>), but not a WARN
+        self._sub.monitor.loss_expected = True
         self.get_logger().info(f'waiting for {self._spec_sub.topic_name}; recovering '
                                f'{self._sub.topic_name} -> {self._pub.topic_name}')
 
