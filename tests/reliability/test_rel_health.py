@@ -29,6 +29,23 @@ def overrides(d):
     return [Parameter(k, value=v) for k, v in d.items()]
 
 
+def input_changes(log, topic='/tactile/image'):
+    """The logged state changes of one input, as 'waiting' / 'slow' / 'stale' / 'ok'."""
+    kinds = []
+    for line in log.splitlines():
+        if f'input no message on {topic} yet' in line:
+            kinds.append('waiting')
+        elif f'input {topic} silent for' in line:
+            kinds.append('stale')
+        elif f'input {topic} at ' in line and 'below min_rate_hz' in line:
+            kinds.append('slow')
+        elif f'input {topic} receiving again' in line:
+            kinds.append('ok')
+    if kinds[:2] == ['waiting', 'ok']:   # the upstream started after the first report
+        kinds = kinds[2:]
+    return kinds
+
+
 def level_is(probe, prefix, level, text=''):
     s = probe.latest(prefix)
     return s is not None and s.level == level and text in s.message
@@ -66,9 +83,7 @@ def test_stale_and_slow_input_warn_once_and_recover_in_process(graph, capfd):
     graph.spin_until(lambda: comp.counter.received > frozen and level_is(probe, '/compressor_node', OK),
                      20.0, 'OK after the restart')
     log = ''.join(capfd.readouterr())
-    assert log.count('input /tactile/image silent for') == 1, log
-    assert log.count('below min_rate_hz') == 1, log
-    assert log.count('input /tactile/image receiving again') == 2, log   # after slow, after stale
+    assert input_changes(log) == ['slow', 'ok', 'stale', 'ok'], log   # once at each change
 
 
 def test_use_sim_time_without_clock_warns_that_time_stands_still(graph, capfd):
@@ -120,5 +135,4 @@ def test_stale_input_across_processes(tmp_path):
         outs = [p.communicate(timeout=20) for p in [comp] + sims]
     log = ''.join(outs[0])
     assert comp.returncode == 0, log
-    assert log.count('input /tactile/image silent for') == 1, log
-    assert log.count('input /tactile/image receiving again') == 1, log
+    assert input_changes(log) == ['stale', 'ok'], log   # once at each change

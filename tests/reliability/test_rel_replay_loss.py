@@ -101,6 +101,7 @@ def test_replay_reports_what_a_best_effort_subscriber_received(graph, dataset_ba
 STALLED_SUBSCRIBER = '''
 import rclpy, sys
 from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy
+from std_msgs.msg import String
 rclpy.init()
 node = rclpy.create_node('stalled_subscriber')
 node.create_subscription(String, '/stall/chatter', lambda m: print('got', m.data, flush=True),
