@@ -85,7 +85,7 @@ def main(argv=None):
             executor.spin_once(timeout_sec=0.1)
         time.sleep(1.0)   # the classifier subscribes measurements once it accepted the spec
         t0 = time.monotonic()
-        play = subprocess.run([str(BIN / 'replay'), str(args.bag), '--rate', '0', '--topics', '/dataset/r64/image',
+        play = subprocess.run([str(BIN / 'tactile'), 'replay', str(args.bag), '--rate', '0', '--topics', '/dataset/r64/image',
                                '--remap', '/dataset/r64/image:=/tactile/image'],
                               env=env, capture_output=True, text=True, timeout=600)
         result['replay_s'] = time.monotonic() - t0

@@ -53,7 +53,7 @@ def graph():
 
 
 def replay(*args):
-    return subprocess.Popen([str(BIN / 'replay'), *map(str, args)], stdout=subprocess.PIPE,
+    return subprocess.Popen([str(BIN / 'tactile'), 'replay', *map(str, args)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=dict(os.environ))
 
 

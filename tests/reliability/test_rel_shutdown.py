@@ -182,7 +182,7 @@ def test_replay_ends_cleanly_ten_times_in_a_row_and_as_a_process(stream, tmp_pat
     assert looped.returncode == 0 and sum(' -> 0 (' in r for r in runs) == REPEATS, (runs, err)
     assert not any(b in out + err for b in BAD_OUTPUT), err
     starters = [(f'/replay_stop_{i}',
-                 (lambda i=i: start('replay', f'__node:=replay_stop_{i}',
-                                    args=(str(bag), '--rate', str(i)))))
+                 (lambda i=i: start('tactile', f'__node:=replay_stop_{i}',
+                                    args=('replay', str(bag), '--rate', str(i)))))
                 for i in range(2)]  # --rate 0 (lossless mode) and --rate 1
     check(run_and_signal(graph, probe, starters, seed=7))
