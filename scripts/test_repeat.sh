@@ -16,12 +16,15 @@ for i in $(seq 1 "$n"); do
     start=$(date +%s)
     out="$("$py" -m pytest "${args[@]}" -q -p no:cacheprovider 2>&1)"
     rc=$?
-    line="$(printf '%s\n' "$out" | grep -E '[0-9]+ (passed|failed|error)' | tail -1)"
+    line="$(printf '%s\n' "$out" | grep -E '[0-9]+ (passed|failed|errors?)( |,|$)' | tail -1)"
+    log="${TMPDIR:-/tmp}/test_repeat_run$i.log"
+    printf '%s\n' "$out" > "$log"
     printf 'run %d/%d: rc %d, %s (%d s, load %s)\n' "$i" "$n" "$rc" "${line:-no result line}" \
         "$(( $(date +%s) - start ))" "$(cut -d' ' -f1-3 /proc/loadavg)"
     if [ "$rc" -ne 0 ]; then
         failed=$((failed + 1))
         printf '%s\n' "$out" | grep -E '^(FAILED|ERROR)' | sed 's/^/    /'
+        echo "    full output: $log"
     fi
 done
 echo "$((n - failed)) of $n runs passed"

@@ -60,14 +60,14 @@ def graph():
 
 def test_stale_and_slow_input_warn_once_and_recover_in_process(graph, capfd):
     comp = graph.add(CompressorNode(context=graph.ctx, parameter_overrides=overrides(
-        dict(stale_timeout_s=0.5, min_rate_hz=20.0))))
+        dict(stale_timeout_s=0.5, min_rate_hz=10.0))))
     probe = DiagnosticsProbe(graph.add(Node('diag_probe', context=graph.ctx)))
     sim = graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=overrides(SIM)))
     graph.spin_until(lambda: comp.counter.received > 20 and level_is(probe, '/compressor_node', OK),
                      20.0, 'OK with data flowing')
 
-    sim.set_parameters([Parameter('rate_hz', value=5.0)])         # too slow
-    graph.spin_until(lambda: level_is(probe, '/compressor_node', WARN, 'below min_rate_hz 20'),
+    sim.set_parameters([Parameter('rate_hz', value=4.0)])         # too slow, not silent
+    graph.spin_until(lambda: level_is(probe, '/compressor_node', WARN, 'below min_rate_hz 10'),
                      10.0, 'WARN for the slow input')
     sim.set_parameters([Parameter('rate_hz', value=50.0)])
     graph.spin_until(lambda: level_is(probe, '/compressor_node', OK), 10.0, 'OK at 50 Hz again')
