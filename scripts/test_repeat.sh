@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Run the test suite N times in a row and print each run's result line; exit 1 if any run failed.
-#   bash scripts/test_repeat.sh N [pytest arguments ...]     (default: the whole suite, -n 2)
+#   bash scripts/test_repeat.sh N [pytest arguments ...]     (default: the whole suite, -n 2; -q is added)
 #   bash scripts/test_repeat.sh 10 tests/ros/test_tools_record_replay.py -x
 set -uo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 n="${1:?usage: test_repeat.sh N [pytest args]}"
 shift
 args=("$@")
-[ ${#args[@]} -eq 0 ] && args=(tests -q -n 2)
+[ ${#args[@]} -eq 0 ] && args=(tests -n 2)
 source "$root/scripts/ros_env.sh"
 py="$("$root/scripts/bootstrap.sh")"
 cd "$root"
