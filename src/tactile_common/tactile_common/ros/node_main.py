@@ -15,13 +15,7 @@ from rclpy.signals import SignalHandlerOptions
 from tactile_common.ros.env import apply_ros_defaults
 from tactile_common.ros.params import StartupError, format_params, wants_help
 
-_STOP = threading.Event()
-
-
-def shutdown_requested() -> bool:
-    """Whether SIGINT/SIGTERM asked the running :func:`run_node` to stop (for startup loops
-    that spin by themselves, such as the classifier's wait for the spec)."""
-    return _STOP.is_set()
+_STOP = threading.Event()   # set by SIGINT/SIGTERM: the spin loop ends between callbacks
 
 
 def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
