@@ -8,3 +8,6 @@
     spec_timeout_s: 0.0   # 0 = wait for the latched tactile/measurement_spec forever; > 0: exit 3 after that
     min_force: -0.02      # raw/block_average models: frames with a taxel below (N) are dropped
     max_force: 0.2        # raw/block_average models: frames with a taxel above (N) are dropped
+    stale_timeout_s: 1.0  # s: /diagnostics WARN when the input is silent longer (docs/reliability.md)
+    min_rate_hz: 0.0      # Hz: /diagnostics WARN when the input is slower; 0 = no check
+    reliable_input: false # true: reliable keep-all input (lossless `tactile replay --rate 0`)

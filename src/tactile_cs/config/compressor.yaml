@@ -10,3 +10,6 @@
     resolution: 64    # expected input image side
     min_force: -0.02  # N: frames with a taxel below are dropped as out_of_range
     max_force: 0.2    # N: frames with a taxel above are dropped as out_of_range
+    stale_timeout_s: 1.0  # s: /diagnostics WARN when tactile/image is silent longer (docs/reliability.md)
+    min_rate_hz: 0.0      # Hz: /diagnostics WARN when tactile/image is slower; 0 = no check
+    reliable_input: false # true: reliable keep-all input and output (lossless `tactile replay --rate 0`)
