@@ -246,8 +246,9 @@ def test_a_positive_spec_timeout_still_gives_up_with_exit_code_3(graph, model_fi
     assert 'no /nowhere/tactile/measurement_spec within spec_timeout_s = 1 s' in str(clf.startup_error)
 
 
-def test_importing_the_classifier_node_loads_no_simulator_mesh_or_progress_bar():
+def test_importing_the_classifier_node_loads_no_simulator_mesh_progress_bar_or_jit():
+    heavy = ('tactile_sim', 'trimesh', 'tqdm', 'numba', 'sklearn', 'matplotlib')
     code = ('import sys, tactile_classify.nodes.classifier_node; '
-            'print(" ".join(m for m in ("tactile_sim", "trimesh", "tqdm") if m in sys.modules))')
+            f'print(" ".join(m for m in {heavy!r} if m in sys.modules))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == '', f'classifier_node imports {out.stdout.strip()}'

@@ -37,15 +37,27 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--standardize', action='store_true',
                    help='standardise each feature with training statistics (an ablation; the '
                         'paper, and the default, train on the measured values)')
+    p.add_argument('--namespace', default='/', metavar='NS',
+                   help="recorded bags: the skin's namespace (e.g. /left reads /left/tactile/image "
+                        "and /left/tactile/true_label of a multi-skin recording; default /)")
     p.add_argument('--catalogue', default=None, metavar='YAML',
                    help="the classes (tactile_sim catalogue): a recorded bag's labels must be among "
                         "them, a dataset bag's classes must be exactly them")
     return p
 
 
-def read_any_bag(path, class_names=None):
+def skin_topics(namespace: str) -> tuple[str, str, str]:
+    """The image, true-label and pose topics of the skin in ``namespace`` (the topic contract's
+    relative names resolved there): ``'/left'`` -> ``('/left/tactile/image', ...)``."""
+    from tactile_common.ros.topics import IMAGE, TRUE_LABEL, TRUE_POSE
+    ns = '/' + namespace.strip('/')
+    return tuple(f"{ns.rstrip('/')}/{t.name}" for t in (IMAGE, TRUE_LABEL, TRUE_POSE))
+
+
+def read_any_bag(path, class_names=None, namespace: str = '/'):
     """Dispatch on the bag's topics. -> (dataset, 'dataset' | 'recorded'). ``class_names`` (a
-    catalogue's) is the label vocabulary of a recorded bag and must be a dataset bag's classes."""
+    catalogue's) is the label vocabulary of a recorded bag and must be a dataset bag's classes;
+    ``namespace`` picks one skin of a recording of several."""
     from rosbags.highlevel import AnyReader
     from tactile_common.core.errors import InvalidFileError
 
@@ -61,11 +73,13 @@ def read_any_bag(path, class_names=None):
             raise ValueError(f'{path}: the dataset has classes {", ".join(ds.class_names)}, the '
                              f'catalogue {", ".join(class_names)}')
         return ds, 'dataset'
-    if '/tactile/image' in topics and '/tactile/true_label' in topics:
+    image, label, pose = skin_topics(namespace)
+    if image in topics and label in topics:
         from tactile_sim.io.recorded_bag import read_recorded_bag
-        return read_recorded_bag(path, class_names=class_names), 'recorded'
+        return read_recorded_bag(path, image, label, pose, class_names=class_names), 'recorded'
     raise InvalidFileError(path, f'neither a dataset bag (/dataset/info) nor a recorded bag '
-                                 f'(/tactile/image + /tactile/true_label); topics: {sorted(topics)}')
+                                 f'({image} + {label}; --namespace picks a skin); '
+                                 f'topics: {sorted(topics)}')
 
 
 def main(argv=None) -> int:
@@ -79,7 +93,7 @@ def main(argv=None) -> int:
         if args.catalogue is not None:
             from tactile_sim.core.catalogue import load_catalogue
             class_names = load_catalogue(args.catalogue).class_names
-        ds, bag_kind = read_any_bag(args.dataset, class_names)
+        ds, bag_kind = read_any_bag(args.dataset, class_names, args.namespace)
         if args.features == 'compressed':
             from tactile_cs.core.sbhe import make_operator
             spec = FeatureSpec.compressed(make_operator(args.kind, 4096, args.m, args.block_size,

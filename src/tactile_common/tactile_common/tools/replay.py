@@ -158,17 +158,17 @@ class LossReport:
     """
 
     def __init__(self, node, topics: list[str]):
-        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
 
-        from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
+        from tactile_common.ros import topics
 
         self.topics = topics
         self.subscribers = {t: best_effort_subscribers(node, t) for t in topics}
         self.latest: dict[str, tuple[float, dict]] = {}   # node fqn -> (receive time, values)
         self._node = node
-        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
-                                 SENSOR_SUBSCRIBER_QOS)
+        # a plain subscription: replay reads the counts, it is not an input to be counted itself
+        node.create_subscription(topics.DIAGNOSTICS.msg_type, topics.DIAGNOSTICS.name,
+                                 self._on_diagnostics, topics.DIAGNOSTICS.subscriber_qos)
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
         self._running = True
