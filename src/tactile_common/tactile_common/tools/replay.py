@@ -160,15 +160,15 @@ class LossReport:
     def __init__(self, node, topics: list[str]):
         from rclpy.executors import SingleThreadedExecutor
 
-        from tactile_common.ros import topics
+        from tactile_common.ros.topics import DIAGNOSTICS
 
         self.topics = topics
         self.subscribers = {t: best_effort_subscribers(node, t) for t in topics}
         self.latest: dict[str, tuple[float, dict]] = {}   # node fqn -> (receive time, values)
         self._node = node
         # a plain subscription: replay reads the counts, it is not an input to be counted itself
-        node.create_subscription(topics.DIAGNOSTICS.msg_type, topics.DIAGNOSTICS.name,
-                                 self._on_diagnostics, topics.DIAGNOSTICS.subscriber_qos)
+        node.create_subscription(DIAGNOSTICS.msg_type, DIAGNOSTICS.name, self._on_diagnostics,
+                                 DIAGNOSTICS.subscriber_qos)
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
         self._running = True
