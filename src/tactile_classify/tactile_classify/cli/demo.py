@@ -216,10 +216,37 @@ def _wait(spin_once, ready, check, timeout_s: float, what: str):
 def run_in_process(graph, expected: int, on_match, timeout_s: float, executor_kind='events'):
     """The graph composed in this process (tactile_common.tools.run_graph.ComposedGraph) on one
     executor, with the LabelMonitor beside it."""
+    from tactile_common.tools.run_graph import ComposedGraph
+
+    def start_graph(context, executor, workdir):
+        composed = ComposedGraph(context, executor, workdir)
+        return composed, composed.close
+    return _run_graph(graph, expected, on_match, timeout_s, executor_kind, start_graph, 20.0,
+                      "the classifier to accept the compressor's measurement spec")
+
+
+def run_processes(graph, expected: int, on_match, timeout_s: float):
+    """One process per node (tactile_common.tools.run_graph.ProcessGraph); the LabelMonitor here."""
+    from tactile_common.tools.run_graph import ProcessGraph
+
+    def start_graph(context, executor, workdir):
+        procs = ProcessGraph(workdir)
+        return procs, procs.stop
+    # cross-process discovery can stall for ~3 s; wait for the graph, not a fixed time.
+    # ('events': the monitor takes two messages per frame)
+    return _run_graph(graph, expected, on_match, timeout_s, 'events', start_graph, 30.0,
+                      'compressor_node / classifier_node to come up (see their log above)')
+
+
+def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, start_graph,
+               ready_timeout_s: float, ready_what: str):
+    """Start the graph's non-simulator nodes with ``start_graph(context, executor, workdir) ->
+    (runner, close)``, wait until the label path is up, start the simulators, and spin the
+    LabelMonitor until every expected frame is labelled (or the stream stops); -> its report."""
     import tempfile
 
     import rclpy
-    from tactile_common.tools.run_graph import ComposedGraph, NodeFailure
+    from tactile_common.tools.run_graph import NodeFailure
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
 
@@ -230,19 +257,19 @@ def run_in_process(graph, expected: int, on_match, timeout_s: float, executor_ki
     executor.add_node(monitor)
     first, sims = _split(graph)
     with tempfile.TemporaryDirectory(prefix='demo_') as workdir:
-        composed = ComposedGraph(context, executor, workdir)
+        runner, close = start_graph(context, executor, workdir)
         spin_once = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
         try:
-            composed.start(first)
-            _wait(spin_once, lambda: _label_path_ready(monitor), composed.check, 20.0,
-                  "the classifier to accept the compressor's measurement spec")
-            composed.start(sims)
-            _spin_until_done(spin_once, composed.check, monitor, expected, timeout_s)
+            runner.start(first)
+            _wait(spin_once, lambda: _label_path_ready(monitor), runner.check, ready_timeout_s,
+                  ready_what)
+            runner.start(sims)
+            _spin_until_done(spin_once, runner.check, monitor, expected, timeout_s)
             return monitor.report()
         except NodeFailure as exc:
             raise RuntimeError(str(exc)) from None
         finally:
-            composed.close()
+            close()
             executor.remove_node(monitor)
             monitor.destroy_node()
             context.try_shutdown()
@@ -264,40 +291,6 @@ def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float)
         elif count > 0 and time.monotonic() - last_change > 2.0:
             return
 
-
-def run_processes(graph, expected: int, on_match, timeout_s: float):
-    """One process per node (tactile_common.tools.run_graph.ProcessGraph); the LabelMonitor here."""
-    import tempfile
-
-    import rclpy
-    from tactile_common.tools.run_graph import NodeFailure, ProcessGraph
-
-    from tactile_classify.nodes.label_monitor import LabelMonitor
-
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    executor = make_executor('events', context)   # the monitor takes two messages per frame
-    monitor = LabelMonitor(on_match=on_match, context=context)
-    executor.add_node(monitor)
-    first, sims = _split(graph)
-    with tempfile.TemporaryDirectory(prefix='demo_') as workdir:
-        procs = ProcessGraph(workdir)
-        spin_once = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
-        try:
-            procs.start(first)
-            # cross-process discovery can stall for ~3 s; wait for the graph, not a fixed time
-            _wait(spin_once, lambda: _label_path_ready(monitor), procs.check, 30.0,
-                  'compressor_node / classifier_node to come up (see their log above)')
-            procs.start(sims)
-            _spin_until_done(spin_once, procs.check, monitor, expected, timeout_s)
-            return monitor.report()
-        except NodeFailure as exc:
-            raise RuntimeError(str(exc)) from None
-        finally:
-            procs.stop()
-            executor.remove_node(monitor)
-            monitor.destroy_node()
-            context.try_shutdown()
 
 
 def main(argv=None):
