@@ -1,6 +1,6 @@
 """End-to-end ``reproduce`` time per stage, and libsvm against the former in-house SMO, same run.
 
-    .venv/bin/python benchmarks/bench_reproduce.py [--mesh-dir ../shared/ycb] [--full]
+    .venv/bin/python benchmarks/bench_reproduce.py [--mesh-dir ../shared/ycb] [--full [--comparisons]]
                                                    [--solvers libsvm smo] [--splits 3]
 
 Simulates the paper's dataset once (timed: the simulation stage), then runs ``reproduce``'s
@@ -77,6 +77,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--mesh-dir', default=str(ROOT.parent.parent / 'shared' / 'ycb'))
     ap.add_argument('--full', action='store_true', help='the full default reproduce')
+    ap.add_argument('--comparisons', action='store_true',
+                    help='with --full: also the ovr / rbf / std comparisons (reproduce --comparisons)')
     ap.add_argument('--solvers', nargs='+', default=['libsvm', 'smo'], choices=['libsvm', 'smo'])
     ap.add_argument('--splits', type=int, default=3, help='splits of the subset run')
     ap.add_argument('--out', default=None, help='write the outputs (figures, results) here')
@@ -92,7 +94,7 @@ def main():
     ds = generate_dataset(seed=0, mesh_dir=mesh, progress=False)
     t_sim = time.perf_counter() - t0
     print(f'simulation: {t_sim:.1f} s ({len(ds)} observations, meshes: {mesh or "stand-ins"})')
-    cfg = reproduce.Config() if args.full else subset_config(args.splits)
+    cfg = reproduce.Config(comparisons=args.comparisons) if args.full else subset_config(args.splits)
     original = reproduce.fit_with_validation
     walls = {}
     for solver in args.solvers:
@@ -110,7 +112,9 @@ def main():
         t_fig = time.perf_counter() - t0
         walls[solver] = t_sim + t_run + t_fig
         st = res['stage_seconds']
-        print(f'\n## {solver} ({"full" if args.full else f"subset, {cfg.n_splits} splits"})')
+        what = ('full' + (' with comparisons' if args.comparisons else '')) if args.full else \
+            f'subset, {cfg.n_splits} splits'
+        print(f'\n## {solver} ({what})')
         print('| stage | seconds |\n|---|---|')
         print(f'| simulation | {t_sim:.1f} |')
         for k in ('features', 'gram', 'search', 'final', 'test', 'baselines'):

@@ -137,3 +137,19 @@ def test_train_cli_on_recorded_bag(synth_small, tmp_path):
     assert model.classes_.tolist() == [0, 1, 2, 3] and spec.dim == 16
     assert model.training_['bag_kind'] == 'recorded' and model.training_['split_by'] == 'observation'
     assert model.class_names_[:4] == synth_small.class_names[:4]
+
+
+def test_comparisons_are_opt_in_and_leave_the_default_cells_unchanged(synth_small, quick_results,
+                                                                     tmp_path):
+    """Without ``comparisons`` no ovr / rbf / std cell is planned, and every other cell is the
+    same number as in the run with them (each cell depends only on its own split and features)."""
+    default = run(synth_small, quick_config(comparisons=False), progress=False)
+    methods = {r['method'] for r in default['records']}
+    assert methods == {'dagsvm', 'ovo'}
+    assert {r['method'] for r in quick_results['records']} == {'dagsvm', 'ovo', 'ovr', 'rbf', 'std'}
+    both = [n for n in _numbers(quick_results) if n[2] in methods]
+    assert _numbers(default) == both
+    write_outputs(default, tmp_path)
+    md = (tmp_path / 'results.md').read_text()
+    assert '## Ablation: per-feature standardisation' not in md and '| ovr |' not in md
+    assert '`tactile reproduce --comparisons` adds them' in md

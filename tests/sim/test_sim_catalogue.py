@@ -85,6 +85,8 @@ GOOD = "format: tactile_sim.catalogue\nversion: 1\nclasses:\n"
      "classes[0] 'a': shape: needs exactly one"),
     ('  - {name: a, box: {size: [0.1, 0.1], sphere_radius: 0.001}}', "box.size: must be a list of 3"),
     ('  - {name: a, can: {diameter: 0.05, height: 0.04}}', "classes[0] 'a': can.sphere_radius: missing"),
+    ('  - {name: a, can: {diameter: 0.05, height: 0.04, sphere_radius: 0.005, fill: full}}',
+     "classes[0] 'a': can.fill: must be 'shell' (the default) or 'solid', got 'full'"),
     ('  - {name: a, ball: {radius: -0.02}}', 'ball.radius: must be positive'),
     ('  - {name: a, ball: {radius: 0.02}, rotation: [[w, 90]]}', 'rotation[0]: must be [x|y|z, degrees]'),
     ('  - {name: a, union: [{cone: {radius: 0.1}}]}', "union[0].cone: unknown primitive"),
@@ -114,3 +116,30 @@ def test_bad_catalogue_files(tmp_path, text, problem):
     path.write_text(text)
     with pytest.raises(CatalogueError, match=problem):
         load_catalogue(path)
+
+
+CANS = ('gravy_can', 'tuna_can', 'salmon_can')
+
+
+@pytest.mark.parametrize('ablation', ['icra17_solid_cans.yaml', 'icra17_other_can_sizes.yaml'])
+def test_can_ablation_catalogues_change_only_the_cans(ablation):
+    """The shipped ablations of the open question (docs/classification.md) are the paper's
+    catalogue with three other cans: every other object is byte-identical."""
+    paper = {o.name: o for o in load_catalogue(PAPER_CATALOGUE).objects()}
+    other = {o.name: o for o in load_catalogue(PAPER_CATALOGUE.parent / ablation).objects()}
+    assert list(other) == list(paper)
+    for name in paper:
+        same = paper[name].centers.tobytes() == other[name].centers.tobytes()
+        assert same == (name not in CANS), name
+
+
+def test_solid_can_is_the_shell_plus_filled_inner_stations():
+    from tactile_sim.core import shapes
+    shell, _ = shapes.cylinder_shell(0.0436, 0.046, 0.005)
+    solid, radii = shapes.cylinder_shell(0.0436, 0.046, 0.005, solid=True)
+    assert solid[:len(shell)].tobytes() == shell.tobytes()      # the shell first, unchanged
+    inner = solid[len(shell):]
+    z_top, z_bottom = shell[:, 2].max(), shell[:, 2].min()
+    assert inner.size and np.all((inner[:, 2] < z_top) & (inner[:, 2] > z_bottom))
+    assert np.hypot(inner[:, 0], inner[:, 1]).min() == 0.0    # the axis is filled
+    assert np.all(radii == 0.005)

@@ -1,6 +1,7 @@
 """``reproduce``: re-run the paper's classification experiments and write figures + tables.
 
     tactile reproduce [--dataset BAG | --seed 0 --mesh-dir DIR] [--out results] [--quick]
+                      [--comparisons]
 
 Without --dataset the dataset is simulated (``generate_dataset(seed, mesh_dir)``) and cached as a
 dataset bag in ``<out>/cache/`` (reused by the next run with the same seed and mesh dir).
@@ -29,7 +30,8 @@ def _parser() -> argparse.ArgumentParser:
                         "paper's claims are checked only for the classes they name")
     p.add_argument('--out', default='results', help='output directory')
     p.add_argument('--quick', action='store_true',
-                   help='2 splits, coarse C grid, a subset of settings (for tests)')
+                   help='2 splits, coarse C grid, a subset of settings, comparisons included '
+                        '(for tests)')
     p.add_argument('--splits', type=int, default=None, help='number of splits (default 10; quick 2)')
     p.add_argument('--split-seed', type=int, default=0, help='seed of the perturbation splits')
     p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
@@ -38,6 +40,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--taxel-radius-mm', type=float, default=None,
                    help='simulation ablation: taxel sphere radius on every array (default: pitch/2; '
                         '2 = the 64x64 array\'s spheres on the coarse arrays too)')
+    p.add_argument('--comparisons', action='store_true',
+                   help='also run the comparisons that are not the paper\'s protocol: one-vs-rest '
+                        'and RBF-kernel classifiers and the standardisation ablation ("std" '
+                        'cells); about 1.7x the default run. The default cells are the same either way')
     p.add_argument('--standardize', action='store_true',
                    help='ablation: standardise every feature for every DAGSVM (the paper, and the '
                         'default, train on the measured values; the default run already reports '
@@ -123,6 +129,8 @@ def main(argv=None) -> int:
         t_data = time.perf_counter() - t0
         over = dict(seed=args.split_seed, phi_seed=args.phi_seed, workers=args.workers,
                     standardize=args.standardize)
+        if args.comparisons or not args.quick:   # --quick runs them anyway: it is the test subset
+            over['comparisons'] = args.comparisons
         if args.splits is not None:
             over['n_splits'] = args.splits
         cfg = quick_config(**over) if args.quick else Config(**over)

@@ -334,12 +334,17 @@ def markdown(results: dict) -> str:
     lines += ['', '## Comparisons on the same splits', '',
               '| features | method | ' + ' | '.join(f'{t}%' for t in s['extra_train']) + ' |',
               '|---|---' + '|---' * len(s['extra_train']) + '|']
+    compared = s.get('comparisons', True)      # results.json files before the option ran them all
+    methods = tuple(m for m in s['methods'] if compared or m == 'ovo')
     for key in s['method_features']:
-        for m in ('dagsvm',) + tuple(s['methods']):
+        for m in ('dagsvm',) + methods:
             lines.append(f'| {_label(key)} | {m} | ' + ' | '.join(_fmt(results, key, t, m) for t in s['extra_train']) + ' |')
     for key in s['extra_features']:
         lines.append(f'| {_label(key)} | dagsvm | ' + ' | '.join(_fmt(results, key, t) for t in s['extra_train']) + ' |')
-    if s.get('std_cells'):
+    if not compared:
+        lines += ['', 'The one-vs-rest and RBF-kernel classifiers and the standardisation ablation '
+                  'are not in this run (`tactile reproduce --comparisons` adds them).']
+    if s.get('std_cells') and compared:
         lines += ['', '## Ablation: per-feature standardisation', '',
                   'dagsvm = the paper\'s protocol (features as measured); std = the same DAGSVM on '
                   'features standardised with training-set mean and std (the project\'s old default).', '',

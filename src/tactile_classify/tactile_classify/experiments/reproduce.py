@@ -57,6 +57,9 @@ class Config:
     method_features: tuple = ('sbhe:64', 'sbhe:16', 'raw:8')
     baseline_C_step_log2: int = 4    # ovr / rbf grid (standardised features): 2^-5, 2^-1, ..., 2^15
     methods: tuple = ('ovo', 'ovr', 'rbf')
+    # off by default: the ovr / rbf classifiers and the 'std' cells are not the paper's protocol and
+    # cost ~40 % of the run; 'ovo' (voting on the DAG's own pairwise SVMs) is free and always runs
+    comparisons: bool = False
     # standardisation ablation ('std' = DAGSVM on per-feature standardised features): (key, train %)
     std_cells: tuple = tuple((k, t) for k in ('raw:64', 'raw:32', 'sbhe:1024', 'raw:8', 'sbhe:64',
                                               'sbhe:16', 'raw:4') for t in (3, 1)) + \
@@ -71,7 +74,7 @@ def quick_config(**overrides) -> Config:
                 signal_train=(60, 9), training_sizes=(60, 9), training_features=('raw:64', 'sbhe:16'),
                 confusion=('sbhe:16', 9), extra_features=('gaussian:16',), extra_train=(60,),
                 method_features=('sbhe:16',), methods=('ovo', 'ovr', 'rbf'),
-                std_cells=(('raw:4', 9), ('sbhe:16', 9)), quick=True)
+                std_cells=(('raw:4', 9), ('sbhe:16', 9)), comparisons=True, quick=True)
     base.update(overrides)
     return Config(**base)
 
@@ -103,6 +106,12 @@ def signal_size_of(key: str) -> int:
     return int(arg) ** 2 if kind in ('raw', 'block') else int(arg)
 
 
+def comparison_methods(cfg: Config) -> tuple:
+    """The methods run beside 'dagsvm' on ``method_features``: 'ovo' always (it reuses the DAG's
+    pairwise SVMs), 'ovr' / 'rbf' only with ``comparisons``."""
+    return tuple(m for m in cfg.methods if cfg.comparisons or m == 'ovo')
+
+
 def plan(cfg: Config) -> dict:
     """{feature key: {train %: set of methods}} -- every cell to compute."""
     cells: dict = {}
@@ -123,9 +132,9 @@ def plan(cfg: Config) -> dict:
             add(key, t)
     for key in cfg.method_features:
         for t in cfg.extra_train:
-            for m in ('dagsvm',) + tuple(cfg.methods):
+            for m in ('dagsvm',) + comparison_methods(cfg):
                 add(key, t, m)
-    for key, t in cfg.std_cells:
+    for key, t in (cfg.std_cells if cfg.comparisons else ()):
         add(key, t)
         add(key, t, 'std')
     for key, trains in cells.items():

@@ -17,6 +17,7 @@ A catalogue lists the classes, in label order::
         ball: {radius: 0.0285}                                         # one sphere
       - name: tuna_can
         can: {diameter: 0.0683, height: 0.0397, sphere_radius: 0.005}  # upright can shell
+                                        # (fill: solid adds a filled disk at every side station)
       - name: pen
         cylinder: {radius: 0.005, length: 0.14}                        # string of spheres along x
       - name: toy
@@ -156,9 +157,11 @@ def _check_shape(where, key, spec, prefix=''):
         need('radius')
         _number(where, f'{field}.radius', spec['radius'], length=True)
     elif key == 'can':
-        need('diameter', 'height', 'sphere_radius')
+        need('diameter', 'height', 'sphere_radius', optional=('fill',))
         for k in ('diameter', 'height', 'sphere_radius'):
             _number(where, f'{field}.{k}', spec[k], length=True)
+        if spec.get('fill', 'shell') not in ('shell', 'solid'):
+            where.fail(f'{field}.fill', f"must be 'shell' (the default) or 'solid', got {spec['fill']!r}")
     elif key == 'cylinder':
         need('radius', 'length', optional=('spacing',))
         for k in ('radius', 'length') + (('spacing',) if 'spacing' in spec else ()):
@@ -273,7 +276,8 @@ def _primitive(key, spec):
         return shapes.ball(float(spec['radius']))
     if key == 'can':
         return shapes.cylinder_shell(float(spec['diameter']) / 2, float(spec['height']),
-                                     float(spec['sphere_radius']))
+                                     float(spec['sphere_radius']),
+                                     solid=spec.get('fill', 'shell') == 'solid')
     # cylinder: initSimpleCylinderObject, a string of spheres of the cylinder's radius along x
     r, length = float(spec['radius']), float(spec['length'])
     spacing = float(spec.get('spacing', r / 2))

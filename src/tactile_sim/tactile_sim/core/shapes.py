@@ -102,7 +102,8 @@ def _quirky_ring(ring_radius: float, sphere_radius: float, z: float) -> np.ndarr
     return np.column_stack([ring_radius * np.cos(angles), ring_radius * np.sin(angles), np.full(len(angles), z)])
 
 
-def cylinder_shell(can_radius: float, height: float, sphere_radius: float) -> tuple[np.ndarray, np.ndarray]:
+def cylinder_shell(can_radius: float, height: float, sphere_radius: float, solid: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Upright closed cylinder as BubbleTouch ``initCylinderObject`` builds it (axis along z here).
 
     MATLAB builds the axis along body x and the can scripts rotate it upright by ``R_y(pi/2)``; this
@@ -117,13 +118,18 @@ def cylinder_shell(can_radius: float, height: float, sphere_radius: float) -> tu
         Can height, metres; the can is centred on the origin.
     sphere_radius : float
         Radius of every sphere, metres (5 mm in ``press_cans.m``).
+    solid : bool
+        Not in BubbleTouch (an ablation): also fill every side station with the end disk's inner
+        rings, a stack of filled disks instead of a closed shell.
 
     Returns
     -------
     centers : (K, 3) float64 ndarray
         Side: rings of radius ``R - r`` at ``round_half_away(h/r)`` heights evenly spaced between
         ``+-(h/2 - r)``. Each end disk (at ``+-(h/2 - r)``): the outer ring plus concentric rings of
-        radius ``0, r, 2r, ... <= R - 2r``. All rings use the 1/N-rad angular step.
+        radius ``0, r, 2r, ... <= R - 2r``. All rings use the 1/N-rad angular step. With ``solid``
+        the inner rings are added at the stations between the end disks too (after the shell, so
+        the shell's spheres keep their order).
     radii : (K,) float64 ndarray
     """
     for label, value in (('radius', can_radius), ('height', height), ('sphere_radius', sphere_radius)):
@@ -141,6 +147,9 @@ def cylinder_shell(can_radius: float, height: float, sphere_radius: float) -> tu
     for z in (stations[0], stations[-1]):
         parts.append(_quirky_ring(outer, sphere_radius, z))
         parts.extend(_quirky_ring(rho, sphere_radius, z) for rho in inner_radii)
+    if solid:
+        for z in stations[1:-1]:
+            parts.extend(_quirky_ring(rho, sphere_radius, z) for rho in inner_radii)
     centers = np.concatenate(parts)
     return centers, np.full(len(centers), float(sphere_radius))
 
