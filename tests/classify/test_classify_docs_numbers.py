@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from tactile_classify.experiments.report import (ABLATION_BEGIN, ABLATION_END, README_BEGIN,
-                                                 README_END, ablation_markdown, summary_markdown)
+                                                 README_END, SIMULATION_ABLATIONS, ablation_markdown,
+                                                 summary_markdown)
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = Path(__file__).resolve().parent / 'fixtures'
@@ -28,7 +29,7 @@ def test_results_block_is_the_fixture_run(doc):
 def test_ablation_block_is_the_fixture_runs():
     text = (ROOT / 'docs/classification.md').read_text(encoding='utf-8')
     assert ABLATION_BEGIN in text and ABLATION_END in text
-    variants = {'taxel R = 2 mm': _fixture('results_fixture_taxel2mm.json')}
+    variants = {name: _fixture(f'results_fixture_{slug}.json') for name, slug in SIMULATION_ABLATIONS}
     assert ablation_markdown(_fixture('results_fixture.json'), variants) in text
 
 
