@@ -75,7 +75,8 @@ def subset_config(n_splits):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--mesh-dir', default=str(ROOT.parent.parent / 'shared' / 'ycb'))
+    ap.add_argument('--mesh-dir', default=str(ROOT.parent / 'shared' / 'ycb'),
+                    help='YCB meshes (default ../shared/ycb; the built-in stand-ins if absent)')
     ap.add_argument('--full', action='store_true', help='the full default reproduce')
     ap.add_argument('--comparisons', action='store_true',
                     help='with --full: also the ovr / rbf / std comparisons (reproduce --comparisons)')

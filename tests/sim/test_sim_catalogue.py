@@ -143,3 +143,20 @@ def test_solid_can_is_the_shell_plus_filled_inner_stations():
     assert inner.size and np.all((inner[:, 2] < z_top) & (inner[:, 2] > z_bottom))
     assert np.hypot(inner[:, 0], inner[:, 1]).min() == 0.0    # the axis is filled
     assert np.all(radii == 0.005)
+
+
+def test_solid_cans_press_exactly_like_shells():
+    """The open question's 'solid vs shell cans', measured: pressed from above, the filled inner
+    stations never reach a taxel past the top disk, so every image is byte-identical (the
+    reproduce ablation with icra17_solid_cans.yaml therefore equals the default run)."""
+    def cans(catalogue):
+        return [o for o in load_catalogue(catalogue).objects() if o.name in CANS]
+    shell = generate_dataset(cans(PAPER_CATALOGUE), resolutions=(64, 8, 4), perturbations=PERT,
+                             seed=3, progress=False)
+    solid = generate_dataset(cans(PAPER_CATALOGUE.parent / 'icra17_solid_cans.yaml'),
+                             resolutions=(64, 8, 4), perturbations=PERT, seed=3, progress=False)
+    assert all(len(a.centers) > len(b.centers) for a, b in
+               zip(cans(PAPER_CATALOGUE.parent / 'icra17_solid_cans.yaml'), cans(PAPER_CATALOGUE)))
+    for n in (64, 8, 4):
+        assert shell.clean[n].max() > 0
+        assert solid.clean[n].tobytes() == shell.clean[n].tobytes()
