@@ -4,7 +4,7 @@
 
 RUN_DIR is the ``--out`` of ``tactile reproduce --mesh-dir ../shared/ycb --comparisons``; each
 ablation is the ``--out`` of one of ``report.SIMULATION_ABLATIONS`` (slugs taxel2mm, solid_cans,
-other_can_sizes). Copies results.md and the figures into docs/, writes the trimmed results.json
+other_can_sizes, depth_scaled). Copies results.md and the figures into docs/, writes the trimmed results.json
 fixtures that ``tests/classify/test_classify_docs_numbers.py`` checks the docs against, and
 regenerates the results and ablation blocks of README.md and docs/classification.md. Prose that
 quotes numbers outside the generated blocks is not touched: reread it.

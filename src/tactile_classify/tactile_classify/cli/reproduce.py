@@ -40,6 +40,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--taxel-radius-mm', type=float, default=None,
                    help='simulation ablation: taxel sphere radius on every array (default: pitch/2; '
                         '2 = the 64x64 array\'s spheres on the coarse arrays too)')
+    p.add_argument('--press-depth-scaled', action='store_true',
+                   help='simulation ablation: press depth proportional to the taxel pitch, 10 mm on '
+                        'the 64x64 array, capped at the 20 mm travel (20 mm on 32x32 and coarser); '
+                        'default: 10 mm on every array')
     p.add_argument('--comparisons', action='store_true',
                    help='also run the comparisons that are not the paper\'s protocol: one-vs-rest '
                         'and RBF-kernel classifiers and the standardisation ablation ("std" '
@@ -88,19 +92,26 @@ def load_or_generate(args):
         from tactile_sim.core.catalogue import load_catalogue
         objects = load_catalogue(catalogue_path).objects(args.mesh_dir)
         mesh += '|catalogue:' + hashlib.sha256(Path(catalogue_path).read_bytes()).hexdigest()
-    tag = hashlib.sha256(mesh.encode()).hexdigest()[:8] + (f'_r{radius:g}mm' if radius else '')
+    depth_kw = {}
+    if getattr(args, 'press_depth_scaled', False):
+        from tactile_sim.core.dataset import scaled_press_depths
+        depth_kw['press_depth'] = scaled_press_depths()
+    tag = hashlib.sha256(mesh.encode()).hexdigest()[:8] + (f'_r{radius:g}mm' if radius else '') + \
+        ('_depthscaled' if depth_kw else '')
     cache = Path(args.out) / 'cache' / f'dataset_seed{args.seed}_{tag}'
     if cache.exists():
         try:
             ds = read_dataset_bag(cache)
+            want_depth = {str(n): d for n, d in depth_kw['press_depth'].items()} if depth_kw else None
             if ds.meta.get('seed') == args.seed and ds.meta.get('taxel_radius') == \
-                    (None if radius is None else radius * 1e-3):
+                    (None if radius is None else radius * 1e-3) and \
+                    (want_depth is None or ds.meta.get('press_depth') == want_depth):
                 return ds, f'cached bag {cache}'
         except ValueError as exc:  # an older format or a damaged cache: simulate again
             print(f'reproduce: cached dataset unusable ({exc}); regenerating', file=sys.stderr)
     from tactile_sim.core.dataset import generate_dataset
     ds = generate_dataset(objects, seed=args.seed, mesh_dir=args.mesh_dir, progress=not args.quiet,
-                          taxel_radius=None if radius is None else radius * 1e-3)
+                          taxel_radius=None if radius is None else radius * 1e-3, **depth_kw)
     write_dataset_bag(ds, cache, overwrite=True)
     what = f', catalogue {catalogue_path}' if catalogue_path else ''
     return ds, f'generated (seed {args.seed}, mesh_dir {args.mesh_dir}{what}), cached at {cache}'

@@ -27,12 +27,26 @@ from tactile_sim.core.contact import (
 from tactile_sim.core.spheres import SphereObject
 
 __all__ = ['RESOLUTIONS', 'DATASET_VERSION', 'ICRA17_DEPTHS', 'TactileDataset', 'perturbation_grid',
-           'generate_dataset', 'add_noise', 'block_average', 'press_sequence']
+           'generate_dataset', 'add_noise', 'block_average', 'press_sequence', 'scaled_press_depths']
 
 RESOLUTIONS = (64, 32, 16, 8, 4, 2, 1)
 DATASET_VERSION = 1
 # ICRA17.m frames: 100 steps of 0.1 mm (dt 0.01 s at 0.01 m/s); the last one is the observation.
 ICRA17_DEPTHS = np.arange(1, 101) / 10_000.0
+
+
+def scaled_press_depths(resolutions=RESOLUTIONS, depth: float = PRESS_DEPTH, reference_side: int = 64,
+                        travel: float = TRAVEL) -> dict[int, float]:
+    """Press depth proportional to the taxel pitch (an ablation of the paper's single 10 mm).
+
+    Args:
+        resolutions: array sides N (pitch 0.256/N m).
+        depth: the depth on the ``reference_side`` array, metres.
+        travel: the taxel travel, metres: no press may exceed it, so depths are capped there.
+    Returns:
+        {N: min(depth * reference_side / N, travel)} in metres (64: 10 mm, 32 and coarser: 20 mm).
+    """
+    return {int(n): float(min(depth * reference_side / int(n), travel)) for n in resolutions}
 
 
 def perturbation_grid() -> np.ndarray:
@@ -198,7 +212,7 @@ def _numba_threads(workers):
         numba.set_num_threads(before)
 
 
-def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: float = PRESS_DEPTH,
+def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth=PRESS_DEPTH,
                      noise_sigma: float = 0.001, force_range=(0.0, TRAVEL), seed: int = 0, mesh_dir=None,
                      perturbations=None, workers: int | None = None, progress: bool = True,
                      taxel_radius: float | None = None) -> TactileDataset:
@@ -208,7 +222,9 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
         objects: class ids (loaded with ``tactile_sim.core.objects.load_object(name, mesh_dir)``)
             and/or ``SphereObject`` instances; labels follow this order. ``None`` = ``CLASS_NAMES``.
         resolutions: array sides N, each simulated as its own array (pitch 0.256/N m, R = pitch/2).
-        press_depth: metres (the paper: 10 mm). noise_sigma: newtons per taxel reading.
+        press_depth: metres (the paper: 10 mm), one for every array, or a mapping {N: metres} with
+            an entry per resolution (an ablation, e.g. :func:`scaled_press_depths`; recorded in
+            ``meta['press_depth']`` as {"N": metres}). noise_sigma: newtons per taxel reading.
         force_range: ``(lo, hi)`` newtons, the taxel range noisy readings are clipped to.
         seed: noise seed (int >= 0); resolution N draws from child ``N`` of ``SeedSequence(seed)``
             (``spawn_key=(N,)``), so the noise does not depend on worker count or on which other
@@ -229,6 +245,15 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
     lo, hi = _check_range(force_range)
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise ValueError(f'seed must be an integer >= 0, got {seed!r}')
+    if isinstance(press_depth, dict):
+        missing = [n for n in res if n not in press_depth]
+        if missing:
+            raise ValueError(f'press_depth mapping has no depth for resolution(s) {missing}')
+        depths = {n: float(press_depth[n]) for n in res}
+        depth_meta = {str(n): depths[n] for n in res}
+    else:
+        depths = {n: float(press_depth) for n in res}
+        depth_meta = float(press_depth)
     poses, pert_index, on_grid = _resolve_perturbations(perturbations)
     objs = _resolve_objects(objects, mesh_dir)
     n_obj, n_pose = len(objs), len(poses)
@@ -238,7 +263,7 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
                                        desc='simulating') as bar:
         for i, obj in enumerate(objs):
             for n in res:
-                clean[n][i * n_pose:(i + 1) * n_pose] = press_batch(obj, poses, n, press_depth,
+                clean[n][i * n_pose:(i + 1) * n_pose] = press_batch(obj, poses, n, depths[n],
                                                                     taxel_radius=taxel_radius)
                 bar.update(n_pose)
     raw = {n: add_noise(clean[n], noise_sigma, (lo, hi),
@@ -247,7 +272,7 @@ def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth: floa
     meta = {
         'version': DATASET_VERSION,
         'seed': int(seed),
-        'press_depth': float(press_depth),
+        'press_depth': depth_meta,
         'noise_sigma': float(noise_sigma),
         'force_range': [lo, hi],
         'array_size': ARRAY_SIZE,
