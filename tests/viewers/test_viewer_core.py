@@ -66,6 +66,23 @@ def test_latency_percentiles_and_rate():
     assert r.rate(10.0) == 0.0
 
 
+def test_rate_is_timed_by_stamps_when_the_viewer_drains_a_burst():
+    """A 50 Hz stream received by a viewer that stalls for 0.4 s twice a second and then drains
+    the queue: arrival times alone report ~70 Hz (the flaky Foxglove test saw 70.9), the
+    stamps 50 Hz."""
+    by_arrival, by_stamp = ArrivalRate(), ArrivalRate()
+    for i in range(150):                       # 3 s at 50 Hz
+        stamp = i * 0.02
+        phase = stamp % 0.5
+        arrival = stamp - phase + 0.4 if phase < 0.4 else stamp   # held back, then a burst
+        by_arrival.add(arrival)
+        by_stamp.add(arrival, stamp)
+    now = 2.5                                  # just after a burst
+    assert by_arrival.rate(now) > 70
+    assert by_stamp.rate(now) == pytest.approx(50.0, rel=0.02)
+    assert by_stamp.rate(10.0) == 0.0          # silence still reads 0
+
+
 def test_decimator_holds_the_rate():
     d = Decimator(30.0)
     passed = sum(d.due(i / 1000.0) for i in range(3000))     # 1 kHz for 3 s

@@ -125,22 +125,36 @@ class LatencyWindow:
 
 
 class ArrivalRate:
-    """Frames per second over the last ``window_s`` seconds of arrival times (seconds)."""
+    """Frames per second of a stream over the last ``window_s`` seconds of arrivals (seconds).
+
+    With acquisition stamps (``add(t, stamp)``) the rate is timed by the stamps: a viewer that was
+    descheduled and then drains a burst of queued messages (arrivals milliseconds apart) still
+    reports the publisher's rate. Arrival times decide what is in the window, so a silent stream
+    falls to 0.
+    """
 
     def __init__(self, window_s: float = 2.0):
         self.window_s = window_s
         self.times: deque[float] = deque()
+        self.stamps: deque[float | None] = deque()
         self.total = 0
 
-    def add(self, t: float) -> None:
+    def add(self, t: float, stamp: float | None = None) -> None:
         self.times.append(t)
+        self.stamps.append(stamp)
         self.total += 1
 
     def rate(self, now: float) -> float:
         while self.times and now - self.times[0] > self.window_s:
             self.times.popleft()
+            self.stamps.popleft()
         if len(self.times) < 2:
             return 0.0
+        stamps = [s for s in self.stamps if s is not None]
+        if len(stamps) == len(self.stamps):
+            span = max(stamps) - min(stamps)
+            if span > 0:
+                return (len(stamps) - 1) / span
         return (len(self.times) - 1) / max(now - self.times[0], 1e-9)
 
 
@@ -219,7 +233,7 @@ class ViewerState:
         stamp, name = cdr_header(cdr)
         with self.lock:
             self.counts['label' if kind == 'pred' else 'truth'] += 1
-            self.rates[kind].add(wall_ns / 1e9)
+            self.rates[kind].add(wall_ns / 1e9, stamp / 1e9 if stamp else None)
             self.latest[kind] = (stamp, name)
             self.score.add(kind, stamp, name)
             if kind == 'pred':
