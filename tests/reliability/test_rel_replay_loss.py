@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -80,22 +81,26 @@ def test_lossless_replay_gives_every_measurement_and_label(graph, dataset_bag, m
 
 
 def test_replay_reports_what_a_best_effort_subscriber_received(graph, dataset_bag):
-    comp = graph.add(CompressorNode(context=graph.ctx))   # default: best effort, depth 1000
+    # default: best effort, depth 1000; in its own namespace so that no other subscriber on the
+    # domain enters the report
+    comp = graph.add(CompressorNode(context=graph.ctx, namespace='/loss_report'))
     src = graph.add(Node('probe', context=graph.ctx))
-    graph.spin_until(lambda: src.count_subscribers('/tactile/image') >= 1, 10.0, 'the compressor')
+    graph.spin_until(lambda: src.count_subscribers('/loss_report/tactile/image') >= 1, 10.0,
+                     'the compressor')
     graph.spin_for(1.5)   # its first /diagnostics report: replay's baseline
-    play = replay(dataset_bag, '--rate', '0', *IMAGES)
+    play = replay(dataset_bag, '--rate', '0', '--topics', '/dataset/r64/image',
+                  '--remap', '/dataset/r64/image:=/loss_report/tactile/image')
     graph.spin_until(lambda: play.poll() is not None, 120.0, 'replay')
     _, err = play.communicate(timeout=30)
     assert play.returncode == 0, err
-    got = comp.counter.inputs['/tactile/image'].received
+    got = comp.counter.inputs['/loss_report/tactile/image'].received
     lost = FRAMES - got
-    expected = (f'/tactile/image: best-effort subscriber /compressor_node received {got} of {FRAMES}'
-                + (f', LOST {lost}' if lost else ', lost none'))
+    expected = (f'/loss_report/tactile/image: best-effort subscriber /loss_report/compressor_node '
+                f'received {got} of {FRAMES}' + (f', LOST {lost}' if lost else ', lost none'))
     assert expected in err, err
     if lost:
         assert 'reliable_input:=true' in err
-        assert comp.counter.inputs['/tactile/image'].lost <= lost   # the tail is invisible to it
+        assert comp.counter.inputs['/loss_report/tactile/image'].lost <= lost   # the tail is invisible to it
 
 
 STALLED_SUBSCRIBER = '''
@@ -136,3 +141,35 @@ def test_replay_exits_3_when_reliable_subscribers_do_not_acknowledge(tmp_path):
         sub.send_signal(signal.SIGCONT)
         sub.kill()
         sub.wait(timeout=10)
+
+
+def test_loss_report_waits_until_rmw_names_each_subscriber():
+    """The cause of a flaky failure (1 run in 10): rmw discovers a subscription before the node
+    that owns it, and names it '_NODE_NAME_UNKNOWN_' meanwhile; the report then could not match
+    the subscriber's /diagnostics and said what it lost was unknown."""
+    from types import SimpleNamespace
+
+    from rclpy.qos import ReliabilityPolicy
+
+    from tactile_common.tools.replay import UNKNOWN_NODE_NAME, best_effort_subscribers
+
+    class GraphNamingLate:
+        def __init__(self, unknown_calls):
+            self.calls, self.unknown_calls = 0, unknown_calls
+
+        def get_subscriptions_info_by_topic(self, topic):
+            self.calls += 1
+            known = self.calls > self.unknown_calls
+            return [SimpleNamespace(node_name='compressor_node' if known else UNKNOWN_NODE_NAME,
+                                    node_namespace='/' if known else '_NODE_NAMESPACE_UNKNOWN_',
+                                    qos_profile=SimpleNamespace(reliability=ReliabilityPolicy.BEST_EFFORT))]
+
+    assert best_effort_subscribers(GraphNamingLate(3), '/tactile/image', resolve_timeout_s=5.0) == \
+        ['/compressor_node']
+    assert best_effort_subscribers(GraphNamingLate(3), '/tactile/image') == \
+        [f'_NODE_NAMESPACE_UNKNOWN_/{UNKNOWN_NODE_NAME}']            # no wait: as before
+    late = GraphNamingLate(10**9)
+    t0 = time.monotonic()
+    assert best_effort_subscribers(late, '/tactile/image', resolve_timeout_s=0.3)[0].endswith(
+        UNKNOWN_NODE_NAME)                                            # gives up at the deadline
+    assert 0.3 <= time.monotonic() - t0 < 2.0

@@ -97,7 +97,10 @@ def test_ros2_run_compressor_publishes_the_requested_width(workspace, tmp_path):
     exe = ros2_run_lookup('tactile_cs', 'compressor_node', env['AMENT_PREFIX_PATH'])
     env = dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=os.environ['ROS_DOMAIN_ID'],
                ROS_LOG_DIR=str(tmp_path / 'ros_log'))
-    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'm:=16'], env=env, stdout=subprocess.PIPE,
+    # its own namespace: nothing else on the domain (a compressor of another test whose context
+    # is still closing) can answer, and ros2 run's __ns remap is exercised too
+    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'm:=16', '-r', '__ns:=/colcon_run'],
+                            env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -106,9 +109,9 @@ def test_ros2_run_compressor_publishes_the_requested_width(workspace, tmp_path):
     executor.add_node(node)
     try:
         got, specs = [], []
-        node.create_subscription(Image, '/tactile/measurements', got.append, QoSProfile(depth=10))
-        node.create_subscription(String, '/tactile/measurement_spec', specs.append, LATCHED_QOS)
-        pub = node.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
+        node.create_subscription(Image, '/colcon_run/tactile/measurements', got.append, QoSProfile(depth=10))
+        node.create_subscription(String, '/colcon_run/tactile/measurement_spec', specs.append, LATCHED_QOS)
+        pub = node.create_publisher(Image, '/colcon_run/tactile/image', PUBLISHER_QOS)
         frame = np.zeros((64, 64), np.float32)
         deadline = time.monotonic() + 30.0
         last = 0.0

@@ -38,6 +38,7 @@ STALL_TIMEOUT_S = 10.0
 EXIT_NOT_ACKED = 3
 #: How long the end-of-replay loss report waits for the subscribers' /diagnostics to settle.
 REPORT_TIMEOUT_S = 6.0
+NAME_TIMEOUT_S = 5.0      # s: how long the loss report waits for rmw to name each subscriber
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -136,16 +137,28 @@ class NotAcked(RuntimeError):
     """Reliable subscribers did not acknowledge: messages may be lost."""
 
 
-def best_effort_subscribers(node, topic: str) -> list[str]:
-    """Fully qualified names of the nodes with a best-effort subscription on ``topic``."""
+# what rmw reports for an endpoint whose node is not known yet: DDS discovers the endpoint first
+# and learns its node from the participant's ros_discovery_info message, which can come seconds
+# later on a loaded machine
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
+
+
+def best_effort_subscribers(node, topic: str, resolve_timeout_s: float = 0.0) -> list[str]:
+    """Fully qualified names of the nodes with a best-effort subscription on ``topic``.
+
+    With ``resolve_timeout_s`` > 0, waits up to that long until every subscription's node is
+    known (a name still unknown at the deadline is returned as rmw reports it).
+    """
     from rclpy.qos import ReliabilityPolicy
 
-    names = []
-    for info in node.get_subscriptions_info_by_topic(topic):
-        if info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT:
-            ns = info.node_namespace.rstrip('/')
-            names.append(f'{ns}/{info.node_name}')
-    return sorted(set(names))
+    deadline = time.monotonic() + resolve_timeout_s
+    while True:
+        infos = [i for i in node.get_subscriptions_info_by_topic(topic)
+                 if i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT]
+        if all(i.node_name != UNKNOWN_NODE_NAME for i in infos) or time.monotonic() >= deadline:
+            break
+        time.sleep(0.05)
+    return sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
 
 
 class LossReport:
@@ -210,8 +223,9 @@ class LossReport:
     def finish(self, published: dict[str, int], timeout_s: float = REPORT_TIMEOUT_S) -> list[str]:
         """Lines of the loss report, once the subscribers' counts have settled."""
         start = time.monotonic()
-        for topic in self.topics:  # names are surely discovered by now
-            self.subscribers[topic] = best_effort_subscribers(self._node, topic)
+        for topic in self.topics:  # the names, once rmw knows the subscribers' nodes
+            self.subscribers[topic] = best_effort_subscribers(self._node, topic,
+                                                              resolve_timeout_s=NAME_TIMEOUT_S)
         pairs = [(f, t) for t in self.topics for f in self.subscribers[t] if (f, t) in self.baseline]
         settled: dict[tuple[str, str], int] = {}
         last: dict[tuple[str, str], tuple[int, float]] = {}
