@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -16,6 +17,9 @@ from tactile_common.ros.env import apply_ros_defaults
 from tactile_common.ros.params import StartupError, format_params, wants_help
 
 _STOP = threading.Event()   # set by SIGINT/SIGTERM: the spin loop ends between callbacks
+# A clean-up that takes longer than this many seconds dumps every thread's Python stack to stderr
+# (faulthandler), once: a rare shutdown hang then says where it hangs. 0 disables the dump.
+TEARDOWN_DUMP_S = float(os.environ.get('TACTILE_TEARDOWN_DUMP_S', '10'))
 
 
 def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
@@ -82,13 +86,19 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         pass
     finally:
         spinning[0] = True         # no KeyboardInterrupt in the middle of the clean-up
-        if executor is not None and node is not None:
-            executor.remove_node(node)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        if TEARDOWN_DUMP_S > 0:
+            faulthandler.dump_traceback_later(TEARDOWN_DUMP_S, exit=False)
+        try:
+            if executor is not None and node is not None:
+                executor.remove_node(node)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            if TEARDOWN_DUMP_S > 0:
+                faulthandler.cancel_dump_traceback_later()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
     return code
 
 
