@@ -2,6 +2,7 @@
 moment while a 1 kHz stream flows; count clean exits.
 
     .venv/bin/python benchmarks/stress_shutdown.py --repeats 30 [--kinds compressor recovery] [--json out.json]
+    .venv/bin/python benchmarks/stress_shutdown.py --from-start ...   (signal while still starting)
 
 A simulator (1 kHz) and a compressor run as the stream; each repetition starts one process of
 each kind under test (concurrently, unique node names), waits until it is in the graph, waits a
@@ -41,12 +42,25 @@ def start(exe, *params):
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a live process (s), from /proc."""
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rpartition(')')[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--repeats', type=int, default=30)
     ap.add_argument('--kinds', nargs='+', default=['simulator', 'compressor', 'recovery', 'classifier'])
     ap.add_argument('--seed', type=int, default=0)
     ap.add_argument('--json', type=Path)
+    ap.add_argument('--from-start', action='store_true',
+                    help='signal at a random 0..2 s from when the process has used --cpu-start s '
+                         'of CPU (imports, node construction), not after its node is in the graph')
+    ap.add_argument('--cpu-start', type=float, default=0.2,
+                    help='with --from-start: CPU seconds before the delay counts (0 includes the '
+                         "interpreter's own start-up, ~0.1 s, before any project code runs)")
     args = ap.parse_args(argv)
 
     import rclpy
@@ -69,14 +83,18 @@ def main(argv=None):
             for kind in args.kinds:
                 exe, ps = params[kind]
                 name = f'{kind}_stress_{rep}'
-                procs[f'/{name}'] = (kind, start(exe, *ps, f'__node:={name}'), float(rng.uniform(0, 1.2)))
+                delay = float(rng.uniform(0, 2.0 if args.from_start else 1.2))
+                procs[f'/{name}'] = (kind, start(exe, *ps, f'__node:={name}'), delay)
             seen, deadline = {}, time.monotonic() + 90
             while procs and time.monotonic() < deadline:
                 names = {f'{ns.rstrip("/")}/{n}' for n, ns in node.get_node_names_and_namespaces()}
                 now = time.monotonic()
                 for name in list(procs):
                     kind, p, delay = procs[name]
-                    if name in names:
+                    if args.from_start:
+                        if p.poll() is None and cpu_seconds(p.pid) >= args.cpu_start:
+                            seen.setdefault(name, now)
+                    elif name in names:
                         seen.setdefault(name, now)
                     if p.poll() is not None or (name in seen and now - seen[name] >= delay):
                         if p.poll() is None:

@@ -22,7 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'classifier_node = tactile_classify.nodes.classifier_node:main',
+            'classifier_node = tactile_classify.nodes:classifier_node_main',
         ],
     },
 )

@@ -21,8 +21,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'compressor_node = tactile_cs.nodes.compressor_node:main',
-            'recovery_node = tactile_cs.nodes.recovery_node:main',
+            'compressor_node = tactile_cs.nodes:compressor_node_main',
+            'recovery_node = tactile_cs.nodes:recovery_node_main',
         ],
     },
 )

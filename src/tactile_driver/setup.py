@@ -24,7 +24,7 @@ setup(
     entry_points={
         'console_scripts': [
             # the node only: the fake device and tare are verbs of the one user command (tactile fake-device, tactile tare)
-            'serial_driver_node = tactile_driver.nodes.serial_driver_node:main',
+            'serial_driver_node = tactile_driver.nodes:serial_driver_node_main',
         ],
     },
 )

@@ -22,7 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'simulator_node = tactile_sim.nodes.simulator_node:main',
+            'simulator_node = tactile_sim.nodes:simulator_node_main',
         ],
     },
 )

@@ -52,11 +52,13 @@ OFFLINE = {'generate', 'train', 'reproduce'}
 
 
 def _console_scripts() -> dict[str, str]:
+    """name -> 'module:function' of the code it runs (through a startup.console_entry, for the
+    node executables)."""
     out = {}
     for dist in DISTS:
         for ep in distribution(dist).entry_points:
             if ep.group == 'console_scripts':
-                out[ep.name] = ep.value
+                out[ep.name] = getattr(ep.load(), 'target', ep.value)
     return out
 
 

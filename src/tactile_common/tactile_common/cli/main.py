@@ -13,8 +13,9 @@ The node executables (``simulator_node`` ...) stay separate console scripts for 
 
 from __future__ import annotations
 
-import importlib
 import sys
+
+from tactile_common import startup
 
 #: verb -> (lazy 'module:function' target, help line)
 VERBS: dict[str, tuple[str, str]] = {
@@ -50,10 +51,7 @@ def usage() -> str:
             "'simulator_node --help', 'ros2 run tactile_sim simulator_node'.\n")
 
 
-def load(target: str):
-    """Import ``'module:function'`` and return the function."""
-    module, _, func = target.partition(':')
-    return getattr(importlib.import_module(module), func)
+load = startup.load
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,16 +64,30 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"tactile: unknown verb {verb!r}\n\n{usage()}")
         return 2
     target = VERBS[verb][0]
+    # A verb's imports take up to ~1.5 s: a Ctrl-C meanwhile is noted, not raised mid-import
+    # (where a library's `except BaseException` could swallow it), and ends the verb with 0.
+    startup.hold()
     try:
         func = load(target)
     except ModuleNotFoundError as exc:
+        startup.release()
         package = target.split('.')[0]
         if exc.name and exc.name.split('.')[0] == package:
             sys.stderr.write(f'tactile {verb}: package {package} is not installed\n')
             return 2
         raise
+    except KeyboardInterrupt:           # a second signal while importing
+        startup.release()
+        return 0
+    # Each ROS tool installs its stop handler as its first statement; a batch verb
+    # (generate, train, reproduce) gets Python's usual Ctrl-C back, reported below.
+    if startup.release() is not None:
+        return 0
     sys.argv = [f'tactile {verb}', *rest]
-    code = func()
+    try:
+        code = func()
+    except KeyboardInterrupt:
+        return startup.exit_code_interrupted(f'tactile {verb}')
     return int(code or 0)
 
 

@@ -15,6 +15,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from tactile_common.ros.env import apply_ros_defaults
 from tactile_common.ros.params import StartupError, format_params, wants_help
+from tactile_common.startup import handover
 
 _STOP = threading.Event()   # set by SIGINT/SIGTERM: the spin loop ends between callbacks
 # A clean-up that takes longer than this many seconds dumps every thread's Python stack to stderr
@@ -34,7 +35,9 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
     is shut down, so no callback ever publishes on an invalid context (rclpy's handler shut the
     context down under a running callback: ``Failed to publish: publisher's context is invalid``
     and exit 1). During node construction the first signal is noted and honoured once the node is
-    built; a second one raises KeyboardInterrupt, which ends the process with 0 too.
+    built; a second one raises KeyboardInterrupt, which ends the process with 0 too. Before that,
+    from the console script's first line, :func:`tactile_common.startup.console_entry` holds
+    the signals and hands them over here.
 
     A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
     With ``params`` (the node's Param table), ``-h``/``--help`` prints them and returns 0 before
@@ -55,7 +58,8 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
             raise KeyboardInterrupt
         _STOP.set()
 
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # a signal held since the console script's first line (tactile_common.startup) counts too
+    previous = handover(on_signal)
     node = executor = None
     code = 0
     try:

@@ -21,11 +21,11 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import signal
 import sys
 import time
 from collections import OrderedDict
 
+from tactile_common.startup import handover, restore
 from tactile_common.tools.graph_snapshot import (
     DEFAULT_SETTLE_S,
     OWN_TOPICS,
@@ -375,9 +375,20 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    stop = [False]
+
+    def handler(signum, frame):
+        stop[0] = True
+    previous = handover(handler)     # first, so a Ctrl-C while rclpy imports is not lost
+    try:
+        return _inspect(sys.argv if argv is None else argv, stop)
+    finally:
+        restore(previous)
+
+
+def _inspect(argv: list[str], stop: list[bool]) -> int:
     from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
 
     from tactile_common.ros.env import apply_ros_defaults
@@ -386,12 +397,8 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    stop = [False]
-
-    def handler(signum, frame):
-        stop[0] = True
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    if stop[0]:
+        return 0
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('tactile_inspect', enable_rosout=False,
                              start_parameter_services=False)

@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
 import sys
 import time
 from pathlib import Path
+
+from tactile_common.startup import handover, restore
 
 #: Topics every node creates; never worth recording with --all.
 IGNORED_WITH_ALL = ('/rosout', '/parameter_events')
@@ -226,25 +227,28 @@ def _recover(args: argparse.Namespace) -> int:
     return 0
 
 
-def _install_stop_handlers() -> list[bool]:
-    """SIGINT/SIGTERM only set a flag: the main loop drains DDS and closes the bag itself
-    (rclpy's own handler would shut the context down with samples still undelivered)."""
+def main(argv: list[str] | None = None) -> int:
+    # SIGINT/SIGTERM only set a flag: the main loop drains DDS and closes the bag itself (rclpy's
+    # own handler would shut the context down with samples still undelivered). Installed first,
+    # so a Ctrl-C while rclpy imports is not lost.
     stop = [False]
 
     def handler(signum, frame):
         stop[0] = True
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
-    return stop
+    previous = handover(handler)
+    try:
+        return _record(sys.argv if argv is None else argv, stop, previous)
+    finally:
+        restore(previous)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _record(argv: list[str], stop: list[bool], previous: dict) -> int:
     from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
     if args.recover:
-        return _recover(args)
+        restore(previous)           # a batch job: Ctrl-C interrupts it as usual
+        return 0 if stop[0] else _recover(args)
 
     from tactile_common.ros.env import apply_ros_defaults
     apply_ros_defaults()
@@ -252,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    stop = _install_stop_handlers()
+    if stop[0]:
+        return 0
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('tactile_record', enable_rosout=False,
                              start_parameter_services=False)

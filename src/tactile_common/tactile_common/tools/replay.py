@@ -21,11 +21,11 @@ re-published latched. ``--remap`` streams a generated dataset bag into the live 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import time
 from pathlib import Path
 
+from tactile_common.startup import handover, restore
 from tactile_common.tools.record import UsageError, message_class
 
 #: Final wait for reliable subscribers' acknowledgements. A slow subscriber drains a full keep-all
@@ -360,7 +360,19 @@ class Player:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv if argv is None else argv
+    stop = [False]
+
+    def handler(signum, frame):
+        stop[0] = True
+    # first of all, so a Ctrl-C while opening the bag or importing rclpy is not lost
+    previous = handover(handler)
+    try:
+        return _replay(sys.argv if argv is None else argv, stop)
+    finally:
+        restore(previous)
+
+
+def _replay(argv: list[str], stop: list[bool]) -> int:
     own, ros_args = split_ros_args(argv)
     args = parse_args(own)
     try:
@@ -374,11 +386,8 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    stop = [False]
-
-    def handler(signum, frame):
-        stop[0] = True
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if stop[0]:
+        return 0
     rclpy.init(args=argv[:1] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('tactile_replay', enable_rosout=False,
                              start_parameter_services=False)
@@ -434,8 +443,6 @@ def main(argv: list[str] | None = None) -> int:
         reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
-        for sig, old in previous.items():
-            signal.signal(sig, old)
     return code
 
 

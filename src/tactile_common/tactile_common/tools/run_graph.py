@@ -24,6 +24,7 @@ import threading
 import time
 
 from tactile_common.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
+from tactile_common.startup import handover
 
 PROG = 'tactile run'
 #: Seconds a stopped process gets to exit after SIGINT before it is killed.
@@ -195,8 +196,7 @@ class StopFlag:
         self._previous = {}
 
     def install(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._previous[sig] = signal.signal(sig, self._handle)
+        self._previous = handover(self._handle)   # with a signal held since start-up, if any
         return self
 
     def _handle(self, signum, frame):
@@ -300,13 +300,16 @@ def run_one(entry: str, args) -> int:
     SIGINT / SIGTERM only set a flag that the spin loop checks, so a stop never lands inside a
     callback (no half-published message, no traceback); the node is destroyed outside callbacks.
     """
+    stop = StopFlag().install()          # first, so a Ctrl-C while rclpy imports is not lost
     import rclpy
 
     from tactile_common.ros.env import apply_ros_defaults
     from tactile_common.ros.node_main import make_executor
     from tactile_common.ros.params import StartupError
     apply_ros_defaults()
-    stop = StopFlag().install()
+    if stop:
+        stop.restore()
+        return 0
     context = rclpy.Context()
     rclpy.init(args=args, context=context)   # global --ros-args apply to the node of this context
     executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), context)
@@ -338,16 +341,18 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ['--node'] and len(argv) >= 2:
         return run_one(argv[1], [PROG] + argv[2:])
-    args = parse_args(argv)
-    try:
-        graph = load_graph(find_graph(args.graph))
-    except (FileNotFoundError, ValueError) as exc:
-        log(f'error: {exc}')
-        return 2
-    if args.params:
-        graph = graph.with_parameters(dict(args.params))
     stop = StopFlag().install()
     try:
+        args = parse_args(argv)
+        try:
+            graph = load_graph(find_graph(args.graph))
+        except (FileNotFoundError, ValueError) as exc:
+            log(f'error: {exc}')
+            return 2
+        if args.params:
+            graph = graph.with_parameters(dict(args.params))
+        if stop:
+            return 0
         if args.processes:
             return run_processes(graph, stop)
         return run_composed(graph, stop, args.executor)

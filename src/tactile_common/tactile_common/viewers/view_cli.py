@@ -18,6 +18,8 @@ import signal
 import sys
 import time
 
+from tactile_common.startup import handover, restore
+
 DEFAULT_WEB_PORT = 8080
 DEFAULT_FOXGLOVE_PORT = 8765
 
@@ -111,6 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         own, ros_args = argv[1:i], argv[i:]
     else:
         own, ros_args = argv[1:], []
+    early = []      # a Ctrl-C before the event loop takes the signals over is not lost
+    previous = handover(lambda signum, frame: early.append(signum))
     args = parse_args(own)
 
     async def run():
@@ -118,12 +122,16 @@ def main(argv: list[str] | None = None) -> int:
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        if early:
+            return 0
         return await serve(args, [argv[0], *ros_args], stop)
     try:
         return asyncio.run(run())
     except OSError as exc:              # port in use, address not available
         print(f'tactile view: error: {exc}', file=sys.stderr)
         return 2
+    finally:
+        restore(previous)
 
 
 if __name__ == '__main__':

@@ -289,6 +289,14 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    stop = threading.Event()
+
+    def on_signal(*_):
+        # raise, not just flag: a write blocked on a full pty would otherwise be retried forever
+        stop.set()
+        raise KeyboardInterrupt
+    for sig in (signal.SIGINT, signal.SIGTERM):     # first: Ctrl-C while simulating ends with 0
+        signal.signal(sig, on_signal)
     args = _parser().parse_args(argv)
     try:
         spec = None
@@ -306,14 +314,8 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as exc:
         print(f'fake_device: error: {exc}', file=sys.stderr)
         return 2
-    stop = threading.Event()
-
-    def on_signal(*_):
-        # raise, not just flag: a write blocked on a full pty would otherwise be retried forever
-        stop.set()
-        raise KeyboardInterrupt
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, on_signal)
+    except KeyboardInterrupt:
+        return 0
     slave = None
     try:
         if args.pty:

@@ -1,0 +1,130 @@
+"""tactile_common.startup: stop signals held from a console script's first line (no ROS).
+
+The process-level check, every node and tool signalled while it starts, is
+tests/reliability/test_rel_startup_signals.py.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import textwrap
+
+import pytest
+
+from tactile_common import startup
+
+
+@pytest.fixture(autouse=True)
+def original_handlers():
+    before = {sig: signal.getsignal(sig) for sig in startup.STOP_SIGNALS}
+    yield before
+    startup.release()
+    for sig, handler in before.items():
+        signal.signal(sig, handler)
+
+
+def test_a_held_signal_is_noted_not_raised_and_release_restores_the_handlers(original_handlers):
+    startup.hold()
+    os.kill(os.getpid(), signal.SIGINT)          # would raise KeyboardInterrupt if not held
+    assert startup.held() == signal.SIGINT
+    assert startup.release() == signal.SIGINT
+    assert startup.held() is None
+    assert {s: signal.getsignal(s) for s in startup.STOP_SIGNALS} == original_handlers
+
+
+def test_handover_gives_the_held_signal_to_the_new_handler_once(original_handlers):
+    startup.hold()
+    os.kill(os.getpid(), signal.SIGTERM)
+    seen = []
+    previous = startup.handover(lambda signum, frame: seen.append(signum))
+    assert seen == [signal.SIGTERM]
+    assert previous == original_handlers        # what to restore: not the holding handler
+    os.kill(os.getpid(), signal.SIGINT)          # the new handler now gets signals directly
+    assert seen == [signal.SIGTERM, signal.SIGINT]
+    startup.restore(previous)
+    assert {s: signal.getsignal(s) for s in startup.STOP_SIGNALS} == original_handlers
+
+
+def test_handover_without_hold_just_installs():
+    seen = []
+    previous = startup.handover(lambda signum, frame: seen.append(signum))
+    assert seen == []
+    os.kill(os.getpid(), signal.SIGINT)
+    assert seen == [signal.SIGINT]
+    startup.restore(previous)
+
+
+def test_a_second_held_signal_forces_the_way_out():
+    startup.hold()
+    os.kill(os.getpid(), signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+def write_module(tmp_path, monkeypatch, name, body):
+    (tmp_path / f'{name}.py').write_text(textwrap.dedent(body))
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+
+def test_console_entry_returns_0_without_starting_when_signalled_while_importing(
+        tmp_path, monkeypatch):
+    # like trimesh, which imports its optional parts under `except BaseException`: without the
+    # hold, this swallowed the KeyboardInterrupt and the program started as if never signalled
+    write_module(tmp_path, monkeypatch, 'swallowing_import', '''
+        import os, signal
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except BaseException:
+            pass
+        STARTED = []
+        def main():
+            STARTED.append(True)
+            return 5
+    ''')
+    main = startup.console_entry('swallowing_import:main')
+    assert main() == 0
+    import swallowing_import
+    assert swallowing_import.STARTED == []
+
+
+def test_console_entry_runs_the_target_and_leaves_a_later_signal_to_its_handler(
+        tmp_path, monkeypatch):
+    write_module(tmp_path, monkeypatch, 'quiet_import', '''
+        import os, signal
+        from tactile_common import startup
+        SEEN = []
+        def main():
+            os.kill(os.getpid(), signal.SIGTERM)     # still held: node construction, say
+            startup.handover(lambda signum, frame: SEEN.append(signum))
+            return 7
+    ''')
+    assert startup.console_entry('quiet_import:main')() == 7
+    import quiet_import
+    assert quiet_import.SEEN == [signal.SIGTERM]
+
+
+def test_the_tactile_command_reports_an_interrupted_batch_verb(monkeypatch, capsys):
+    from tactile_common.cli import main as cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+    monkeypatch.setitem(cli.VERBS, 'slow', ('slow_verb:main', 'a batch job'))
+    monkeypatch.setattr(cli, 'load', lambda target: interrupted)
+    assert cli.main(['slow']) == 130
+    err = capsys.readouterr().err
+    assert err == 'tactile slow: interrupted\n'
+
+
+def test_the_tactile_command_ends_with_0_if_signalled_while_loading_a_verb(monkeypatch):
+    from tactile_common.cli import main as cli
+
+    ran = []
+
+    def load(target):
+        os.kill(os.getpid(), signal.SIGINT)          # arrives while the verb's modules import
+        return lambda: ran.append(True)
+    monkeypatch.setitem(cli.VERBS, 'slow', ('slow_verb:main', 'a batch job'))
+    monkeypatch.setattr(cli, 'load', load)
+    assert cli.main(['slow']) == 0
+    assert ran == []
