@@ -52,7 +52,7 @@ OFFLINE = {'generate', 'train', 'reproduce'}
 
 
 def _console_scripts() -> dict[str, str]:
-    """name -> 'module:function' of the code it runs (through a startup.console_entry, for the
+    """name -> 'module:function' of the code it runs (through a stop_signals.console_entry, for the
     node executables)."""
     out = {}
     for dist in DISTS:

@@ -7,7 +7,7 @@ code -2 (7 of 20 SIGINTs at 0.1-2.0 s after ``recovery_node`` started). Worse, t
 its optional parts under ``except BaseException``: a signal landing there was swallowed and the
 node ran on, deaf to that signal (the rare 30 s "shutdown hang" of the 1 kHz simulator; 2 of 8
 reproduced with the signal 1.2-1.4 s after start on a loaded machine).
-Now ``tactile_common.startup`` holds the signals from the console script's first line.
+Now ``tactile_common.stop_signals`` holds the signals from the console script's first line.
 
 Each program is signalled 10 times (SIGINT and SIGTERM alternately) at a seeded random moment in
 its first 2 s, counted from when it has used CPU_START_S of CPU time: the interpreter and the

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from tactile_common.ros.env import apply_ros_defaults
 from tactile_common.ros.node_main import make_executor
+from tactile_common.stop_signals import EXIT_INTERRUPTED, STOP_REQUESTED, handover, restore
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'tactile_skin'
 
@@ -204,9 +205,15 @@ def topics_name(name: str) -> str:
     return '/' + getattr(topics, name).name
 
 
+class Interrupted(Exception):
+    """SIGINT/SIGTERM before the touches stream."""
+
+
 def _wait(spin_once, ready, check, timeout_s: float, what: str):
     deadline = time.monotonic() + timeout_s
     while not ready():
+        if STOP_REQUESTED.is_set():
+            raise Interrupted
         check()
         if time.monotonic() > deadline:
             raise RuntimeError(f'timed out after {timeout_s:g} s waiting for {what}')
@@ -246,12 +253,14 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
     import tempfile
 
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     from tactile_common.tools.run_graph import NodeFailure
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
 
     context = rclpy.Context()
-    rclpy.init(context=context)
+    # main's handler, not rclpy's (which shut the contexts down and left the demo running on)
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor(executor_kind, context)
     monitor = LabelMonitor(on_match=on_match, context=context)
     executor.add_node(monitor)
@@ -280,7 +289,7 @@ def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float)
     ``check()`` raises when a node of the graph has failed."""
     deadline = time.monotonic() + timeout_s
     last_count, last_change = -1, time.monotonic()
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not STOP_REQUESTED.is_set():
         spin_once()
         check()
         count = monitor.matched
@@ -294,8 +303,25 @@ def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float)
 
 
 def main(argv=None):
+    streaming = [False]
+
+    def on_signal(signum, frame):
+        # Preparing (simulation, training): Python's usual Ctrl-C. Streaming: a flag, so the
+        # spin loop ends between callbacks, the graph is closed and the partial result printed.
+        STOP_REQUESTED.set()
+        if not streaming[0]:
+            raise KeyboardInterrupt
+    previous = handover(on_signal)
+    try:
+        return _demo(sys.argv[1:] if argv is None else argv, streaming)
+    finally:
+        restore(previous)
+        STOP_REQUESTED.clear()
+
+
+def _demo(argv, streaming):
     apply_ros_defaults()
-    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args = parse_args(argv)
 
     def log(text):
         print(f'[demo] {text}', file=sys.stderr, flush=True)
@@ -317,6 +343,7 @@ def main(argv=None):
             else f'one process, one {args.executor} executor')
     log(f'streaming {expected} held-out touches at {args.rate:g} Hz ({mode})')
     timeout_s = 60.0 + 3.0 * expected / args.rate
+    streaming[0] = True
     try:
         if args.processes:
             report = run_processes(graph, expected, _printer(args.quiet), timeout_s)
@@ -325,6 +352,9 @@ def main(argv=None):
     except RuntimeError as exc:
         log(f'error: {exc}')
         return 1
+    except Interrupted:
+        log('interrupted before the touches streamed')
+        return EXIT_INTERRUPTED
     summary = dict(report.as_dict(), mode=mode, m=setup.m, expected_frames=expected,
                    rate_hz=args.rate, wall_s=time.monotonic() - started)
     print(f"\naccuracy {summary['accuracy']:.1%} ({report.correct}/{report.labelled} frames), "
@@ -336,6 +366,9 @@ def main(argv=None):
           f"total {summary['wall_s']:.1f} s")
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + '\n')
+    if STOP_REQUESTED.is_set():
+        log(f'interrupted after {report.labelled} of {expected} touches')
+        return EXIT_INTERRUPTED
     return 0 if report.labelled == expected and report.duplicates == 0 else 1
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import sys
 
-from tactile_common import startup
+from tactile_common import stop_signals
 
 #: verb -> (lazy 'module:function' target, help line)
 VERBS: dict[str, tuple[str, str]] = {
@@ -51,7 +51,7 @@ def usage() -> str:
             "'simulator_node --help', 'ros2 run tactile_sim simulator_node'.\n")
 
 
-load = startup.load
+load = stop_signals.load
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,28 +66,28 @@ def main(argv: list[str] | None = None) -> int:
     target = VERBS[verb][0]
     # A verb's imports take up to ~1.5 s: a Ctrl-C meanwhile is noted, not raised mid-import
     # (where a library's `except BaseException` could swallow it), and ends the verb with 0.
-    startup.hold()
+    stop_signals.hold()
     try:
         func = load(target)
     except ModuleNotFoundError as exc:
-        startup.release()
+        stop_signals.release()
         package = target.split('.')[0]
         if exc.name and exc.name.split('.')[0] == package:
             sys.stderr.write(f'tactile {verb}: package {package} is not installed\n')
             return 2
         raise
     except KeyboardInterrupt:           # a second signal while importing
-        startup.release()
+        stop_signals.release()
         return 0
     # Each ROS tool installs its stop handler as its first statement; a batch verb
     # (generate, train, reproduce) gets Python's usual Ctrl-C back, reported below.
-    if startup.release() is not None:
+    if stop_signals.release() is not None:
         return 0
     sys.argv = [f'tactile {verb}', *rest]
     try:
         code = func()
     except KeyboardInterrupt:
-        return startup.exit_code_interrupted(f'tactile {verb}')
+        return stop_signals.exit_code_interrupted(f'tactile {verb}')
     return int(code or 0)
 
 

@@ -6,7 +6,6 @@ import faulthandler
 import os
 import signal
 import sys
-import threading
 from typing import Callable
 
 import rclpy
@@ -15,9 +14,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from tactile_common.ros.env import apply_ros_defaults
 from tactile_common.ros.params import StartupError, format_params, wants_help
-from tactile_common.startup import handover
+from tactile_common.stop_signals import STOP_REQUESTED, handover
 
-_STOP = threading.Event()   # set by SIGINT/SIGTERM: the spin loop ends between callbacks
 # A clean-up that takes longer than this many seconds dumps every thread's Python stack to stderr
 # (faulthandler), once: a rare shutdown hang then says where it hangs. 0 disables the dump.
 TEARDOWN_DUMP_S = float(os.environ.get('TACTILE_TEARDOWN_DUMP_S', '10'))
@@ -36,7 +34,7 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
     context down under a running callback: ``Failed to publish: publisher's context is invalid``
     and exit 1). During node construction the first signal is noted and honoured once the node is
     built; a second one raises KeyboardInterrupt, which ends the process with 0 too. Before that,
-    from the console script's first line, :func:`tactile_common.startup.console_entry` holds
+    from the console script's first line, :func:`tactile_common.stop_signals.console_entry` holds
     the signals and hands them over here.
 
     A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
@@ -47,18 +45,18 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         sys.stdout.write(format_params(name, params))
         return 0
     apply_ros_defaults()           # before rclpy.init: the RMW reads it when the participant starts
-    _STOP.clear()
+    STOP_REQUESTED.clear()
     spinning = [False]
 
     def on_signal(signum, frame):
         # A second signal while the node is still being built forces the way out; the first
         # only asks (raising at an arbitrary point can land in a ctypes callback of a library
         # being initialised, which prints "Exception ignored ..." and carries on).
-        if _STOP.is_set() and not spinning[0]:
+        if STOP_REQUESTED.is_set() and not spinning[0]:
             raise KeyboardInterrupt
-        _STOP.set()
+        STOP_REQUESTED.set()
 
-    # a signal held since the console script's first line (tactile_common.startup) counts too
+    # a signal held since the console script's first line (tactile_common.stop_signals) counts too
     previous = handover(on_signal)
     node = executor = None
     code = 0
@@ -66,13 +64,13 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
         spinning[0] = True
-        if before_spin is not None and not _STOP.is_set():
+        if before_spin is not None and not STOP_REQUESTED.is_set():
             before_spin(node)
         executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), node.context)
         executor.add_node(node)
         # spin_once in a loop: EventsExecutor.spin() in these wheels never returns to Python
         # (its timers stall and Ctrl-C is not seen); spin_once hands control back every 0.1 s
-        while not _STOP.is_set() and rclpy.ok(context=node.context):
+        while not STOP_REQUESTED.is_set() and rclpy.ok(context=node.context):
             executor.spin_once(timeout_sec=0.1)
             # a node that gives up after starting (e.g. the classifier: no or a foreign
             # measurement spec) sets startup_error; it ends the process with its exit code
@@ -80,7 +78,7 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
             if failure is not None:
                 raise failure
     except StartupError as exc:
-        if _STOP.is_set():
+        if STOP_REQUESTED.is_set():
             pass                   # interrupted while starting: not a configuration error
         else:
             if not exc.logged:
@@ -103,6 +101,7 @@ def run_node(make_node: Callable[[], 'rclpy.node.Node'], name: str, args=None,
                 faulthandler.cancel_dump_traceback_later()
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+            STOP_REQUESTED.clear()   # the request was for this node, which is gone
     return code
 
 

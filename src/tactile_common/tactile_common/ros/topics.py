@@ -25,6 +25,7 @@ from std_msgs.msg import Header, String
 
 from tactile_common.ros.diagnostics import InputMonitor
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+from tactile_common.stop_signals import STOP_REQUESTED
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,8 @@ class Topic:
 
 class _Counted:
     """A subscription callback that takes the message info, counts the message in its
-    :class:`InputMonitor` and calls ``callback(msg)``.
+    :class:`InputMonitor` and calls ``callback(msg)``; once a stop is requested
+    (:data:`tactile_common.stop_signals.STOP_REQUESTED`) it returns at once instead.
 
     It declares two parameters so rclpy hands it the message info. It also accepts the
     ``(msg, info)`` tuple as one argument: that is how rclpy's EventsExecutor in these wheels
@@ -88,6 +90,11 @@ class _Counted:
         self._monitor = monitor
 
     def __call__(self, *args):
+        if STOP_REQUESTED.is_set():
+            # Stopping: skip the work. The EventsExecutor hands over a subscription's whole
+            # backlog in one spin_once (~800 messages queue at 1 kHz while a node starts), and
+            # run_node sees its stop flag only after that: at ~20 ms a recovery, 16 s late.
+            return None
         if len(args) == 1:      # EventsExecutor: one (msg, info) tuple
             args = args[0]
         msg, info = args

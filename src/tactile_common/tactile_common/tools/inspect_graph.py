@@ -25,7 +25,7 @@ import sys
 import time
 from collections import OrderedDict
 
-from tactile_common.startup import handover, restore
+from tactile_common.stop_signals import handover, restore
 from tactile_common.tools.graph_snapshot import (
     DEFAULT_SETTLE_S,
     OWN_TOPICS,

@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from tactile_common.startup import handover, restore
+from tactile_common.stop_signals import handover, restore
 
 #: Topics every node creates; never worth recording with --all.
 IGNORED_WITH_ALL = ('/rosout', '/parameter_events')

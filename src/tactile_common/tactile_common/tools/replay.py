@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from tactile_common.startup import handover, restore
+from tactile_common.stop_signals import handover, restore
 from tactile_common.tools.record import UsageError, message_class
 
 #: Final wait for reliable subscribers' acknowledgements. A slow subscriber drains a full keep-all

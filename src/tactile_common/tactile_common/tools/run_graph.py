@@ -20,11 +20,10 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 from tactile_common.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
-from tactile_common.startup import handover
+from tactile_common.stop_signals import STOP_REQUESTED, handover, restore
 
 PROG = 'tactile run'
 #: Seconds a stopped process gets to exit after SIGINT before it is killed.
@@ -191,7 +190,10 @@ class StopFlag:
     """Set by SIGINT / SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
 
     def __init__(self):
-        self.event = threading.Event()
+        # the process-wide request: the composed nodes' subscription callbacks skip their work
+        # once it is set, so a backlog cannot delay the stop
+        self.event = STOP_REQUESTED
+        self.event.clear()
         self.signal = None
         self._previous = {}
 
@@ -204,8 +206,8 @@ class StopFlag:
         self.event.set()
 
     def restore(self):
-        for sig, handler in self._previous.items():
-            signal.signal(sig, handler)
+        restore(self._previous)
+        self.event.clear()
 
     def __bool__(self):
         return self.event.is_set()

@@ -18,7 +18,7 @@ import signal
 import sys
 import time
 
-from tactile_common.startup import handover, restore
+from tactile_common.stop_signals import handover, restore
 
 DEFAULT_WEB_PORT = 8080
 DEFAULT_FOXGLOVE_PORT = 8765

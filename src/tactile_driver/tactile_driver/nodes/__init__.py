@@ -1,6 +1,6 @@
 """The ROS 2 nodes of tactile_driver. Their console scripts enter through the ``*_main`` functions
-below, which hold SIGINT/SIGTERM before the node module's imports (tactile_common.startup)."""
+below, which hold SIGINT/SIGTERM before the node module's imports (tactile_common.stop_signals)."""
 
-from tactile_common.startup import console_entry
+from tactile_common.stop_signals import console_entry
 
 serial_driver_node_main = console_entry('tactile_driver.nodes.serial_driver_node:main')

@@ -1,4 +1,4 @@
-"""tactile_common.startup: stop signals held from a console script's first line (no ROS).
+"""tactile_common.stop_signals: stop signals held from a console script's first line (no ROS).
 
 The process-level check, every node and tool signalled while it starts, is
 tests/reliability/test_rel_startup_signals.py.
@@ -12,51 +12,51 @@ import textwrap
 
 import pytest
 
-from tactile_common import startup
+from tactile_common import stop_signals
 
 
 @pytest.fixture(autouse=True)
 def original_handlers():
-    before = {sig: signal.getsignal(sig) for sig in startup.STOP_SIGNALS}
+    before = {sig: signal.getsignal(sig) for sig in stop_signals.STOP_SIGNALS}
     yield before
-    startup.release()
+    stop_signals.release()
     for sig, handler in before.items():
         signal.signal(sig, handler)
 
 
 def test_a_held_signal_is_noted_not_raised_and_release_restores_the_handlers(original_handlers):
-    startup.hold()
+    stop_signals.hold()
     os.kill(os.getpid(), signal.SIGINT)          # would raise KeyboardInterrupt if not held
-    assert startup.held() == signal.SIGINT
-    assert startup.release() == signal.SIGINT
-    assert startup.held() is None
-    assert {s: signal.getsignal(s) for s in startup.STOP_SIGNALS} == original_handlers
+    assert stop_signals.held() == signal.SIGINT
+    assert stop_signals.release() == signal.SIGINT
+    assert stop_signals.held() is None
+    assert {s: signal.getsignal(s) for s in stop_signals.STOP_SIGNALS} == original_handlers
 
 
 def test_handover_gives_the_held_signal_to_the_new_handler_once(original_handlers):
-    startup.hold()
+    stop_signals.hold()
     os.kill(os.getpid(), signal.SIGTERM)
     seen = []
-    previous = startup.handover(lambda signum, frame: seen.append(signum))
+    previous = stop_signals.handover(lambda signum, frame: seen.append(signum))
     assert seen == [signal.SIGTERM]
     assert previous == original_handlers        # what to restore: not the holding handler
     os.kill(os.getpid(), signal.SIGINT)          # the new handler now gets signals directly
     assert seen == [signal.SIGTERM, signal.SIGINT]
-    startup.restore(previous)
-    assert {s: signal.getsignal(s) for s in startup.STOP_SIGNALS} == original_handlers
+    stop_signals.restore(previous)
+    assert {s: signal.getsignal(s) for s in stop_signals.STOP_SIGNALS} == original_handlers
 
 
 def test_handover_without_hold_just_installs():
     seen = []
-    previous = startup.handover(lambda signum, frame: seen.append(signum))
+    previous = stop_signals.handover(lambda signum, frame: seen.append(signum))
     assert seen == []
     os.kill(os.getpid(), signal.SIGINT)
     assert seen == [signal.SIGINT]
-    startup.restore(previous)
+    stop_signals.restore(previous)
 
 
 def test_a_second_held_signal_forces_the_way_out():
-    startup.hold()
+    stop_signals.hold()
     os.kill(os.getpid(), signal.SIGINT)
     with pytest.raises(KeyboardInterrupt):
         os.kill(os.getpid(), signal.SIGINT)
@@ -82,7 +82,7 @@ def test_console_entry_returns_0_without_starting_when_signalled_while_importing
             STARTED.append(True)
             return 5
     ''')
-    main = startup.console_entry('swallowing_import:main')
+    main = stop_signals.console_entry('swallowing_import:main')
     assert main() == 0
     import swallowing_import
     assert swallowing_import.STARTED == []
@@ -92,14 +92,14 @@ def test_console_entry_runs_the_target_and_leaves_a_later_signal_to_its_handler(
         tmp_path, monkeypatch):
     write_module(tmp_path, monkeypatch, 'quiet_import', '''
         import os, signal
-        from tactile_common import startup
+        from tactile_common import stop_signals
         SEEN = []
         def main():
             os.kill(os.getpid(), signal.SIGTERM)     # still held: node construction, say
-            startup.handover(lambda signum, frame: SEEN.append(signum))
+            stop_signals.handover(lambda signum, frame: SEEN.append(signum))
             return 7
     ''')
-    assert startup.console_entry('quiet_import:main')() == 7
+    assert stop_signals.console_entry('quiet_import:main')() == 7
     import quiet_import
     assert quiet_import.SEEN == [signal.SIGTERM]
 

@@ -1,5 +1,6 @@
-"""SIGINT/SIGTERM from a console script's first line: noted while the program imports, handed
-to the program's own handler once it installs one.
+"""Stop signals: SIGINT/SIGTERM from a console script's first line (noted while the program
+imports, handed to the program's own handler once it installs one), and the process-wide
+:data:`STOP_REQUESTED` that those handlers set.
 
 Why: a node executable spends ~0.5-1.5 s importing numpy, scipy, trimesh and rclpy before its
 handler exists. A Ctrl-C in that window raised KeyboardInterrupt at an arbitrary import: a
@@ -19,9 +20,18 @@ from __future__ import annotations
 import importlib
 import signal
 import sys
+import threading
 from typing import Callable
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: Set when SIGINT/SIGTERM asked the running node(s) of this process to stop (run_node, and
+#: ``tactile run``); cleared when they start and when they are gone. Subscription callbacks of
+#: the topic contract check it and return at once (``tactile_common.ros.topics``).
+STOP_REQUESTED = threading.Event()
+
+#: The exit code of a batch job that Ctrl-C ended early (128 + SIGINT, the shell's convention).
+EXIT_INTERRUPTED = 128 + signal.SIGINT
 
 _held: list[int] = []          # signals noted while holding, oldest first
 _before_hold: dict = {}        # the handlers hold() replaced, for handover() and release()
@@ -110,4 +120,4 @@ def console_entry(target: str) -> Callable[[], int]:
 def exit_code_interrupted(name: str) -> int:
     """What a batch tool returns when Ctrl-C ends it: a one-line note, 130 (128 + SIGINT)."""
     sys.stderr.write(f'{name}: interrupted\n')
-    return 128 + signal.SIGINT
+    return EXIT_INTERRUPTED
