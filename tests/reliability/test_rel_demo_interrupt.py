@@ -1,9 +1,9 @@
 """Ctrl-C stops `tactile demo` at once, in every phase: exit 130, a one-line note, no traceback.
 
-Before: the demo had no handler of its own and let rclpy install one. SIGINT either raised
-KeyboardInterrupt wherever the demo was (a traceback, exit -2: all four cases below), or was not
-acted on at all (sent from a shell 4 s and 12 s into a 2,304-touch demo: every touch streamed,
-26 s, exit 0). Now the demo keeps its own handler: while preparing (simulation, training) Ctrl-C
+Before: the demo had no handler of its own. SIGINT either raised KeyboardInterrupt wherever the
+demo was (a traceback, exit -2: all four cases below), or had no effect at all (sent from a shell
+4 s and 12 s into a 2,304-touch demo: every touch streamed, 26 s, exit 0; not investigated
+further). Now the demo keeps its own handler: while preparing (simulation, training) Ctrl-C
 interrupts as usual; before or while streaming it ends the spin loop, closes the graph and prints
 the partial result.
 

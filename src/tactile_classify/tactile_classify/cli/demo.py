@@ -259,7 +259,7 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
     from tactile_classify.nodes.label_monitor import LabelMonitor
 
     context = rclpy.Context()
-    # main's handler, not rclpy's (which shut the contexts down and left the demo running on)
+    # no rclpy handler (its default for a non-default context, made explicit): main's handles it
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     executor = make_executor(executor_kind, context)
     monitor = LabelMonitor(on_match=on_match, context=context)
