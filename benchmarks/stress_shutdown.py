@@ -32,7 +32,7 @@ BIN = Path(sys.executable).parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from soak import train_model  # noqa: E402
 
-BAD = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
+BAD = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved', 'HANG:')
 
 
 def start(exe, *params):
@@ -99,7 +99,12 @@ def main(argv=None):
                     if p.poll() is not None or (name in seen and now - seen[name] >= delay):
                         if p.poll() is None:
                             p.send_signal(sig)
-                        out, err = p.communicate(timeout=60)
+                        try:
+                            out, err = p.communicate(timeout=60)
+                        except subprocess.TimeoutExpired:   # a hang: count it, go on
+                            p.kill()
+                            out, err = p.communicate()
+                            err += '\nHANG: still running 60 s after the signal'
                         r = results[kind]
                         r['total'] += 1
                         if p.returncode == 0 and not any(b in out + err for b in BAD):
