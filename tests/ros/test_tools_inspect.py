@@ -3,6 +3,7 @@
 import math
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -76,7 +77,14 @@ def test_commands_against_a_live_publisher(graph):
     try:
         deadline = time.monotonic() + 40.0
         while any(p.poll() is None for p in procs.values()):
-            assert time.monotonic() < deadline, 'inspect commands did not finish in 40 s'
+            if time.monotonic() >= deadline:
+                # say which ones and what they printed (one run in ~30 suite runs timed out here,
+                # and the bare message did not say which command was stuck)
+                stuck = {k: p for k, p in procs.items() if p.poll() is None}
+                for p in stuck.values():
+                    p.send_signal(signal.SIGINT)
+                report = {k: p.communicate(timeout=15) for k, p in stuck.items()}
+                raise AssertionError(f'inspect commands did not finish in 40 s: {report}')
             graph.spin_once(timeout_sec=0.01)
         out = {}
         for k, p in procs.items():
