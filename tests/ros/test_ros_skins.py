@@ -115,8 +115,10 @@ def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, 
         graph.drain(0.5)
     finally:
         codes = procs.stop()
+    # a failing node says why (its log, and a stack dump when its stop hung)
+    logs = {spec.fqn: p.stderr.read().decode(errors='replace')[-4000:] for spec, p in procs.procs}
     assert_one_label_per_frame_in_its_own_namespace(probe.got)
-    assert set(codes.values()) == {0}, codes
+    assert set(codes.values()) == {0}, (codes, {n: logs[n] for n, c in codes.items() if c != 0})
 
 
 def runner(args, tmp_path):

@@ -14,6 +14,7 @@ GRAPH is a path or the name of a packaged graph (``demo``, ``two_skins``: see
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import importlib
 import os
 import signal
@@ -181,6 +182,8 @@ class ProcessGraph:
             try:
                 codes[spec.fqn] = proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
+                log(f'{spec.fqn} did not exit within {timeout_s:g} s of SIGINT: killed '
+                    '(its stderr has a stack dump if it got that far)')
                 proc.kill()
                 codes[spec.fqn] = proc.wait()
         return codes
@@ -189,7 +192,10 @@ class ProcessGraph:
 class StopFlag:
     """Set by SIGINT / SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
 
-    def __init__(self):
+    def __init__(self, dump_after_s: float = 0.0):
+        # dump_after_s > 0: every thread's stack goes to stderr (faulthandler) if the process is
+        # still alive that long after the first signal, so a stop that hangs says where
+        self.dump_after_s = dump_after_s
         # the process-wide request: the composed nodes' subscription callbacks skip their work
         # once it is set, so a backlog cannot delay the stop
         self.event = STOP_REQUESTED
@@ -202,12 +208,16 @@ class StopFlag:
         return self
 
     def _handle(self, signum, frame):
+        if self.dump_after_s > 0 and not self.event.is_set():
+            faulthandler.dump_traceback_later(self.dump_after_s, exit=False)
         self.signal = signal.Signals(signum).name
         self.event.set()
 
     def restore(self):
         restore(self._previous)
         self.event.clear()
+        if self.dump_after_s > 0:
+            faulthandler.cancel_dump_traceback_later()
 
     def __bool__(self):
         return self.event.is_set()
@@ -302,7 +312,8 @@ def run_one(entry: str, args) -> int:
     SIGINT / SIGTERM only set a flag that the spin loop checks, so a stop never lands inside a
     callback (no half-published message, no traceback); the node is destroyed outside callbacks.
     """
-    stop = StopFlag().install()          # first, so a Ctrl-C while rclpy imports is not lost
+    # first, so a Ctrl-C while rclpy imports is not lost; half the runner's kill timeout
+    stop = StopFlag(dump_after_s=STOP_TIMEOUT_S / 2).install()
     import rclpy
 
     from tactile_common.ros.env import apply_ros_defaults
