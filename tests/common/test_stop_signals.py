@@ -128,3 +128,31 @@ def test_the_tactile_command_ends_with_0_if_signalled_while_loading_a_verb(monke
     monkeypatch.setattr(cli, 'load', load)
     assert cli.main(['slow']) == 0
     assert ran == []
+
+
+def test_sigusr1_prints_the_stacks_even_while_the_main_thread_holds_the_gil_in_c():
+    """Like a node stuck inside the middleware: the main thread never returns to Python, so no
+    Python signal handler could run; faulthandler's C handler still prints the stack."""
+    import subprocess
+    import sys
+    import time
+
+    program = textwrap.dedent("""
+        import re, sys
+        from tactile_common.stop_signals import enable_stack_dump
+        enable_stack_dump()
+        print('ready', flush=True)
+        re.match(r'(a+)+$', 'a' * 64 + 'b')    # catastrophic backtracking: C code, GIL held
+    """)
+    proc = subprocess.Popen([sys.executable, '-c', program], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline() == 'ready\n'
+        time.sleep(0.3)
+        proc.send_signal(stop_signals.STACK_DUMP_SIGNAL)
+        time.sleep(1.0)
+        assert proc.poll() is None, 'the dump must not end the process'
+    finally:
+        proc.kill()
+        _, err = proc.communicate(timeout=10)
+    assert 'Current thread' in err and 'line 6 in <module>' in err, err

@@ -4,12 +4,14 @@ shutdown, images). Polls with deadlines; every node and context is torn down."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 
@@ -100,3 +102,21 @@ def start(exe, *ros_params, args=(), env_extra=None, **popen):
     env = dict(os.environ, **(env_extra or {}))
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, **popen)
+
+
+def finish(proc, timeout: float, what: str = '') -> tuple[str, str]:
+    """Wait for ``proc`` (started by :func:`start`) to exit; return its (stdout, stderr).
+
+    Still running after ``timeout`` s: ask it for every thread's stack (SIGUSR1, see
+    ``tactile_common.stop_signals.enable_stack_dump``; it works even when the main thread is
+    stuck inside the middleware), kill it and fail the test with what it printed.
+    """
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        proc.kill()
+        out, err = proc.communicate()
+        pytest.fail(f'{what or proc.args[0]} was still running {timeout:g} s later and was killed; '
+                    f'its stacks (SIGUSR1) and stderr:\n{err[-8000:]}\nstdout:\n{out[-2000:]}')

@@ -15,6 +15,10 @@ import time
 
 import numpy as np
 
+from tactile_common.stop_signals import enable_stack_dump
+
+enable_stack_dump()     # the test asks a loop that does not end for its stacks (SIGUSR1)
+
 
 def signal_when_ready(sig, delay_s, done):
     """Send ``sig`` to this process ``delay_s`` after a non-default handler is installed."""

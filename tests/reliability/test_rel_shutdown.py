@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 
-from issue13_helpers import Graph, compressed_model, start
+from issue13_helpers import Graph, compressed_model, finish, start
 
 REPEATS = 10
 BAD_OUTPUT = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
@@ -47,7 +47,7 @@ def stream(tmp_path_factory):
     for p in (sim, comp):
         p.send_signal(signal.SIGINT)
     for p in (sim, comp):
-        p.communicate(timeout=30)
+        finish(p, 30, f'{Path(p.args[0]).name} of the stream (SIGINT)')
 
 
 def node_args(kind, model):
@@ -86,7 +86,7 @@ def run_and_signal(graph, probe, starters, seed):
             graph.spin_for(0.02)
         results = []
         for name, sig, p, _ in procs:
-            out, err = p.communicate(timeout=60)
+            out, err = finish(p, 60, f'{name} ({sig.name})')
             results.append((name, sig, p.returncode, out + err))
     finally:
         for _, _, p, _ in procs:
@@ -127,7 +127,7 @@ def test_every_node_main_ends_cleanly_ten_times_in_a_row(stream):
     failures = []
     try:
         for kind, p in procs.items():
-            out, err = p.communicate(timeout=300)
+            out, err = finish(p, 300, f'the {kind} loop')
             runs = [line for line in out.splitlines() if line.startswith('run ')]
             ok = [line for line in runs if ' -> 0 (' in line]
             if p.returncode != 0 or len(ok) != REPEATS or any(b in out + err for b in BAD_OUTPUT):
@@ -173,7 +173,7 @@ def test_replay_ends_cleanly_ten_times_in_a_row_and_as_a_process(stream, tmp_pat
     bag = replay_bag(tmp_path)
     looped = loop('tactile_common.tools.replay', REPEATS, 5, [str(bag), '--rate', '1'])
     try:
-        out, err = looped.communicate(timeout=300)
+        out, err = finish(looped, 300, 'the replay loop')
     finally:
         if looped.poll() is None:
             looped.kill()

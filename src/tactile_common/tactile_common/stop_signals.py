@@ -17,6 +17,7 @@ Stdlib only, so importing it costs nothing. Usage::
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import signal
 import sys
@@ -90,6 +91,24 @@ def release() -> int | None:
     return signum
 
 
+#: ``kill -USR1 <pid>`` makes a node or tool print every thread's Python stack to stderr.
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+
+
+def enable_stack_dump() -> None:
+    """Dump every thread's Python stack to stderr on :data:`STACK_DUMP_SIGNAL`, and go on.
+
+    faulthandler writes from its C-level signal handler, so this works even while the main
+    thread is stuck inside the middleware holding the GIL (no Python signal handler runs then):
+    the tests send it to a process that does not stop, before they kill it.
+    """
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):   # stderr replaced (pytest capture): fd 2
+        fd = 2
+    faulthandler.register(STACK_DUMP_SIGNAL, file=fd, all_threads=True)
+
+
 def load(target: str) -> Callable:
     """Import ``'package.module:function'`` and return the function."""
     module, _, func = target.partition(':')
@@ -103,6 +122,7 @@ def console_entry(target: str) -> Callable[[], int]:
     whose ``run_node`` takes any later signal over with :func:`handover`."""
     def main() -> int:
         hold()
+        enable_stack_dump()
         try:
             func = load(target)
         except KeyboardInterrupt:       # a second signal while importing

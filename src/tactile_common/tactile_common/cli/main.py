@@ -67,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     # A verb's imports take up to ~1.5 s: a Ctrl-C meanwhile is noted, not raised mid-import
     # (where a library's `except BaseException` could swallow it), and ends the verb with 0.
     stop_signals.hold()
+    stop_signals.enable_stack_dump()
     try:
         func = load(target)
     except ModuleNotFoundError as exc:

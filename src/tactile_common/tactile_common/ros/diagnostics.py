@@ -42,8 +42,10 @@ class InputMonitor:
     not say which publisher sent it, so gaps are only counted while the topic has one publisher
     (``publishers``, refreshed at most every second); a publisher restart (the sequence starts
     over) or a late join starts a new baseline. ``lost_event`` is the middleware's own
-    ``message_lost`` total (Fast DDS: samples it knows it lost; it does *not* fire for a KEEP_LAST
-    queue overflowing inside the subscriber - measured, see docs/reliability.md).
+    ``message_lost`` total, or None where the event is not registered
+    (:func:`tactile_common.ros.topics.message_lost_events`: not on Fast DDS, whose event can
+    deadlock the node; it also does not fire for a KEEP_LAST queue overflowing inside the
+    subscriber - both measured, see docs/reliability.md).
     """
 
     def __init__(self, topic: str, stream: bool = True, count_publishers: Callable[[], int] | None = None):
@@ -52,7 +54,7 @@ class InputMonitor:
         self.loss_expected = False   # loss by design (a keep-recent queue): counted, no WARN
         self.received = 0
         self.lost = 0
-        self.lost_event = 0
+        self.lost_event: int | None = None   # set by on_message_lost once registered
         self.last_rx: float | None = None   # time.monotonic() of the last message
         self.created = time.monotonic()
         self._last_seq: int | None = None
@@ -85,7 +87,7 @@ class InputMonitor:
     @property
     def total_lost(self) -> int:
         """Messages known lost: the larger of the two counts (they may see the same loss)."""
-        return max(self.lost, self.lost_event)
+        return max(self.lost, self.lost_event or 0)
 
     def silent_s(self, now: float | None = None) -> float:
         """Seconds since the last message (since creation if none arrived yet)."""
@@ -122,7 +124,8 @@ class DropCounter:
 
     def snapshot(self) -> dict[str, int]:
         """All counts as a flat dict: ``received``, ``published``, ``dropped``, ``dropped.<reason>``,
-        ``lost`` and, per input topic, ``received.<topic>``, ``lost.<topic>``, ``lost_event.<topic>``."""
+        ``lost`` and, per input topic, ``received.<topic>``, ``lost.<topic>`` and, where the
+        middleware's ``message_lost`` event is registered, ``lost_event.<topic>``."""
         out = {'received': self.received, 'published': self.published,
                'dropped': self.total_dropped}
         out.update({f'dropped.{k}': v for k, v in sorted(self.dropped.items())})
@@ -130,7 +133,8 @@ class DropCounter:
         for topic, m in sorted(self.inputs.items()):
             out[f'received.{topic}'] = m.received
             out[f'lost.{topic}'] = m.lost
-            out[f'lost_event.{topic}'] = m.lost_event
+            if m.lost_event is not None:
+                out[f'lost_event.{topic}'] = m.lost_event
         return out
 
 

@@ -14,10 +14,12 @@ transient local, depth 1) on both sides so a late joiner gets it.
 from __future__ import annotations
 
 import inspect
+import os
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image
@@ -52,15 +54,17 @@ class Topic:
         Every message is counted by an :class:`InputMonitor` (``subscription.monitor``; also
         registered in ``counter.inputs`` under the resolved topic, ``counter`` defaulting to
         ``node.counter``): arrival time, and messages that never arrived, from the publisher's
-        sequence numbers and the middleware's ``message_lost`` event. ``callback(msg)`` is
-        called as usual.
+        sequence numbers and, where :func:`message_lost_events` allows it, the middleware's
+        ``message_lost`` event. ``callback(msg)`` is called as usual.
         """
         counter = counter if counter is not None else getattr(node, 'counter', None)
         topic = node.resolve_topic_name(self.name)
         monitor = InputMonitor(topic, stream=self.publisher_qos is not LATCHED_QOS,
                                count_publishers=lambda: node.count_publishers(topic))
         events = kwargs.pop('event_callbacks', None) or SubscriptionEventCallbacks()
-        events.message_lost = monitor.on_message_lost
+        if message_lost_events():
+            events.message_lost = monitor.on_message_lost
+            monitor.lost_event = 0
         sub = node.create_subscription(self.msg_type, self.name, _Counted(callback, monitor),
                                        qos if qos is not None else self.subscriber_qos,
                                        event_callbacks=events, **kwargs)
@@ -68,6 +72,35 @@ class Topic:
         if counter is not None:
             counter.inputs[topic] = monitor
         return sub
+
+
+#: RMW implementations whose ``message_lost`` event can deadlock the subscribing process: a
+#: Fast DDS receive thread holds the DataReader's mutex while it reports a lost sample and waits
+#: for the rmw event mutex, which the executor holds in ``take_event`` while it waits for the
+#: DataReader's mutex (an AB-BA deadlock, fixed upstream in ros2/rmw_fastrtps#890, after the
+#: pinned 8.4.3). The node then hangs for good inside ``spin_once``, deaf to SIGINT. Measured:
+#: benchmarks/message_lost_deadlock.py; docs/reliability.md.
+MESSAGE_LOST_DEADLOCKS = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+MESSAGE_LOST_ENV = 'TACTILE_MESSAGE_LOST_EVENTS'
+
+
+def message_lost_events(rmw: str | None = None) -> bool:
+    """Whether :meth:`Topic.subscription` registers the middleware's ``message_lost`` event.
+
+    ``$TACTILE_MESSAGE_LOST_EVENTS``: ``auto`` (the default) registers it unless the RMW
+    (``rmw``, default: the one rclpy loaded) is one of :data:`MESSAGE_LOST_DEADLOCKS`; ``on``
+    or ``off`` decide outright (``on`` for a Fast DDS build with the fix). Loss is counted from
+    the publishers' sequence numbers either way.
+    """
+    choice = os.environ.get(MESSAGE_LOST_ENV, 'auto').strip().lower()
+    if choice in ('on', '1', 'true'):
+        return True
+    if choice in ('off', '0', 'false'):
+        return False
+    if choice not in ('auto', ''):
+        raise ValueError(f'{MESSAGE_LOST_ENV} must be auto, on or off, not {choice!r}')
+    rmw = rmw if rmw is not None else rclpy.get_rmw_implementation_identifier()
+    return rmw not in MESSAGE_LOST_DEADLOCKS
 
 
 class _Counted:

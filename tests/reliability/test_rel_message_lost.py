@@ -1,0 +1,87 @@
+"""A lossy stream must not wedge a node: the middleware's ``message_lost`` event is not
+registered on Fast DDS.
+
+Found by the CI run of the last stop (the suite's stream fixture: a node that did not exit on
+SIGINT) and reproduced 1 in 37 runs of test_rel_shutdown.py: a Fast DDS receive thread holds the
+DataReader's mutex while it reports a lost sample and waits for the rmw event mutex; the
+executor holds that one in ``take_event`` and waits for the DataReader's mutex (AB-BA, fixed
+upstream in ros2/rmw_fastrtps#890, after the pinned 8.4.3). The node then hangs for good in
+``EventHandler.take_data``, holding the GIL: deaf to SIGINT, no callback, no /diagnostics.
+
+Before: every subscriber made with ``Topic.subscription`` under a flood wedged (6 of 6 in 15 s,
+benchmarks/message_lost_deadlock.py). After: 0 of 18 (and 0 in this test's 4); loss is still counted, from the
+publishers' sequence numbers.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+from rclpy.event_handler import QoSSubscriptionEventType
+from rclpy.node import Node
+
+from tactile_common.ros import topics
+from tactile_common.ros.diagnostics import DropCounter
+
+from issue13_helpers import Graph
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'benchmarks'))
+import message_lost_deadlock  # noqa: E402
+
+
+@pytest.mark.parametrize('value, rmw, expected', [
+    ('', 'rmw_fastrtps_cpp', False), ('auto', 'rmw_fastrtps_dynamic_cpp', False),
+    ('auto', 'rmw_cyclonedds_cpp', True), ('on', 'rmw_fastrtps_cpp', True),
+    ('OFF', 'rmw_cyclonedds_cpp', False), ('1', 'rmw_fastrtps_cpp', True)])
+def test_the_event_is_registered_only_where_it_cannot_deadlock(monkeypatch, value, rmw, expected):
+    monkeypatch.setenv(topics.MESSAGE_LOST_ENV, value)
+    assert topics.message_lost_events(rmw) is expected
+
+
+def test_a_wrong_setting_is_refused_with_its_name(monkeypatch):
+    monkeypatch.setenv(topics.MESSAGE_LOST_ENV, 'maybe')
+    with pytest.raises(ValueError, match='TACTILE_MESSAGE_LOST_EVENTS must be auto, on or off'):
+        topics.message_lost_events('rmw_fastrtps_cpp')
+
+
+def message_lost_handlers(sub):
+    return [h for h in sub.event_handlers
+            if h.event_type == QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST]
+
+
+@pytest.mark.parametrize('setting', ['auto', 'on'])
+def test_subscriptions_follow_the_setting(monkeypatch, setting):
+    monkeypatch.setenv(topics.MESSAGE_LOST_ENV, setting)
+    g = Graph('events')
+    try:
+        node = g.add(Node('lost_event_probe', context=g.ctx))
+        node.counter = DropCounter()
+        sub = topics.IMAGE.subscription(node, lambda msg: None)
+        snapshot = node.counter.snapshot()
+        if setting == 'auto':       # these wheels: Fast DDS
+            assert message_lost_handlers(sub) == []
+            assert sub.monitor.lost_event is None and 'lost_event./tactile/image' not in snapshot
+        else:
+            assert len(message_lost_handlers(sub)) == 1
+            assert sub.monitor.lost_event == 0 and snapshot['lost_event./tactile/image'] == 0
+        assert snapshot['lost./tactile/image'] == 0
+    finally:
+        g.close()
+
+
+def test_contract_subscribers_under_a_lossy_flood_keep_running_and_stop_on_sigint():
+    pub = message_lost_deadlock.start_publisher()
+    try:
+        # two at a time wedged them most surely before (6 of 6); two rounds of 15 s
+        results = [r for _ in range(2)
+                   for r in message_lost_deadlock.run_trial('project', concurrent=2, seconds=15.0)]
+    finally:
+        message_lost_deadlock.stop_publisher(pub)
+    wedged = [(r['wedged'], r['last_line'], r['stack']) for r in results if r['wedged']]
+    assert not wedged, wedged
+    assert all(r['returncode'] == 0 for r in results), results
+    # the flood is lossy (else the test shows nothing) and the loss is counted
+    lost = [int(r['last_line'].rpartition('lost=')[2]) for r in results]
+    assert all(n > 0 for n in lost), results
