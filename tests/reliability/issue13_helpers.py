@@ -120,3 +120,17 @@ def finish(proc, timeout: float, what: str = '') -> tuple[str, str]:
         out, err = proc.communicate()
         pytest.fail(f'{what or proc.args[0]} was still running {timeout:g} s later and was killed; '
                     f'its stacks (SIGUSR1) and stderr:\n{err[-8000:]}\nstdout:\n{out[-2000:]}')
+
+
+def read_until(proc, expected: str) -> list[str]:
+    """Read ``proc``'s stdout (text pipe) line by line until one is ``expected``; return the
+    lines before it. Fast DDS prints its own errors on stdout - e.g. ``Failed init_port
+    fastrtps_port7000: open_and_lock_file failed`` when two processes race for a shared-memory
+    port (it then takes another) - so the line a test waits for is not always the first."""
+    seen = []
+    for line in proc.stdout:
+        if line.strip() == expected:
+            return seen
+        seen.append(line)
+    pytest.fail(f'{proc.args[0]}: no {expected!r} line before its output ended; it printed: '
+                f'{"".join(seen)[-3000:]!r}')

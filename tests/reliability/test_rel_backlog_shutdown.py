@@ -21,7 +21,7 @@ import time
 
 from std_msgs.msg import Header
 
-from issue13_helpers import Graph
+from issue13_helpers import Graph, read_until
 
 SLOW_NODE = '''
 import sys, time
@@ -68,7 +68,7 @@ def test_a_backlogged_node_stops_within_seconds_of_sigint():
     proc = subprocess.Popen([sys.executable, '-c', SLOW_NODE], env=dict(os.environ),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        assert proc.stdout.readline().strip() == 'processing', proc.communicate(timeout=30)
+        read_until(proc, 'processing')
         proc.send_signal(signal.SIGINT)
         sent = time.monotonic()
         out, err = proc.communicate(timeout=60)

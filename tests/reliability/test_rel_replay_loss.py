@@ -28,7 +28,7 @@ from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.io.dataset_bag import write_dataset_bag
 
-from issue13_helpers import BIN, Graph, compressed_model
+from issue13_helpers import BIN, Graph, compressed_model, read_until
 
 FRAMES = 1200   # 4 objects x 300 perturbations
 
@@ -129,9 +129,9 @@ def test_replay_exits_3_when_reliable_subscribers_do_not_acknowledge(tmp_path):
     sub = subprocess.Popen([sys.executable, '-c', STALLED_SUBSCRIBER], stdout=subprocess.PIPE,
                            text=True, env=dict(os.environ))
     try:
-        assert sub.stdout.readline().strip() == 'ready'
+        read_until(sub, 'ready')
         play = replay(bag, '--rate', '1', '--wait-subscribers', '20', '--ack-timeout', '2')
-        assert sub.stdout.readline().strip() == 'got 0'
+        read_until(sub, 'got 0')
         sub.send_signal(signal.SIGSTOP)   # still in the graph, but acknowledges nothing more
         _, err = play.communicate(timeout=60)
         assert play.returncode == 3, err

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import time
 
+from issue13_helpers import read_until
+
 SLOW_TEARDOWN_NODE = '''
 import sys, time
 from rclpy.node import Node
@@ -30,7 +32,7 @@ def _run(dump_s):
     env = dict(os.environ, TACTILE_TEARDOWN_DUMP_S=str(dump_s))
     proc = subprocess.Popen([sys.executable, '-c', SLOW_TEARDOWN_NODE], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert proc.stdout.readline().strip() == 'spinning'
+    read_until(proc, 'spinning')
     time.sleep(0.3)                     # inside the spin loop
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)
