@@ -8,6 +8,7 @@ fixture (tests/conftest.py) yields a ``RosGraph``.
 
 from __future__ import annotations
 
+import signal
 import time
 
 import pytest
@@ -44,8 +45,24 @@ def spin_until(executor, cond, timeout: float, what: str, alive=(), period: floa
             if p.poll() is not None:
                 pytest.fail(f'{p.args[0]} exited with {p.returncode} while waiting for {what}:\n'
                             f'{process_output(p)}')
-        assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
+        if time.monotonic() >= deadline:
+            pytest.fail(f'timed out after {timeout} s waiting for {what}{stacks_of(alive)}')
         executor.spin_once(timeout_sec=period)
+
+
+def stacks_of(procs) -> str:
+    """Ask each live process of ``procs`` for its threads' stacks (SIGUSR1: every node and
+    ``tactile`` verb prints them to stderr and goes on) and return the tails of the logs of those
+    that log to a file (``log_path``), where the stacks land."""
+    asked = [p for p in procs if p.poll() is None]
+    for p in asked:
+        p.send_signal(signal.SIGUSR1)
+    if not asked:
+        return ''
+    time.sleep(1.0)
+    logs = [f'\n--- {" ".join(map(str, p.args[:1]))} (pid {p.pid}), log tail:\n'
+            f'{p.log_path.read_text()[-4000:]}' for p in asked if getattr(p, 'log_path', None)]
+    return ''.join(logs)
 
 
 class RosGraph:

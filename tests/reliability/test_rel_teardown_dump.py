@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 
 from issue13_helpers import read_until
@@ -51,3 +52,41 @@ def test_no_dump_when_teardown_is_quick_or_disabled():
     assert code == 0 and 'most recent call first' not in err, err
     code, err = _run(0)
     assert code == 0 and 'most recent call first' not in err, err
+
+
+def test_a_timed_out_wait_shows_the_stacks_of_the_processes_it_waited_on(tmp_path):
+    """helpers.graph.spin_until: when a wait times out, each live process it watched is asked for
+    its stacks (SIGUSR1) and the failure shows them (from the process's log file)."""
+    import pytest
+
+    from helpers.graph import spin_until
+
+    class IdleExecutor:
+        def spin_once(self, timeout_sec):
+            time.sleep(timeout_sec)
+
+    log = tmp_path / 'node.log'
+    with open(log, 'w') as f:
+        proc = subprocess.Popen([sys.executable, '-c', textwrap.dedent('''
+            import time
+            from tactile_common.stop_signals import enable_stack_dump
+            enable_stack_dump()
+            print('ready', flush=True)
+            while True:
+                time.sleep(0.05)        # a node that never delivers
+        ''')], stdout=f, stderr=subprocess.STDOUT)
+    proc.log_path = log
+    try:
+        deadline = time.monotonic() + 30
+        while 'ready' not in log.read_text():
+            assert time.monotonic() < deadline and proc.poll() is None, log.read_text()
+            time.sleep(0.05)
+        with pytest.raises(pytest.fail.Exception) as failure:
+            spin_until(IdleExecutor(), lambda: False, 0.5, 'a label', alive=(proc,))
+        assert proc.poll() is None, 'asking for the stacks must not end the process'
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+    message = str(failure.value)
+    assert 'timed out after 0.5 s waiting for a label' in message
+    assert 'most recent call first' in message and 'line 7 in <module>' in message, message
