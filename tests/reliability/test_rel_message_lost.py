@@ -60,8 +60,9 @@ def test_subscriptions_follow_the_setting(monkeypatch, setting):
         node.counter = DropCounter()
         sub = topics.IMAGE.subscription(node, lambda msg: None)
         snapshot = node.counter.snapshot()
-        if setting == 'auto':       # these wheels: Fast DDS
-            assert message_lost_handlers(sub) == []
+        pub = topics.IMAGE.publisher(node)
+        if setting == 'auto':       # these wheels: Fast DDS: no QoS event handler at all
+            assert sub.event_handlers == [] and pub.event_handlers == []
             assert sub.monitor.lost_event is None and 'lost_event./tactile/image' not in snapshot
         else:
             assert len(message_lost_handlers(sub)) == 1

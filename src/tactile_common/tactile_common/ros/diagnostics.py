@@ -210,7 +210,9 @@ class DiagnosticsPublisher:
         self._sim_warned_at = -1e9
         self.sim_time_stalled = False
         self._name = f'{node.get_fully_qualified_name()}: messages'
-        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS)
+        from tactile_common.ros.topics import publisher_event_callbacks   # topics imports us
+        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS,
+                                          event_callbacks=publisher_event_callbacks())
         self._timer = node.create_timer(period_s, self.publish, clock=_steady_clock())
 
     def _limits(self) -> tuple[float, float]:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 import rclpy
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
@@ -44,7 +44,8 @@ class Topic:
         """``node.create_publisher`` for this topic (resolved in the node's namespace); ``qos``
         overrides the contract's publisher QoS (e.g. keep-all in a lossless chain)."""
         return node.create_publisher(self.msg_type, self.name,
-                                     qos if qos is not None else self.publisher_qos)
+                                     qos if qos is not None else self.publisher_qos,
+                                     event_callbacks=publisher_event_callbacks())
 
     def subscription(self, node, callback, qos: QoSProfile | None = None, *, counter=None,
                      **kwargs):
@@ -61,7 +62,8 @@ class Topic:
         topic = node.resolve_topic_name(self.name)
         monitor = InputMonitor(topic, stream=self.publisher_qos is not LATCHED_QOS,
                                count_publishers=lambda: node.count_publishers(topic))
-        events = kwargs.pop('event_callbacks', None) or SubscriptionEventCallbacks()
+        events = kwargs.pop('event_callbacks', None) or SubscriptionEventCallbacks(
+            use_default_callbacks=message_lost_events())
         if message_lost_events():
             events.message_lost = monitor.on_message_lost
             monitor.lost_event = 0
@@ -85,7 +87,8 @@ MESSAGE_LOST_ENV = 'TACTILE_MESSAGE_LOST_EVENTS'
 
 
 def message_lost_events(rmw: str | None = None) -> bool:
-    """Whether :meth:`Topic.subscription` registers the middleware's ``message_lost`` event.
+    """Whether :meth:`Topic.subscription` registers the middleware's ``message_lost`` event
+    (and the contract's publishers and subscriptions rclpy's default incompatible-QoS events).
 
     ``$TACTILE_MESSAGE_LOST_EVENTS``: ``auto`` (the default) registers it unless the RMW
     (``rmw``, default: the one rclpy loaded) is one of :data:`MESSAGE_LOST_DEADLOCKS`; ``on``
@@ -101,6 +104,14 @@ def message_lost_events(rmw: str | None = None) -> bool:
         raise ValueError(f'{MESSAGE_LOST_ENV} must be auto, on or off, not {choice!r}')
     rmw = rmw if rmw is not None else rclpy.get_rmw_implementation_identifier()
     return rmw not in MESSAGE_LOST_DEADLOCKS
+
+
+def publisher_event_callbacks() -> PublisherEventCallbacks:
+    """Event callbacks for a publisher of the contract: rclpy's defaults (an incompatible-QoS
+    warning) where :func:`message_lost_events` allows QoS events, none otherwise - the same lock
+    order deadlocks every QoS event of rmw_fastrtps 8.4.3, on publishers too
+    (ros2/rmw_fastrtps#890), and a recovery node was once found hung inside such a handler."""
+    return PublisherEventCallbacks(use_default_callbacks=message_lost_events())
 
 
 class _Counted:
