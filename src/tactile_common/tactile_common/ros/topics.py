@@ -106,6 +106,13 @@ def message_lost_events(rmw: str | None = None) -> bool:
     return rmw not in MESSAGE_LOST_DEADLOCKS
 
 
+def subscription_event_callbacks() -> SubscriptionEventCallbacks:
+    """Event callbacks for a plain subscription (the tools'): rclpy's defaults where
+    :func:`message_lost_events` allows QoS events, none otherwise (see
+    :func:`publisher_event_callbacks`)."""
+    return SubscriptionEventCallbacks(use_default_callbacks=message_lost_events())
+
+
 def publisher_event_callbacks() -> PublisherEventCallbacks:
     """Event callbacks for a publisher of the contract: rclpy's defaults (an incompatible-QoS
     warning) where :func:`message_lost_events` allows QoS events, none otherwise - the same lock

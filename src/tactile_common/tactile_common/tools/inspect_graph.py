@@ -188,8 +188,10 @@ def _cmd_echo(node, executor, args, stop) -> int:
             text = (summarize(msg) if args.summary
                     else to_text(msg, max_items=max_items, no_arr=args.no_arr) + '\n---')
             print(text, flush=True)
+    from tactile_common.ros.topics import subscription_event_callbacks
     node.create_subscription(message_class(type_name), args.topic, on_message,
-                             subscription_qos(profiles, lossless=False))
+                             subscription_qos(profiles, lossless=False),
+                             event_callbacks=subscription_event_callbacks())
     while not stop[0] and (args.count is None or seen[0] < args.count):
         executor.spin_once(timeout_sec=0.1)
     return 0
@@ -201,9 +203,11 @@ def _cmd_hz(node, executor, args, stop) -> int:
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     meter = RateMeter(args.window, silence_s=args.silence)
     # DDS receive stamps (system clock) time the arrivals; the same clock tells silence.
+    from tactile_common.ros.topics import subscription_event_callbacks
     node.create_subscription(message_class(type_name), args.topic,
                              lambda cdr, info: meter.add(info['received_timestamp']),
-                             SENSOR_SUBSCRIBER_QOS, raw=True)
+                             SENSOR_SUBSCRIBER_QOS, raw=True,
+                             event_callbacks=subscription_event_callbacks())
     start = time.monotonic()
     next_report = start + 1.0
     while not stop[0]:
@@ -239,9 +243,11 @@ def _cmd_view(node, executor, args, stop) -> int:
             while len(store) > 1000:
                 store.popitem(last=False)
         return cb
-    node.create_subscription(Image, args.image, on_image, SENSOR_SUBSCRIBER_QOS)
-    node.create_subscription(Header, args.label, on_label('label'), SENSOR_SUBSCRIBER_QOS)
-    node.create_subscription(Header, args.truth, on_label('truth'), SENSOR_SUBSCRIBER_QOS)
+    from tactile_common.ros.topics import subscription_event_callbacks
+    for topic, msg_type, cb in ((args.image, Image, on_image), (args.label, Header, on_label('label')),
+                                (args.truth, Header, on_label('truth'))):
+        node.create_subscription(msg_type, topic, cb, SENSOR_SUBSCRIBER_QOS,
+                                 event_callbacks=subscription_event_callbacks())
 
     colour = use_colour(args.colour, sys.stdout)
     deadline = time.monotonic() + args.timeout

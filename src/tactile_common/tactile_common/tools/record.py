@@ -122,6 +122,7 @@ class GraphRecorder:
     def poll(self) -> None:
         """Subscribe to wanted topics that now have publishers."""
         from tactile_common.io.bag_record import BagRecorder, BagWriteError
+        from tactile_common.ros.topics import subscription_event_callbacks
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self._subscriptions:
@@ -154,7 +155,8 @@ class GraphRecorder:
                 self._subscriptions[name] = None
                 continue
             self._subscriptions[name] = self.node.create_subscription(
-                msg_cls, name, self._callback(name), subscription_qos(profiles), raw=True)
+                msg_cls, name, self._callback(name), subscription_qos(profiles), raw=True,
+                event_callbacks=subscription_event_callbacks())
 
     def _callback(self, topic: str):
         def on_message(cdr: bytes, info: dict) -> None:

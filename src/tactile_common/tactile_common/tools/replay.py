@@ -173,7 +173,7 @@ class LossReport:
     def __init__(self, node, topics: list[str]):
         from rclpy.executors import SingleThreadedExecutor
 
-        from tactile_common.ros.topics import DIAGNOSTICS
+        from tactile_common.ros.topics import DIAGNOSTICS, subscription_event_callbacks
 
         self.topics = topics
         self.subscribers = {t: best_effort_subscribers(node, t) for t in topics}
@@ -181,7 +181,8 @@ class LossReport:
         self._node = node
         # a plain subscription: replay reads the counts, it is not an input to be counted itself
         node.create_subscription(DIAGNOSTICS.msg_type, DIAGNOSTICS.name, self._on_diagnostics,
-                                 DIAGNOSTICS.subscriber_qos)
+                                 DIAGNOSTICS.subscriber_qos,
+                                 event_callbacks=subscription_event_callbacks())
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(node)
         self._running = True
@@ -293,13 +294,15 @@ class Player:
         self.publishers = {}      # output topic -> publisher
         self._by_conn = {}        # connection id -> publisher
         types = {}
+        from tactile_common.ros.topics import publisher_event_callbacks
         for conn in self.connections:
             out = remap.get(conn.topic, conn.topic)
             if types.setdefault(out, conn.msgtype) != conn.msgtype:
                 raise UsageError(f'{out} would carry two types, {types[out]} and {conn.msgtype}')
             if out not in self.publishers:
                 qos = LATCHED_QOS if is_latched(conn) else stream_qos
-                self.publishers[out] = node.create_publisher(message_class(conn.msgtype), out, qos)
+                self.publishers[out] = node.create_publisher(
+                    message_class(conn.msgtype), out, qos, event_callbacks=publisher_event_callbacks())
             self._by_conn[conn.id] = self.publishers[out]
         self.counts = {out: 0 for out in self.publishers}
         self.latched = {remap.get(c.topic, c.topic) for c in self.connections if is_latched(c)}
