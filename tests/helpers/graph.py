@@ -50,16 +50,22 @@ def spin_until(executor, cond, timeout: float, what: str, alive=(), period: floa
         executor.spin_once(timeout_sec=period)
 
 
+def ask_for_stacks(procs) -> list:
+    """Send SIGUSR1 to each live process of ``procs`` (every node and ``tactile`` verb then
+    prints its threads' stacks to stderr and goes on) and give them 1 s to write; return them."""
+    asked = [p for p in procs if p.poll() is None]
+    for p in asked:
+        p.send_signal(signal.SIGUSR1)
+    if asked:
+        time.sleep(1.0)
+    return asked
+
+
 def stacks_of(procs) -> str:
     """Ask each live process of ``procs`` for its threads' stacks (SIGUSR1: every node and
     ``tactile`` verb prints them to stderr and goes on) and return the tails of the logs of those
     that log to a file (``log_path``), where the stacks land."""
-    asked = [p for p in procs if p.poll() is None]
-    for p in asked:
-        p.send_signal(signal.SIGUSR1)
-    if not asked:
-        return ''
-    time.sleep(1.0)
+    asked = ask_for_stacks(procs)
     logs = [f'\n--- {" ".join(map(str, p.args[:1]))} (pid {p.pid}), log tail:\n'
             f'{p.log_path.read_text()[-4000:]}' for p in asked if getattr(p, 'log_path', None)]
     return ''.join(logs)

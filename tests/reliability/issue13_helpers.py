@@ -4,7 +4,6 @@ shutdown, images). Polls with deadlines; every node and context is torn down."""
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -15,6 +14,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 
+from helpers.graph import ask_for_stacks
 from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import save_model
@@ -114,8 +114,7 @@ def finish(proc, timeout: float, what: str = '') -> tuple[str, str]:
     try:
         return proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        proc.send_signal(signal.SIGUSR1)
-        time.sleep(1.0)
+        ask_for_stacks([proc])
         proc.kill()
         out, err = proc.communicate()
         pytest.fail(f'{what or proc.args[0]} was still running {timeout:g} s later and was killed; '

@@ -62,9 +62,10 @@ class Topic:
         topic = node.resolve_topic_name(self.name)
         monitor = InputMonitor(topic, stream=self.publisher_qos is not LATCHED_QOS,
                                count_publishers=lambda: node.count_publishers(topic))
-        events = kwargs.pop('event_callbacks', None) or SubscriptionEventCallbacks(
-            use_default_callbacks=message_lost_events())
-        if message_lost_events():
+        allowed = message_lost_events()
+        events = (kwargs.pop('event_callbacks', None)
+                  or SubscriptionEventCallbacks(use_default_callbacks=allowed))
+        if allowed:
             events.message_lost = monitor.on_message_lost
             monitor.lost_event = 0
         sub = node.create_subscription(self.msg_type, self.name, _Counted(callback, monitor),
