@@ -19,7 +19,7 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from tactile_common.ros.qos import PUBLISHER_QOS
+from tactile_common.ros.qos import PUBLISHER_QOS, publisher_event_callbacks
 
 DIAGNOSTICS_TOPIC = '/diagnostics'  # absolute: one aggregator for every namespace
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -43,7 +43,7 @@ class InputMonitor:
     (``publishers``, refreshed at most every second); a publisher restart (the sequence starts
     over) or a late join starts a new baseline. ``lost_event`` is the middleware's own
     ``message_lost`` total, or None where the event is not registered
-    (:func:`tactile_common.ros.topics.message_lost_events`: not on Fast DDS, whose event can
+    (:func:`tactile_common.ros.qos.message_lost_events`: not on Fast DDS, whose event can
     deadlock the node; it also does not fire for a KEEP_LAST queue overflowing inside the
     subscriber - both measured, see docs/reliability.md).
     """
@@ -210,7 +210,6 @@ class DiagnosticsPublisher:
         self._sim_warned_at = -1e9
         self.sim_time_stalled = False
         self._name = f'{node.get_fully_qualified_name()}: messages'
-        from tactile_common.ros.topics import publisher_event_callbacks   # topics imports us
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS,
                                           event_callbacks=publisher_event_callbacks())
         self._timer = node.create_timer(period_s, self.publish, clock=_steady_clock())

@@ -1,7 +1,12 @@
-"""QoS profiles per REP 2003: publishers reliable, sensor-data subscribers best effort."""
+"""QoS profiles per REP 2003 (publishers reliable, sensor-data subscribers best effort), and which
+QoS events the contract's entities register (none on the Fast DDS wheels, whose events deadlock)."""
 
 from __future__ import annotations
 
+import os
+
+import rclpy
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.qos import (
                        DurabilityPolicy,
                        HistoryPolicy,
@@ -58,3 +63,49 @@ def publish_waiting(publisher, msg, timeout_s: float = STALL_TIMEOUT_S, stop=lam
             if stop() or time.monotonic() > deadline:
                 return False
             time.sleep(0.001)
+
+
+#: RMW implementations whose ``message_lost`` event can deadlock the subscribing process: a
+#: Fast DDS receive thread holds the DataReader's mutex while it reports a lost sample and waits
+#: for the rmw event mutex, which the executor holds in ``take_event`` while it waits for the
+#: DataReader's mutex (an AB-BA deadlock, fixed upstream in ros2/rmw_fastrtps#890, after the
+#: pinned 8.4.3). The node then hangs for good inside ``spin_once``, deaf to SIGINT. Measured:
+#: benchmarks/message_lost_deadlock.py; docs/reliability.md.
+MESSAGE_LOST_DEADLOCKS = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+MESSAGE_LOST_ENV = 'TACTILE_MESSAGE_LOST_EVENTS'
+
+
+def message_lost_events(rmw: str | None = None) -> bool:
+    """Whether :meth:`tactile_common.ros.topics.Topic.subscription` registers the middleware's
+    ``message_lost`` event (and the contract's publishers and subscriptions rclpy's default
+    incompatible-QoS events).
+
+    ``$TACTILE_MESSAGE_LOST_EVENTS``: ``auto`` (the default) registers it unless the RMW
+    (``rmw``, default: the one rclpy loaded) is one of :data:`MESSAGE_LOST_DEADLOCKS`; ``on``
+    or ``off`` decide outright (``on`` for a Fast DDS build with the fix). Loss is counted from
+    the publishers' sequence numbers either way.
+    """
+    choice = os.environ.get(MESSAGE_LOST_ENV, 'auto').strip().lower()
+    if choice in ('on', '1', 'true'):
+        return True
+    if choice in ('off', '0', 'false'):
+        return False
+    if choice not in ('auto', ''):
+        raise ValueError(f'{MESSAGE_LOST_ENV} must be auto, on or off, not {choice!r}')
+    rmw = rmw if rmw is not None else rclpy.get_rmw_implementation_identifier()
+    return rmw not in MESSAGE_LOST_DEADLOCKS
+
+
+def subscription_event_callbacks() -> SubscriptionEventCallbacks:
+    """Event callbacks for a plain subscription (the tools'): rclpy's defaults where
+    :func:`message_lost_events` allows QoS events, none otherwise (see
+    :func:`publisher_event_callbacks`)."""
+    return SubscriptionEventCallbacks(use_default_callbacks=message_lost_events())
+
+
+def publisher_event_callbacks() -> PublisherEventCallbacks:
+    """Event callbacks for a publisher of the contract: rclpy's defaults (an incompatible-QoS
+    warning) where :func:`message_lost_events` allows QoS events, none otherwise - the same lock
+    order deadlocks every QoS event of rmw_fastrtps 8.4.3, on publishers too
+    (ros2/rmw_fastrtps#890), and a recovery node was once found hung inside such a handler."""
+    return PublisherEventCallbacks(use_default_callbacks=message_lost_events())

@@ -177,6 +177,8 @@ def _cmd_param(node, executor, args, stop) -> int:
 
 
 def _cmd_echo(node, executor, args, stop) -> int:
+    from tactile_common.ros.qos import subscription_event_callbacks
+
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     profiles = [i.qos_profile for i in node.get_publishers_info_by_topic(args.topic)]
     seen = [0]
@@ -188,7 +190,7 @@ def _cmd_echo(node, executor, args, stop) -> int:
             text = (summarize(msg) if args.summary
                     else to_text(msg, max_items=max_items, no_arr=args.no_arr) + '\n---')
             print(text, flush=True)
-    from tactile_common.ros.topics import subscription_event_callbacks
+
     node.create_subscription(message_class(type_name), args.topic, on_message,
                              subscription_qos(profiles, lossless=False),
                              event_callbacks=subscription_event_callbacks())
@@ -198,12 +200,14 @@ def _cmd_echo(node, executor, args, stop) -> int:
 
 
 def _cmd_hz(node, executor, args, stop) -> int:
-    from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
+    from tactile_common.ros.qos import (
+        SENSOR_SUBSCRIBER_QOS,
+        subscription_event_callbacks,
+    )
 
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     meter = RateMeter(args.window, silence_s=args.silence)
     # DDS receive stamps (system clock) time the arrivals; the same clock tells silence.
-    from tactile_common.ros.topics import subscription_event_callbacks
     node.create_subscription(message_class(type_name), args.topic,
                              lambda cdr, info: meter.add(info['received_timestamp']),
                              SENSOR_SUBSCRIBER_QOS, raw=True,
@@ -227,7 +231,10 @@ def _cmd_view(node, executor, args, stop) -> int:
     from std_msgs.msg import Header
 
     from tactile_common.ros.conversions import MessageError, image_to_array, stamp_to_ns
-    from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
+    from tactile_common.ros.qos import (
+        SENSOR_SUBSCRIBER_QOS,
+        subscription_event_callbacks,
+    )
 
     latest = {}                                    # 'image', 'label', 'truth' -> newest
     labels = {'label': OrderedDict(), 'truth': OrderedDict()}   # stamp ns -> class id
@@ -243,7 +250,7 @@ def _cmd_view(node, executor, args, stop) -> int:
             while len(store) > 1000:
                 store.popitem(last=False)
         return cb
-    from tactile_common.ros.topics import subscription_event_callbacks
+
     for topic, msg_type, cb in ((args.image, Image, on_image), (args.label, Header, on_label('label')),
                                 (args.truth, Header, on_label('truth'))):
         node.create_subscription(msg_type, topic, cb, SENSOR_SUBSCRIBER_QOS,

@@ -122,7 +122,7 @@ class GraphRecorder:
     def poll(self) -> None:
         """Subscribe to wanted topics that now have publishers."""
         from tactile_common.io.bag_record import BagRecorder, BagWriteError
-        from tactile_common.ros.topics import subscription_event_callbacks
+        from tactile_common.ros.qos import subscription_event_callbacks
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self._subscriptions:

@@ -173,7 +173,8 @@ class LossReport:
     def __init__(self, node, topics: list[str]):
         from rclpy.executors import SingleThreadedExecutor
 
-        from tactile_common.ros.topics import DIAGNOSTICS, subscription_event_callbacks
+        from tactile_common.ros.qos import subscription_event_callbacks
+        from tactile_common.ros.topics import DIAGNOSTICS
 
         self.topics = topics
         self.subscribers = {t: best_effort_subscribers(node, t) for t in topics}
@@ -272,7 +273,11 @@ class Player:
                  keep_all: bool = False):
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+        from tactile_common.ros.qos import (
+            LATCHED_QOS,
+            PUBLISHER_QOS,
+            publisher_event_callbacks,
+        )
 
         # keep_all (--rate 0): queue every unacknowledged sample instead of overwriting it.
         stream_qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL,
@@ -294,7 +299,6 @@ class Player:
         self.publishers = {}      # output topic -> publisher
         self._by_conn = {}        # connection id -> publisher
         types = {}
-        from tactile_common.ros.topics import publisher_event_callbacks
         for conn in self.connections:
             out = remap.get(conn.topic, conn.topic)
             if types.setdefault(out, conn.msgtype) != conn.msgtype:
