@@ -121,6 +121,22 @@ def finish(proc, timeout: float, what: str = '') -> tuple[str, str]:
                     f'its stacks (SIGUSR1) and stderr:\n{err[-8000:]}\nstdout:\n{out[-2000:]}')
 
 
+def abort(procs, why: str):
+    """Fail a fixture whose setup failed after it started ``procs`` (by :func:`start`): ask the
+    live ones for their stacks (SIGUSR1), kill them and fail with ``why`` and what each printed.
+    A fixture that fails before its ``yield`` gets no teardown, so without this its processes
+    outlive it - a leaked stream once fed its frames to a later test's classifier."""
+    ask_for_stacks(procs)
+    report = []
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        out, err = p.communicate()
+        report.append(f'--- {Path(p.args[0]).name} (pid {p.pid}, rc {p.returncode}); its stacks '
+                      f'(SIGUSR1) and stderr:\n{err[-6000:]}\nstdout:\n{out[-1500:]}')
+    pytest.fail('\n'.join([why, *report]))
+
+
 def read_until(proc, expected: str) -> list[str]:
     """Read ``proc``'s stdout (text pipe) line by line until one is ``expected``; return the
     lines before it. Fast DDS prints its own errors on stdout - e.g. ``Failed init_port

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 
-from issue13_helpers import Graph, compressed_model, finish, start
+from issue13_helpers import Graph, abort, compressed_model, finish, start
 
 REPEATS = 10
 BAD_OUTPUT = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
@@ -40,8 +40,12 @@ def stream(tmp_path_factory):
     comp = start('compressor_node')
     g = Graph()
     probe = g.add(Node('shutdown_probe', context=g.ctx))
-    g.spin_until(lambda: probe.count_publishers('/tactile/image') >= 1
-                 and probe.count_publishers('/tactile/measurements') >= 1, 60.0, 'the stream')
+    try:
+        g.spin_until(lambda: probe.count_publishers('/tactile/image') >= 1
+                     and probe.count_publishers('/tactile/measurements') >= 1, 60.0, 'the stream')
+    except AssertionError as exc:
+        g.close()
+        abort((sim, comp), str(exc))
     yield g, probe, model
     g.close()
     for p in (sim, comp):

@@ -9,7 +9,8 @@ import sys
 import textwrap
 import time
 
-from issue13_helpers import read_until
+import pytest
+from issue13_helpers import abort, read_until
 
 SLOW_TEARDOWN_NODE = '''
 import sys, time
@@ -57,8 +58,6 @@ def test_no_dump_when_teardown_is_quick_or_disabled():
 def test_a_timed_out_wait_shows_the_stacks_of_the_processes_it_waited_on(tmp_path):
     """helpers.graph.spin_until: when a wait times out, each live process it watched is asked for
     its stacks (SIGUSR1) and the failure shows them (from the process's log file)."""
-    import pytest
-
     from helpers.graph import spin_until
 
     class IdleExecutor:
@@ -90,3 +89,31 @@ def test_a_timed_out_wait_shows_the_stacks_of_the_processes_it_waited_on(tmp_pat
     message = str(failure.value)
     assert 'timed out after 0.5 s waiting for a label' in message
     assert 'most recent call first' in message and 'line 7 in <module>' in message, message
+
+
+def test_a_fixture_whose_setup_failed_stops_its_processes_and_shows_their_stacks():
+    """issue13_helpers.abort: a fixture that fails before its ``yield`` gets no teardown, so it
+    kills the processes it started (a leaked 1 kHz stream once fed a later test's classifier
+    911 frames) and fails with their stacks (SIGUSR1) and output."""
+    procs = [subprocess.Popen([sys.executable, '-c', textwrap.dedent(f'''
+        import time
+        from tactile_common.stop_signals import enable_stack_dump
+        enable_stack_dump()
+        print('ready {i}', flush=True)
+        while True:
+            time.sleep(0.05)            # a node whose peers never saw it
+    ''')], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(2)]
+    try:
+        for i, proc in enumerate(procs):
+            read_until(proc, f'ready {i}')
+        with pytest.raises(pytest.fail.Exception) as failure:
+            abort(procs, 'timed out after 60.0 s waiting for the stream')
+        assert [proc.poll() for proc in procs] == [-signal.SIGKILL] * 2, 'both must be stopped'
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+    message = str(failure.value)
+    assert message.startswith('timed out after 60.0 s waiting for the stream'), message
+    assert message.count('most recent call first') >= 2 and 'line 7 in <module>' in message, message
