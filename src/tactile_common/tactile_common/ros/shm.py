@@ -6,7 +6,7 @@ two leaves an empty file, and Boost waits for an opened file to get its size in 
 timeout (``managed_open_or_create_impl``: ``while (filesize == 0) yield``). From then on every
 participant whose port that is hangs in rclpy's ``Node()``, holding the GIL - deaf to Ctrl-C,
 until the file goes. ``fastdds shm clean`` does not remove it (it looks at lock files only).
-Found here in one suite run of twelve (the suite SIGKILLs nodes): one such file hung a
+Found here in one of 13 suite runs (the suite SIGKILLs nodes): one such file hung a
 classifier and then a compressor for good; tests/reliability/test_rel_shm_empty_port.py plants
 one to show the hang and its cure.
 
