@@ -114,11 +114,7 @@ def finish(proc, timeout: float, what: str = '') -> tuple[str, str]:
     try:
         return proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        ask_for_stacks([proc])
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f'{what or proc.args[0]} was still running {timeout:g} s later and was killed; '
-                    f'its stacks (SIGUSR1) and stderr:\n{err[-8000:]}\nstdout:\n{out[-2000:]}')
+        abort([proc], f'{what or proc.args[0]} was still running {timeout:g} s later and was killed')
 
 
 def abort(procs, why: str):
@@ -133,7 +129,7 @@ def abort(procs, why: str):
             p.kill()
         out, err = p.communicate()
         report.append(f'--- {Path(p.args[0]).name} (pid {p.pid}, rc {p.returncode}); its stacks '
-                      f'(SIGUSR1) and stderr:\n{err[-6000:]}\nstdout:\n{out[-1500:]}')
+                      f'(SIGUSR1) and stderr:\n{err[-8000:]}\nstdout:\n{out[-2000:]}')
     pytest.fail('\n'.join([why, *report]))
 
 

@@ -29,6 +29,16 @@ class SlowToDestroy(Node):
 sys.exit(run_node(SlowToDestroy, 'slow_to_destroy'))
 '''
 
+# A process that answers SIGUSR1 with its stacks, prints ``ready`` and never delivers anything.
+IDLE_NODE = textwrap.dedent('''
+    import time
+    from tactile_common.stop_signals import enable_stack_dump
+    enable_stack_dump()
+    print({ready!r}, flush=True)
+    while True:
+        time.sleep(0.05)
+''')
+
 
 def _run(dump_s):
     env = dict(os.environ, TACTILE_TEARDOWN_DUMP_S=str(dump_s))
@@ -66,14 +76,8 @@ def test_a_timed_out_wait_shows_the_stacks_of_the_processes_it_waited_on(tmp_pat
 
     log = tmp_path / 'node.log'
     with open(log, 'w') as f:
-        proc = subprocess.Popen([sys.executable, '-c', textwrap.dedent('''
-            import time
-            from tactile_common.stop_signals import enable_stack_dump
-            enable_stack_dump()
-            print('ready', flush=True)
-            while True:
-                time.sleep(0.05)        # a node that never delivers
-        ''')], stdout=f, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen([sys.executable, '-c', IDLE_NODE.format(ready='ready')],
+                                stdout=f, stderr=subprocess.STDOUT)
     proc.log_path = log
     try:
         deadline = time.monotonic() + 30
@@ -95,14 +99,9 @@ def test_a_fixture_whose_setup_failed_stops_its_processes_and_shows_their_stacks
     """issue13_helpers.abort: a fixture that fails before its ``yield`` gets no teardown, so it
     kills the processes it started (a leaked 1 kHz stream once fed a later test's classifier
     911 frames) and fails with their stacks (SIGUSR1) and output."""
-    procs = [subprocess.Popen([sys.executable, '-c', textwrap.dedent(f'''
-        import time
-        from tactile_common.stop_signals import enable_stack_dump
-        enable_stack_dump()
-        print('ready {i}', flush=True)
-        while True:
-            time.sleep(0.05)            # a node whose peers never saw it
-    ''')], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(2)]
+    procs = [subprocess.Popen([sys.executable, '-c', IDLE_NODE.format(ready=f'ready {i}')],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for i in range(2)]
     try:
         for i, proc in enumerate(procs):
             read_until(proc, f'ready {i}')
