@@ -19,7 +19,7 @@ from tactile_common.ros.env import apply_ros_defaults
 
 apply_ros_defaults()
 
-from tactile_classify.cli import demo  # noqa: E402  (after the ROS defaults)
+from tactile_bringup import demo  # noqa: E402  (after the ROS defaults)
 
 
 def main(argv=None):

@@ -68,7 +68,7 @@ def smo_fit_with_validation(old):
 
 
 def subset_config(n_splits):
-    from tactile_classify.experiments.reproduce import Config
+    from tactile_experiments.reproduce import Config
     return Config(n_splits=n_splits, training_sizes=(60, 3, 1), extra_features=(),
                   method_features=(), methods=(), std_cells=())
 
@@ -86,8 +86,8 @@ def main():
     args = ap.parse_args()
     from tactile_sim.core.dataset import generate_dataset
 
-    from tactile_classify.experiments import reproduce
-    from tactile_classify.experiments.report import write_outputs
+    from tactile_experiments import reproduce
+    from tactile_experiments.report import write_outputs
 
     mesh = args.mesh_dir if Path(args.mesh_dir).is_dir() else None
     print('loadavg before:', Path('/proc/loadavg').read_text().strip())

@@ -40,7 +40,7 @@ def loadavg() -> str:
 
 
 def start_device(link: Path, *extra) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, '-m', 'tactile_driver.tools.fake_device', '--pty', '--link', str(link),
+    proc = subprocess.Popen([sys.executable, '-m', 'tactile_bringup.fake_device', '--pty', '--link', str(link),
                              '--objects', 'banana', 'cracker_box', 'racquetball',
                              '--poses-per-object', '4', *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -63,7 +63,7 @@ def stop(proc: subprocess.Popen) -> None:
 def decoder_only_rate(seconds: float) -> float:
     """Frames/s of FrameDecoder reading a flat-out fake device through a pty (no ROS)."""
     from tactile_driver.core.frame import FrameDecoder
-    from tactile_driver.tools.fake_device import FakeDevice, open_pty, simulate, stream
+    from tactile_bringup.fake_device import FakeDevice, open_pty, simulate, stream
     frames = simulate(['banana', 'cracker_box', 'racquetball'], 64, 4)
     master, slave, path = open_pty()
     stop_ev = threading.Event()

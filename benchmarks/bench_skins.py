@@ -1,7 +1,7 @@
 """k skins at once: k full chains (simulator -> compressor -> classifier), 64 x 64, each at 1 kHz.
 
 Each skin is one namespace (/skin0, /skin1, ...) of a graph started through the graph runner
-(``tactile_common.tools.run_graph``), composed in this process on one EventsExecutor
+(``tactile_tools.run_graph``), composed in this process on one EventsExecutor
 (``inprocess``) or as one process per node (``processes``). One LabelMonitor per skin (in this
 process) matches labels to the simulator's truth by stamp. Printed per run: sustained frame rate
 per skin, drops (frames whose truth arrived without a label, plus frame slots the simulator had
@@ -29,7 +29,7 @@ from tactile_common.ros.env import apply_ros_defaults
 
 apply_ros_defaults()
 
-from tactile_classify.cli import demo  # noqa: E402  (after the ROS defaults)
+from tactile_bringup import demo  # noqa: E402  (after the ROS defaults)
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 
@@ -46,7 +46,7 @@ def loadavg() -> str:
 
 def skin_graph(k: int, setup, rate: float, frames: int):
     """k copies of the demo chain in /skin0 .. /skin{k-1}, each streaming ``frames`` frames."""
-    from tactile_common.core.graph import Graph, find_graph, load_graph
+    from tactile_tools.core.graph import Graph, find_graph, load_graph
     from dataclasses import replace
     base = load_graph(find_graph('demo'))
     nodes = []
@@ -78,7 +78,7 @@ def message_sizes(m: int) -> dict[str, int]:
 def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     import rclpy
     from tactile_common.ros.node_main import make_executor
-    from tactile_common.tools.run_graph import ComposedGraph, ProcessGraph
+    from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
 

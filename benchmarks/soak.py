@@ -1,6 +1,6 @@
 """Soak test: push N frames through simulator -> compressor -> classifier in one process.
 
-The graph is the demo's in-process graph (``tactile_classify.cli.demo.run_in_process``): the real
+The graph is the demo's in-process graph (``tactile_bringup.demo.run_in_process``): the real
 SimulatorNode, CompressorNode and ClassifierNode plus the LabelMonitor on ONE executor
 (``--executor``, default rclpy's C++ EventsExecutor), the simulator added only once the classifier has accepted the latched
 spec. Unlike the demo, the monitor's per-frame records are tallied and pruned as the stream goes,
@@ -112,7 +112,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     import rclpy
     from rclpy.parameter import Parameter
 
-    from tactile_classify.cli.demo import wait_for_label_path
+    from tactile_bringup.demo import wait_for_label_path
     from tactile_common.ros.node_main import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor

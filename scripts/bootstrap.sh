@@ -32,7 +32,9 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   # (grep drops pip's warnings about this machine's absent local mirror folders)
   quiet_pip() { "$venv/bin/python" -m pip --disable-pip-version-check "$@" 2>&1 | { grep -v "' is ignored: it is neither a file nor a directory" || true; } >&2; }
   quiet_pip install --quiet -r "$root/requirements.txt"
-  for pkg in tactile_common tactile_sim tactile_cs tactile_classify tactile_driver; do
+  # every package under src/ (each an ament_python package with its setup.py)
+  packages=$(cd "$root/src" && ls -d */setup.py | cut -d/ -f1)
+  for pkg in $packages; do
     rm -rf "${venv:?}/lib/$pkg"  # its console scripts only: renamed or removed ones must not linger
     quiet_pip install --quiet --no-deps --no-build-isolation -e "$root/src/$pkg"
   done
@@ -40,7 +42,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   # into the venv's bin/ too so each node and command runs by name.
   # (links left by renamed or removed console scripts dangle: drop them first)
   find "$venv/bin" -maxdepth 1 -xtype l -delete
-  for pkg in tactile_common tactile_sim tactile_cs tactile_classify tactile_driver; do
+  for pkg in $packages; do
     for exe in "$venv/lib/$pkg"/*; do
       [ -f "$exe" ] && [ -x "$exe" ] && ln -sf "$exe" "$venv/bin/$(basename "$exe")"
     done

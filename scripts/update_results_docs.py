@@ -27,13 +27,13 @@ def _load(run_dir: Path) -> dict:
 
 
 def _write_fixture(results: dict, name: str) -> None:
-    from tactile_classify.experiments.report import trim_results
+    from tactile_experiments.report import trim_results
     (FIXTURES / name).write_text(json.dumps(trim_results(results), indent=1, sort_keys=True) + '\n',
                                  encoding='utf-8')
 
 
 def main(argv=None) -> int:
-    from tactile_classify.experiments import report
+    from tactile_experiments import report
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('run_dir', type=Path)

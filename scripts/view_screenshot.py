@@ -20,7 +20,7 @@ from tactile_common.ros.env import apply_ros_defaults
 
 apply_ros_defaults()
 
-from tactile_classify.cli import demo  # noqa: E402
+from tactile_bringup import demo  # noqa: E402
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parents[1]

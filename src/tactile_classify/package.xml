@@ -3,7 +3,7 @@
 <package format="3">
   <name>tactile_classify</name>
   <version>0.1.0</version>
-  <description>Soft-margin linear DAGSVM on compressed tactile signals, the classifier node, the live demo and the paper reproduction runner.</description>
+  <description>Soft-margin linear DAGSVM on compressed tactile signals, training, and the classifier node.</description>
   <maintainer email="maintainers@tactile-skin.dev">Tactile Skin Maintainers</maintainer>
   <license>Apache-2.0</license>
 

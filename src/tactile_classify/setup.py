@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'tactile_classify'
@@ -11,16 +9,21 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
-        ('share/' + package_name + '/graphs', glob('graphs/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',
-    description='Soft-margin linear DAGSVM on compressed tactile signals, the classifier node, the live demo and the paper reproduction runner.',
+    description='Soft-margin linear DAGSVM on compressed tactile signals, training, and the '
+                'classifier node.',
     license='Apache-2.0',
     entry_points={
+        'tactile.verbs': [
+            'train = tactile_classify.verbs:TRAIN',
+        ],
+        'tactile.nodes': [
+            'classifier_node = tactile_classify.nodes.classifier_node:ClassifierNode',
+        ],
         'console_scripts': [
             'classifier_node = tactile_classify.nodes:classifier_node_main',
         ],

@@ -3,22 +3,18 @@
 <package format="3">
   <name>tactile_common</name>
   <version>0.1.0</version>
-  <description>Shared ROS 2 glue of the tactile skin stack: the topic contract, QoS, message conversions, parameters, diagnostics, the node main; bag and graph tools.</description>
+  <description>The library every tactile skin node uses: the topic contract, QoS, message conversions, parameters, diagnostics, the node main, middleware workarounds.</description>
   <maintainer email="maintainers@tactile-skin.dev">Tactile Skin Maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <!-- tactile view: the web page server (rosdep key); foxglove-sdk is pip-only (docker/Dockerfile) -->
-  <exec_depend>python3-aiohttp</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

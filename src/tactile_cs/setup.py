@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'tactile_cs'
@@ -11,7 +9,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
@@ -20,6 +17,10 @@ setup(
     description='Scrambled Block Hadamard Ensemble measurements as tactile skin hardware would take them, and wavelet-sparse recovery of the full image.',
     license='Apache-2.0',
     entry_points={
+        'tactile.nodes': [
+            'compressor_node = tactile_cs.nodes.compressor_node:CompressorNode',
+            'recovery_node = tactile_cs.nodes.recovery_node:RecoveryNode',
+        ],
         'console_scripts': [
             'compressor_node = tactile_cs.nodes:compressor_node_main',
             'recovery_node = tactile_cs.nodes:recovery_node_main',

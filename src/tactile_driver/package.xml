@@ -3,7 +3,7 @@
 <package format="3">
   <name>tactile_driver</name>
   <version>0.1.0</version>
-  <description>Serial tactile skin driver: a CRC-checked binary frame format, device-to-ROS time mapping, reconnects, per-taxel calibration with a tare service, skin-side compressed measurements; and a fake skin device.</description>
+  <description>Serial tactile skin driver: a CRC-checked binary frame format, device-to-ROS time mapping, reconnects, per-taxel calibration with a tare service, skin-side compressed measurements.</description>
   <maintainer email="maintainers@tactile-skin.dev">Tactile Skin Maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,7 +15,6 @@
   <exec_depend>tactile_common</exec_depend>
   <exec_depend>tactile_cs</exec_depend>
   <!-- the fake device simulates its frames -->
-  <exec_depend>tactile_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
 

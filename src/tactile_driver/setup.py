@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'tactile_driver'
@@ -11,7 +9,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
@@ -19,11 +16,16 @@ setup(
     maintainer_email='maintainers@tactile-skin.dev',
     description='Serial tactile skin driver: a CRC-checked binary frame format, device-to-ROS '
                 'time mapping, reconnects, per-taxel calibration with a tare service, '
-                'skin-side compressed measurements; and a fake skin device.',
+                'skin-side compressed measurements.',
     license='Apache-2.0',
     entry_points={
+        'tactile.verbs': [
+            'tare = tactile_driver.verbs:TARE',
+        ],
+        'tactile.nodes': [
+            'serial_driver_node = tactile_driver.nodes.serial_driver_node:SerialDriverNode',
+        ],
         'console_scripts': [
-            # the node only: the fake device and tare are verbs of the one user command (tactile fake-device, tactile tare)
             'serial_driver_node = tactile_driver.nodes:serial_driver_node_main',
         ],
     },

@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'tactile_sim'
@@ -12,7 +10,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
@@ -21,6 +18,12 @@ setup(
     description='BubbleTouch-style quasi-static tactile array simulator, the ICRA 2017 datasets as rosbag2, and the raw taxel image publisher.',
     license='Apache-2.0',
     entry_points={
+        'tactile.verbs': [
+            'generate = tactile_sim.verbs:GENERATE',
+        ],
+        'tactile.nodes': [
+            'simulator_node = tactile_sim.nodes.simulator_node:SimulatorNode',
+        ],
         'console_scripts': [
             'simulator_node = tactile_sim.nodes:simulator_node_main',
         ],

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tactile_classify.experiments.report import (ABLATION_BEGIN, ABLATION_END, README_BEGIN,
+from tactile_experiments.report import (ABLATION_BEGIN, ABLATION_END, README_BEGIN,
                                                  README_END, SIMULATION_ABLATIONS, ablation_markdown,
                                                  summary_markdown)
 

@@ -2,8 +2,8 @@
 confusions pair by pair; C on the grid edge reported."""
 import numpy as np
 
-from tactile_classify.experiments.report import claims, grid_edge_rows, markdown, paper_rows
-from tactile_classify.experiments.reproduce import Config
+from tactile_experiments.report import claims, grid_edge_rows, markdown, paper_rows
+from tactile_experiments.reproduce import Config
 from tactile_sim.core.objects import CLASS_NAMES
 
 

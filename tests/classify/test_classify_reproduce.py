@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from tactile_classify.experiments.report import write_outputs
-from tactile_classify.experiments.reproduce import TRAIN_SETTINGS, plan, quick_config, run
+from tactile_experiments.report import write_outputs
+from tactile_experiments.reproduce import TRAIN_SETTINGS, plan, quick_config, run
 
 PNG = b'\x89PNG\r\n\x1a\n'
 
@@ -84,7 +84,7 @@ def dataset_bag(synth_small, tmp_path_factory):
 
 
 def test_train_cli_and_reproduce_cli(dataset_bag, synth_small, tmp_path, capsys):
-    from tactile_classify.cli import reproduce as reproduce_cli
+    from tactile_experiments.cli import reproduce as reproduce_cli
     from tactile_classify.cli import train as train_cli
     from tactile_classify.core.features import make_features
     from tactile_classify.core.model_io import load_model

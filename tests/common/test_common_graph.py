@@ -1,4 +1,4 @@
-"""Graph files: parsing and validation without ROS (tactile_common.core.graph)."""
+"""Graph files: parsing and validation without ROS (tactile_tools.core.graph)."""
 import subprocess
 import sys
 from pathlib import Path
@@ -7,15 +7,14 @@ import pytest
 import yaml
 
 from tactile_common.core.errors import InvalidFileError
-from tactile_common.core.graph import (
-    KNOWN_EXECUTABLES,
+from tactile_tools.core.graph import (
     find_graph,
     load_graph,
     params_yaml,
     parse_graph,
 )
 
-GRAPHS = Path(__file__).resolve().parents[2] / 'src' / 'tactile_classify' / 'graphs'
+GRAPHS = Path(__file__).resolve().parents[2] / 'src/tactile_bringup/tactile_bringup/graphs'
 
 
 def node(**kw):
@@ -27,7 +26,7 @@ def test_a_node_gets_defaults_and_ros_args():
                          remappings={'tactile/image': '/palm/image'}))
     (n,) = g.nodes
     assert (n.name, n.namespace, n.fqn) == ('compressor_node', '/left', '/left/compressor_node')
-    assert n.entry == KNOWN_EXECUTABLES[('tactile_cs', 'compressor_node')]
+    assert n.entry == 'tactile_cs.nodes.compressor_node:CompressorNode'
     assert n.ros_args('p.yaml') == ['--ros-args', '-r', '__ns:=/left', '-r', '__node:=compressor_node',
                                     '-r', 'tactile/image:=/palm/image', '--params-file', 'p.yaml']
     assert params_yaml(g.nodes) == {'/left/compressor_node': {'ros__parameters': {'m': 16, 'kind': 'sbhe'}}}
@@ -115,7 +114,7 @@ def test_shipped_graphs_parse_and_are_found_by_name():
 
 
 def test_the_core_imports_no_ros():
-    code = ('import sys, tactile_common.core.graph; '
+    code = ('import sys, tactile_tools.core.graph; '
             'print([m for m in ("rclpy", "yaml") if m in sys.modules])')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == '[]'

@@ -105,11 +105,11 @@ def test_console_entry_runs_the_target_and_leaves_a_later_signal_to_its_handler(
 
 
 def test_the_tactile_command_reports_an_interrupted_batch_verb(monkeypatch, capsys):
-    from tactile_common.cli import main as cli
+    from tactile_tools.cli import main as cli
 
     def interrupted():
         raise KeyboardInterrupt
-    monkeypatch.setitem(cli.VERBS, 'slow', ('slow_verb:main', 'a batch job'))
+    monkeypatch.setattr(cli.plugins, 'verbs', lambda: {'slow': ('slow_verb:main', 'a batch job')})
     monkeypatch.setattr(cli, 'load', lambda target: interrupted)
     assert cli.main(['slow']) == 130
     err = capsys.readouterr().err
@@ -117,14 +117,14 @@ def test_the_tactile_command_reports_an_interrupted_batch_verb(monkeypatch, caps
 
 
 def test_the_tactile_command_ends_with_0_if_signalled_while_loading_a_verb(monkeypatch):
-    from tactile_common.cli import main as cli
+    from tactile_tools.cli import main as cli
 
     ran = []
 
     def load(target):
         os.kill(os.getpid(), signal.SIGINT)          # arrives while the verb's modules import
         return lambda: ran.append(True)
-    monkeypatch.setitem(cli.VERBS, 'slow', ('slow_verb:main', 'a batch job'))
+    monkeypatch.setattr(cli.plugins, 'verbs', lambda: {'slow': ('slow_verb:main', 'a batch job')})
     monkeypatch.setattr(cli, 'load', load)
     assert cli.main(['slow']) == 0
     assert ran == []

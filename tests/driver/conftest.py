@@ -12,7 +12,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from tactile_common.ros.qos import LATCHED_QOS
-from tactile_driver.tools.fake_device import FakeDevice, SkinFrames, open_pty, stream
+from tactile_bringup.fake_device import FakeDevice, SkinFrames, open_pty, stream
 
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)

@@ -20,7 +20,7 @@ from tactile_cs.core.spec import MeasurementSpec
 from tactile_driver.core import frame as fmt
 from tactile_driver.core.calibration import load_calibration
 from tactile_driver.nodes.serial_driver_node import SerialDriverNode
-from tactile_driver.tools.fake_device import FakeDevice, FaultPlan
+from tactile_bringup.fake_device import FakeDevice, FaultPlan
 
 IMAGE, MEAS, SPEC, LABEL = ('/tactile/image', '/tactile/measurements', '/tactile/measurement_spec',
                             '/tactile/true_label')
@@ -204,7 +204,7 @@ def test_tare_service_zeroes_the_skin_and_saves_a_calibration(graph, pty_skins, 
     rng = np.random.default_rng(1)
     offset = rng.random((n, n)).astype(np.float32) * 0.005
     rest = offset + rng.normal(0, 1e-5, (40, n, n)).astype(np.float32)
-    from tactile_driver.tools.fake_device import SkinFrames
+    from tactile_bringup.fake_device import SkinFrames
     skin = pty_skins(FakeDevice(SkinFrames(rest, [''] * 40)))
     cal_path = tmp_path / 'cal.json'
     probe = graph.probe({IMAGE: Image})
@@ -263,7 +263,7 @@ def test_calibration_of_another_size_drops_frames_as_calibration_shape(graph, pt
 
 
 def test_label_only_on_touches_above_label_min_force(graph, pty_skins):
-    from tactile_driver.tools.fake_device import SkinFrames
+    from tactile_bringup.fake_device import SkinFrames
     images = np.zeros((6, 8, 8), np.float32)
     images[1::2, 3, 3] = 0.01          # frames 1, 3, 5 are touches
     skin = pty_skins(FakeDevice(SkinFrames(images, [''] * 6)))
@@ -281,7 +281,7 @@ def test_example_params_file_declares_real_parameters_with_valid_values(graph):
     import yaml
     from pathlib import Path
     from tactile_driver.nodes.serial_driver_node import PARAMS
-    cfg = Path(__file__).resolve().parents[2] / 'src/tactile_driver/config/serial_driver.yaml'
+    cfg = Path(__file__).resolve().parents[2] / 'src/tactile_bringup/config/serial_driver.yaml'
     values = yaml.safe_load(cfg.read_text())['/**']['ros__parameters']
     assert set(values) == {p.name for p in PARAMS}
     node = SerialDriverNode(context=graph.ctx, parameter_overrides=[

@@ -15,7 +15,7 @@ from tactile_common.ros.conversions import stamp_to_ns
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_driver.nodes.serial_driver_node import SerialDriverNode
-from tactile_driver.tools.fake_device import FakeDevice, simulate
+from tactile_bringup.fake_device import FakeDevice, simulate
 from tactile_sim.core.dataset import generate_dataset
 
 OBJECTS = ['banana', 'cracker_box', 'racquetball', 'tuna_can']

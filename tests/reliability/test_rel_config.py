@@ -5,7 +5,7 @@ turns into a silently different run)."""
 from __future__ import annotations
 
 
-from tactile_classify.cli import demo
+from tactile_bringup import demo
 from tactile_classify.nodes import classifier_node
 from tactile_cs.nodes import compressor_node, recovery_node
 from tactile_sim.nodes import simulator_node

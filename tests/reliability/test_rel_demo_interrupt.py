@@ -27,8 +27,8 @@ from issue13_helpers import compressed_model
 WRAPPER = textwrap.dedent('''
     import sys, time
     from pathlib import Path
-    import tactile_classify.cli.demo as demo
-    from tactile_common.cli.main import main as tactile
+    import tactile_bringup.demo as demo
+    from tactile_tools.cli.main import main as tactile
 
     model = sys.argv[1]
     if model == 'slow':

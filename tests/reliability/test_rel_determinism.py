@@ -97,7 +97,7 @@ def _strip_volatile(obj):
 
 
 def test_experiment_results_are_identical(datasets):
-    from tactile_classify.experiments.reproduce import quick_config, run
+    from tactile_experiments.reproduce import quick_config, run
     a, b, _ = datasets
     cfg = dict(signal_sizes=(4096, 16), training_features=('sbhe:16',), confusion=('sbhe:16', 9),
                extra_features=(), method_features=(), methods=('ovo',), training_sizes=(60, 9))

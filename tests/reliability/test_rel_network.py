@@ -15,6 +15,7 @@ from importlib.metadata import distribution
 from pathlib import Path
 
 import pytest
+from helpers.repo import PACKAGES
 
 PY = sys.executable
 WRAPPER = textwrap.dedent('''
@@ -35,18 +36,17 @@ WRAPPER = textwrap.dedent('''
     if eps:                                   # a node executable
         main = eps[0].load()
     else:                                     # a verb of the one user command
-        from tactile_common.cli.main import main as tactile
+        from tactile_tools.cli.main import main as tactile
         verb_args = [name] + sys.argv[2:]
         main = lambda: tactile(verb_args)
     if name == 'demo':  # skip dataset simulation + training: straight to the graph start-up
-        import tactile_classify.cli.demo as demo
+        import tactile_bringup.demo as demo
         from pathlib import Path
         demo.prepare = lambda args, log: demo.DemoSetup(Path('unused.json'), [0], 0, 64)
     sys.argv = [name] + sys.argv[2:]
     sys.exit(main())
 ''')
 
-DISTS = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify', 'tactile_driver')
 #: tactile verbs that never start rclpy (pure offline tools)
 OFFLINE = {'generate', 'train', 'reproduce'}
 
@@ -55,7 +55,7 @@ def _console_scripts() -> dict[str, str]:
     """name -> 'module:function' of the code it runs (through a stop_signals.console_entry, for the
     node executables)."""
     out = {}
-    for dist in DISTS:
+    for dist in PACKAGES:
         for ep in distribution(dist).entry_points:
             if ep.group == 'console_scripts':
                 out[ep.name] = getattr(ep.load(), 'target', ep.value)
@@ -90,10 +90,10 @@ RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifi
 
 
 def test_the_checked_list_covers_every_rclpy_console_script_and_verb():
-    from tactile_common.cli.main import VERBS
+    from tactile_tools.plugins import verbs
     scripts = _console_scripts()
-    assert scripts.pop('tactile') == 'tactile_common.cli.main:main'
-    scripts.update({verb: target for verb, (target, _) in VERBS.items()})
+    assert scripts.pop('tactile') == 'tactile_tools.cli.main:main'
+    scripts.update({verb: target for verb, (target, _) in verbs().items()})
     root = Path(__file__).resolve().parents[2] / 'src'
     uses_rclpy = set()
     for name, target in scripts.items():

@@ -30,7 +30,7 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from tactile_common.io.bag_record import recover_bag
+from tactile_tools.io.bag_record import recover_bag
 from tactile_common.ros.conversions import array_to_image, ns_to_stamp, stamp_to_ns
 
 from helpers.graph import spin_until
@@ -66,7 +66,7 @@ def procs():
 def start_record(procs, bag, *extra):
     env = dict(os.environ)  # conftest: LOCALHOST, this test's ROS_DOMAIN_ID, ROS_LOG_DIR
     assert env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') == 'LOCALHOST'
-    p = subprocess.Popen([sys.executable, '-m', 'tactile_common.tools.record', '-o', str(bag),
+    p = subprocess.Popen([sys.executable, '-m', 'tactile_tools.record', '-o', str(bag),
                           '--topics', IMG, LAB, *extra],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     procs.append(p)
@@ -171,7 +171,7 @@ def test_sigkill_mid_stream_recovers_an_exact_prefix(ros, procs, tmp_path):
     assert not (bag / 'metadata.yaml').exists()   # documented: no metadata after SIGKILL
 
     fixed = tmp_path / 'fixed'
-    res = subprocess.run([sys.executable, '-m', 'tactile_common.tools.record', '--recover', str(bag),
+    res = subprocess.run([sys.executable, '-m', 'tactile_tools.record', '--recover', str(bag),
                           '-o', str(fixed)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     content = bag_content(fixed)

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tactile_classify.nodes.classifier_node import ClassifierNode
-from tactile_common.io.bag_record import BagRecorder
+from tactile_tools.io.bag_record import BagRecorder
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
@@ -151,7 +151,7 @@ def test_loss_report_waits_until_rmw_names_each_subscriber():
 
     from rclpy.qos import ReliabilityPolicy
 
-    from tactile_common.tools.replay import UNKNOWN_NODE_NAME, best_effort_subscribers
+    from tactile_tools.replay import UNKNOWN_NODE_NAME, best_effort_subscribers
 
     class GraphNamingLate:
         def __init__(self, unknown_calls):

@@ -159,7 +159,7 @@ def test_node_processes_exit_0_on_sigint_and_sigterm(stream):
 def replay_bag(tmp_path):
     from rosbags.typesys import Stores, get_typestore
 
-    from tactile_common.io.bag_record import BagRecorder
+    from tactile_tools.io.bag_record import BagRecorder
 
     types = get_typestore(Stores.ROS2_JAZZY)
     S = types.types['std_msgs/msg/String']
@@ -175,7 +175,7 @@ def replay_bag(tmp_path):
 def test_replay_ends_cleanly_ten_times_in_a_row_and_as_a_process(stream, tmp_path):
     graph, probe, _ = stream
     bag = replay_bag(tmp_path)
-    looped = loop('tactile_common.tools.replay', REPEATS, 5, [str(bag), '--rate', '1'])
+    looped = loop('tactile_tools.replay', REPEATS, 5, [str(bag), '--rate', '1'])
     try:
         out, err = finish(looped, 300, 'the replay loop')
     finally:

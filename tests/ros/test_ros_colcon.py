@@ -24,11 +24,10 @@ from std_msgs.msg import String
 from tactile_cs.core.spec import MeasurementSpec
 from tactile_common.ros.conversions import array_to_image
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from helpers.repo import PACKAGES
 
 REPO = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / 'colcon'
-# every package (colcon-package-selection, i.e. --packages-up-to, is not installed)
-PACKAGES = ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify', 'tactile_driver')
 
 
 def ros2_run_lookup(package: str, executable: str, ament_prefix_path: str) -> Path:
@@ -67,9 +66,9 @@ def test_colcon_install_layout_and_ros2_run_lookup(workspace):
     assert ros2_run_lookup('tactile_sim', 'simulator_node', env['AMENT_PREFIX_PATH'])
     assert ros2_run_lookup('tactile_classify', 'classifier_node', env['AMENT_PREFIX_PATH'])
     assert ros2_run_lookup('tactile_driver', 'serial_driver_node', env['AMENT_PREFIX_PATH'])
-    assert (ws / 'install/tactile_driver/share/tactile_driver/config/serial_driver.yaml').is_file()
-    share = ws / 'install/tactile_cs/share/tactile_cs'
-    assert (share / 'package.xml').is_file() and (share / 'config/compressor.yaml').is_file()
+    share = ws / 'install/tactile_bringup/share/tactile_bringup'
+    assert (share / 'config/serial_driver.yaml').is_file() and (share / 'config/compressor.yaml').is_file()
+    assert (ws / 'install/tactile_cs/share/tactile_cs/package.xml').is_file()
     # the installed copy is what the executable imports, not the checkout
     where = subprocess.run([sys.executable, '-c', 'import tactile_cs.nodes.compressor_node as m; print(m.__file__)'],
                            env=env, capture_output=True, text=True, timeout=60, check=True).stdout.strip()
@@ -77,19 +76,21 @@ def test_colcon_install_layout_and_ros2_run_lookup(workspace):
 
 
 def test_installed_share_files_and_graphs_are_found(workspace):
-    """tactile_common is a package of its own; the graph files install to
-    share/tactile_classify/graphs/ and the runner finds them by name from the install."""
+    """Each package has its ament marker; the graph files install to share/tactile_bringup/graphs/,
+    and the runner finds them by name (entry point tactile.graphs) in the installed package."""
     ws, env = workspace
-    assert (ws / 'install/tactile_common/share/tactile_common/package.xml').is_file()
-    assert (ws / 'install/tactile_common/share/ament_index/resource_index/packages/tactile_common').is_file()
-    share = ws / 'install/tactile_classify/share/tactile_classify'
+    for pkg in PACKAGES:
+        assert (ws / f'install/{pkg}/share/{pkg}/package.xml').is_file(), pkg
+        assert (ws / f'install/{pkg}/share/ament_index/resource_index/packages/{pkg}').is_file(), pkg
+    share = ws / 'install/tactile_bringup/share/tactile_bringup'
     for name in ('graphs/demo.yaml', 'graphs/two_skins.yaml', 'config/classifier.yaml'):
         assert (share / name).is_file(), name
-    code = ('from tactile_common.core.graph import find_graph, load_graph; '
+    code = ('from tactile_tools.core.graph import find_graph, load_graph; '
             'p = find_graph("two_skins"); print(p); print(len(load_graph(p).nodes))')
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                          timeout=60, check=True).stdout.split()
-    assert out == [str(share / 'graphs/two_skins.yaml'), '6'], out
+    assert out[1] == '6' and out[0].startswith(str(ws / 'install/tactile_bringup')), out
+    assert out[0].endswith('tactile_bringup/graphs/two_skins.yaml'), out
 
 
 def test_ros2_run_compressor_publishes_the_requested_width(workspace, tmp_path):

@@ -155,11 +155,11 @@ def test_skin_frame_follows_the_namespace_unless_set(graph, args, frame):
 # --------------------------------------------------------------------------- params files
 
 CONFIGS = [
-    (simulator_node, 'tactile_sim/config/simulator.yaml'),
-    (compressor_node, 'tactile_cs/config/compressor.yaml'),
-    (recovery_node, 'tactile_cs/config/recovery.yaml'),
-    (classifier_node, 'tactile_classify/config/classifier.yaml'),
-    (serial_driver_node, 'tactile_driver/config/serial_driver.yaml'),
+    (simulator_node, 'tactile_bringup/config/simulator.yaml'),
+    (compressor_node, 'tactile_bringup/config/compressor.yaml'),
+    (recovery_node, 'tactile_bringup/config/recovery.yaml'),
+    (classifier_node, 'tactile_bringup/config/classifier.yaml'),
+    (serial_driver_node, 'tactile_bringup/config/serial_driver.yaml'),
 ]
 
 
@@ -187,7 +187,7 @@ def test_params_files_apply_anywhere_and_match_the_parameter_table(module, confi
 
 
 def test_a_params_file_applies_under_a_namespace_and_a_renamed_node(graph, tmp_path):
-    data = yaml.safe_load((SRC / 'tactile_sim/config/simulator.yaml').read_text())
+    data = yaml.safe_load((SRC / 'tactile_bringup/config/simulator.yaml').read_text())
     data['/**']['ros__parameters'].update(rate_hz=20.0, objects=['cup'], poses_per_object=1)
     path = tmp_path / 'sim.yaml'
     path.write_text(yaml.safe_dump(data))

@@ -61,9 +61,9 @@ def test_params_file_is_applied(ros, tmp_path):
 
 
 @pytest.mark.parametrize('node_cls, config', [
-    (SimulatorNode, 'tactile_sim/config/simulator.yaml'),
-    (CompressorNode, 'tactile_cs/config/compressor.yaml'),
-    (RecoveryNode, 'tactile_cs/config/recovery.yaml'),
+    (SimulatorNode, 'tactile_bringup/config/simulator.yaml'),
+    (CompressorNode, 'tactile_bringup/config/compressor.yaml'),
+    (RecoveryNode, 'tactile_bringup/config/recovery.yaml'),
 ])
 def test_shipped_config_files_load(ros, node_cls, config):
     import yaml
@@ -79,7 +79,7 @@ def test_shipped_config_files_load(ros, node_cls, config):
 
 
 def test_classifier_needs_a_model_path(ros, tmp_path):
-    path = SRC / 'tactile_classify/config/classifier.yaml'
+    path = SRC / 'tactile_bringup/config/classifier.yaml'
     with pytest.raises(StartupError, match='model_path.*required'):
         ClassifierNode(context=ros.context, cli_args=['--ros-args', '--params-file', str(path)])
     with pytest.raises(StartupError, match='model_path.*required'):

@@ -19,14 +19,14 @@ from std_msgs.msg import Header
 
 from helpers.graph import spin_until
 from helpers.models import compressed_model
-from tactile_common.core.graph import find_graph, load_graph
+from tactile_tools.core.graph import find_graph, load_graph
 from tactile_common.ros.conversions import stamp_to_ns
-from tactile_common.tools.run_graph import ComposedGraph, ProcessGraph
+from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
 SKINS = ('/left', '/right')
 LEFT, RIGHT = ['banana', 'drill', 'cup'], ['tuna_can', 'basketball', 'cereal_box']
 FRAMES = 30
-RUN_GRAPH = [sys.executable, '-m', 'tactile_common.tools.run_graph']
+RUN_GRAPH = [sys.executable, '-m', 'tactile_tools.run_graph']
 
 
 @pytest.fixture(scope='module')
@@ -180,7 +180,7 @@ def test_runner_names_the_node_that_fails_to_start(tmp_path, mode):
 def test_params_file_writes_shared_values_without_yaml_aliases(tmp_path):
     """Two nodes given one list object: rcl refuses YAML aliases, so the file spells it twice."""
     import yaml
-    from tactile_common.tools.run_graph import write_params_file
+    from tactile_tools.run_graph import write_params_file
     shared = [1, 2, 3]
     graph = load_graph(find_graph('two_skins')).with_parameters({'perturbations': shared})
     text = open(write_params_file(graph.nodes, str(tmp_path))).read()

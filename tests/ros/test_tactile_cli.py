@@ -9,7 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from tactile_common.cli.main import VERBS
+from tactile_tools.plugins import verbs
+from helpers.repo import PACKAGES
+
+VERBS = verbs()
 
 BIN = Path(sys.executable).parent
 OLD_NAMES = ('generate', 'train', 'reproduce', 'demo', 'record', 'replay', 'inspect')
@@ -29,14 +32,20 @@ def test_tactile_help_lists_every_verb_and_imports_nothing_heavy():
     assert res.returncode == 0, res.stderr
     for verb in ('generate', 'train', 'reproduce', 'demo', 'record', 'replay', 'inspect', 'view'):
         assert f'\n  {verb} ' in res.stdout, res.stdout
-    # lazy targets: the dispatcher's help loads no verb module, no rclpy, no numpy
+    # lazy targets: the dispatcher's help loads only the packages' small verbs modules, no
+    # verb module, no rclpy, no numpy
     probe = ('import sys, io, contextlib\n'
-             'from tactile_common.cli.main import main\n'
+             'from tactile_tools.cli.main import main\n'
              'with contextlib.redirect_stdout(io.StringIO()): main(["--help"])\n'
-             'print(sorted({m.split(".")[0] for m in sys.modules} & {"rclpy", "numpy", "tactile_sim",'
-             ' "tactile_cs", "tactile_classify", "foxglove", "aiohttp"}))\n')
+             'print(*sorted(m for m in sys.modules if m.split(".")[0] in {"rclpy", "numpy", '
+             '"foxglove", "aiohttp"} or m.startswith("tactile_") and "." in m))\n')
     res = run(sys.executable, '-c', probe)
-    assert res.stdout.strip() == '[]', res.stdout + res.stderr
+    assert res.returncode == 0, res.stderr
+    loaded = set(res.stdout.split())
+    allowed = {f'{pkg}.verbs' for pkg in PACKAGES} | {
+        'tactile_tools.cli', 'tactile_tools.cli.main', 'tactile_tools.plugins',
+        'tactile_common.stop_signals'}
+    assert loaded <= allowed, (sorted(loaded - allowed), res.stderr)
 
 
 def test_every_verb_has_help_and_bad_verbs_are_refused():
@@ -55,15 +64,15 @@ def test_every_verb_has_help_and_bad_verbs_are_refused():
 
 def test_the_generic_console_script_names_are_gone():
     scripts = set()
-    for dist in ('tactile_common', 'tactile_sim', 'tactile_cs', 'tactile_classify', 'tactile_driver'):
+    for dist in PACKAGES:
         scripts |= {ep.name for ep in distribution(dist).entry_points if ep.group == 'console_scripts'}
     assert scripts == {'tactile', *NODES}
     assert not [n for n in OLD_NAMES if (BIN / n).exists()]
 
 
 def test_a_missing_package_is_named(monkeypatch, capsys):
-    from tactile_common.cli import main as cli
-    monkeypatch.setitem(cli.VERBS, 'ghost', ('tactile_ghost.cli:main', 'not installed'))
+    from tactile_tools.cli import main as cli
+    monkeypatch.setattr(cli.plugins, 'verbs', lambda: {'ghost': ('tactile_ghost.cli:main', 'not installed')})
     assert cli.main(['ghost']) == 2
     assert 'package tactile_ghost is not installed' in capsys.readouterr().err
 

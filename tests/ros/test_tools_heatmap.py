@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from tactile_common.io.heatmap import (CHARS, HALF_BLOCK, PALETTE, RESET, block_mean,
+from tactile_tools.io.heatmap import (CHARS, HALF_BLOCK, PALETTE, RESET, block_mean,
                                     downsample_factor, render_heatmap)
 
 CELL = re.compile(r'\x1b\[38;5;(\d+)m\x1b\[(?:48;5;(\d+)|49)m' + HALF_BLOCK)

@@ -17,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
-from tactile_common.tools.inspect_graph import RateMeter, summarize
+from tactile_tools.inspect_graph import RateMeter, summarize
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import PUBLISHER_QOS
 
@@ -71,7 +71,7 @@ def test_commands_against_a_live_publisher(graph):
                         '--truth', '/ti/truth', '--once', '--colour', 'always'],
     }
     env = dict(os.environ, COLUMNS='80', LINES='30')
-    procs = {k: subprocess.Popen([sys.executable, '-m', 'tactile_common.tools.inspect_graph', *a],
+    procs = {k: subprocess.Popen([sys.executable, '-m', 'tactile_tools.inspect_graph', *a],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  env=env) for k, a in commands.items()}
     try:
@@ -124,12 +124,12 @@ def test_commands_against_a_live_publisher(graph):
 
 
 def test_topic_errors_are_reported_without_traceback():
-    res = subprocess.run([sys.executable, '-m', 'tactile_common.tools.inspect_graph', 'echo',
+    res = subprocess.run([sys.executable, '-m', 'tactile_tools.inspect_graph', 'echo',
                           '/ti/nobody', '--timeout', '1'], capture_output=True, text=True)
     assert res.returncode == 2
     assert 'no publisher on /ti/nobody after 1 s' in res.stderr
     assert 'Traceback' not in res.stderr
-    res = subprocess.run([sys.executable, '-m', 'tactile_common.tools.inspect_graph', 'hz', 'rel'],
+    res = subprocess.run([sys.executable, '-m', 'tactile_tools.inspect_graph', 'hz', 'rel'],
                          capture_output=True, text=True)
     assert res.returncode == 2 and 'must be absolute' in res.stderr
 

@@ -23,7 +23,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
 from tactile_common.core.errors import InvalidFileError
-from tactile_common.io.bag_record import BagRecorder, make_qos, recover_bag
+from tactile_tools.io.bag_record import BagRecorder, make_qos, recover_bag
 from tactile_sim.io.recorded_bag import read_recorded_bag
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
@@ -64,7 +64,7 @@ def procs():
 
 def start(procs, module, *args):
     env = dict(os.environ)  # conftest: LOCALHOST discovery, the test's domain, ROS_LOG_DIR
-    p = subprocess.Popen([sys.executable, '-m', f'tactile_common.tools.{module}', *map(str, args)],
+    p = subprocess.Popen([sys.executable, '-m', f'tactile_tools.{module}', *map(str, args)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     procs.append(p)
     return p
@@ -171,7 +171,7 @@ def test_record_stops_by_itself_at_max_messages(ros, procs, tmp_path):
 
 
 def test_record_fails_cleanly_when_no_topic_appears(tmp_path):
-    res = subprocess.run([sys.executable, '-m', 'tactile_common.tools.record', '-o', tmp_path / 'b',
+    res = subprocess.run([sys.executable, '-m', 'tactile_tools.record', '-o', tmp_path / 'b',
                           '--topics', '/rr/nobody', '--discovery-timeout', '1'],
                          capture_output=True, text=True, timeout=30)
     assert res.returncode == 2
@@ -201,7 +201,7 @@ def test_sigkill_leaves_recoverable_chunks(ros, procs, tmp_path):
         Reader(mcap_file).open()  # no footer: plain readers refuse the file
 
     fixed = tmp_path / 'fixed'
-    res = subprocess.run([sys.executable, '-m', 'tactile_common.tools.record', '--recover', bag,
+    res = subprocess.run([sys.executable, '-m', 'tactile_tools.record', '--recover', bag,
                           '-o', fixed], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     msgs = bag_messages(fixed, '/rr/kill')
@@ -289,7 +289,7 @@ def test_replay_remaps_a_dataset_bag_at_the_recorded_rate(ros, procs, tmp_path):
 
 def test_cli_rejects_bad_input(tmp_path):
     def run(module, *args):
-        return subprocess.run([sys.executable, '-m', f'tactile_common.tools.{module}',
+        return subprocess.run([sys.executable, '-m', f'tactile_tools.{module}',
                                *map(str, args)], capture_output=True, text=True)
     (tmp_path / 'exists').mkdir()
     for res, needle in [

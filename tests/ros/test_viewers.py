@@ -32,7 +32,7 @@ from std_msgs.msg import Header
 
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import PUBLISHER_QOS
-from tactile_common.viewers.core import heatmap_rgb
+from tactile_tools.viewers.core import heatmap_rgb
 
 BIN = Path(sys.executable).parent
 NS = '/tv'
@@ -266,7 +266,7 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
 
 def test_foxglove_layout_names_existing_channels():
     from importlib.resources import files
-    layout = json.loads((files('tactile_common.viewers') / 'layouts' / 'tactile.json').read_text())
+    layout = json.loads((files('tactile_tools.viewers') / 'layouts' / 'tactile.json').read_text())
     cfg = layout['configById']
     assert {k.split('!')[0] for k in cfg} >= {'Image', 'Plot', 'RawMessages'}
     topics = {'/tactile/image/heatmap', '/tactile/recovered/heatmap', '/tactile/label',

@@ -99,7 +99,7 @@ def test_simulator_node_presses_the_catalogue_objects(made, ctx):
 
 def test_reproduce_takes_a_catalogue(made, tmp_path):
     """reproduce simulates the catalogue's classes; chance and class names follow it."""
-    from tactile_classify.cli import reproduce
+    from tactile_experiments.cli import reproduce
     assert reproduce.main(['--catalogue', str(made / 'mine.yaml'), '--quick', '--splits', '1',
                            '--out', str(tmp_path / 'res'), '--quiet']) == 0
     results = json.loads((tmp_path / 'res' / 'results.json').read_text())
@@ -109,7 +109,8 @@ def test_reproduce_takes_a_catalogue(made, tmp_path):
 
 
 def test_reproduce_and_demo_refuse_a_bad_catalogue_before_simulating(tmp_path, capsys):
-    from tactile_classify.cli import demo, reproduce
+    from tactile_bringup import demo
+    from tactile_experiments.cli import reproduce
     bad = tmp_path / 'bad.yaml'
     bad.write_text(CATALOGUE.replace('ball: {radius: 0.06}', 'sphere: {radius: 0.06}'))
     assert reproduce.main(['--catalogue', str(bad), '--quick', '--out', str(tmp_path / 'res'),
@@ -125,7 +126,7 @@ def test_reproduce_and_demo_refuse_a_bad_catalogue_before_simulating(tmp_path, c
 def test_demo_streams_the_catalogue_objects(made, tmp_path):
     """The demo's graph: the simulator presses the catalogue's classes, the classifier checks
     its model against the same catalogue, and the frame count follows the class count."""
-    from tactile_classify.cli import demo
+    from tactile_bringup import demo
     args = demo.parse_args(['--catalogue', str(made / 'mine.yaml'), '--touches-per-object', '4',
                             '--cache-dir', str(tmp_path / 'cache')])
     setup = demo.DemoSetup(tmp_path / 'model.json', list(range(10)), 0, 64)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tactile_common.viewers.core import (
+from tactile_tools.viewers.core import (
     LUT,
     ArrivalRate,
     Decimator,

@@ -10,7 +10,7 @@ swallowed it and the node then ran on as if never asked to stop (the rare "shutd
 
 Stdlib only, so importing it costs nothing. Usage::
 
-    main = console_entry('tactile_sim.nodes.simulator_node:main')   # a setup.py entry point
+    main = console_entry('my_pkg.nodes.my_node:main')   # a setup.py console script
 
     previous = handover(on_signal)   # in the program, instead of signal.signal(...)
 """

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tactile_bringup</name>
+  <version>0.1.0</version>
+  <description>Bring-up of the tactile skin graph: graph files, params files, the live demo and a fake serial skin.</description>
+  <maintainer email="maintainers@tactile-skin.dev">Tactile Skin Maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>tactile_common</exec_depend>
+  <exec_depend>tactile_tools</exec_depend>
+  <exec_depend>tactile_sim</exec_depend>
+  <exec_depend>tactile_cs</exec_depend>
+  <exec_depend>tactile_classify</exec_depend>
+  <exec_depend>tactile_driver</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

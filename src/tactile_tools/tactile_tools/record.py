@@ -1,0 +1,317 @@
+"""``record``: write live topics into a rosbag2 MCAP bag, like ``ros2 bag record``.
+
+    tactile record -o BAG (--topics /a /b ... | --all) [--duration S] [--max-messages N]
+           [--discovery-timeout S] [--flush-interval S]
+    tactile record --recover BROKEN_BAG -o NEW_BAG
+
+Topic types come from the graph; each topic is subscribed once it has a publisher, with a QoS
+that matches every publisher (reliable + keep-all if all offer reliable, so nothing is dropped
+in the recorder; transient local if all offer it, so latched messages are recorded). Payloads
+are taken raw (CDR bytes) and written with their DDS receive time. SIGINT/SIGTERM (or the
+duration / message limit) drain what DDS has already delivered, then close the bag cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+
+from tactile_common.stop_signals import handover, restore
+
+#: Topics every node creates; never worth recording with --all.
+IGNORED_WITH_ALL = ('/rosout', '/parameter_events')
+#: How often the graph is polled for new topics (s).
+POLL_PERIOD_S = 0.5
+
+
+class UsageError(ValueError):
+    """Bad command-line input: printed without a traceback, exit code 2."""
+
+
+def message_class(type_name: str):
+    """``'sensor_msgs/msg/Image'`` -> the generated Python class (import of ``<pkg>.msg``)."""
+    parts = type_name.split('/')
+    if len(parts) != 3 or parts[1] != 'msg' or not all(parts):
+        raise UsageError(f'not a ROS 2 message type name: {type_name!r}')
+    try:
+        module = importlib.import_module(f'{parts[0]}.msg')
+        return getattr(module, parts[2])
+    except (ImportError, AttributeError):
+        raise UsageError(f'message type {type_name} is not installed') from None
+
+
+def subscription_qos(publisher_profiles, *, lossless: bool = True):
+    """A subscription QoS compatible with every profile in ``publisher_profiles``.
+
+    Reliable only if all publishers offer reliable (a reliable reader does not match a best-effort
+    writer), transient local only if all offer it. ``lossless`` reliable subscriptions keep all
+    samples so a slow reader back-pressures the writers instead of overwriting unread data.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    profiles = list(publisher_profiles)
+    reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE
+                                      for p in profiles)
+    latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                     for p in profiles)
+    history = HistoryPolicy.KEEP_ALL if (reliable and lossless) else HistoryPolicy.KEEP_LAST
+    return QoSProfile(history=history, depth=1000,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+def bag_qos(profile):
+    """rclpy ``QoSProfile`` (as reported by the graph) -> rosbags ``Qos`` for the metadata."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    def t(duration):
+        sec, nsec = divmod(int(duration.nanoseconds), 1_000_000_000)
+        return QosTime(sec=sec, nsec=nsec)
+
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)),
+               durability=QosDurability(int(profile.durability)),
+               deadline=t(profile.deadline), lifespan=t(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=t(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+class GraphRecorder:
+    """Subscribes to topics as they appear and writes their raw payloads to a bag.
+
+    Args:
+        node: the rclpy node to subscribe with.
+        bag_path: bag directory, created at the first subscription.
+        topics: topic names to record, or None for every topic with a publisher.
+        max_messages: stop accepting messages after this many in total (None: no limit).
+        flush_interval_s: see :class:`tactile_tools.io.bag_record.BagRecorder`.
+    """
+
+    def __init__(self, node, bag_path: Path, topics: list[str] | None,
+                 max_messages: int | None = None, flush_interval_s: float = 1.0):
+        self.node = node
+        self.bag_path = bag_path
+        self.topics = topics
+        self.max_messages = max_messages
+        self.flush_interval_s = flush_interval_s
+        self.bag = None
+        self.total = 0
+        self._subscriptions = {}
+
+    @property
+    def subscribed(self) -> list[str]:
+        return [name for name, sub in self._subscriptions.items() if sub is not None]
+
+    @property
+    def full(self) -> bool:
+        return self.max_messages is not None and self.total >= self.max_messages
+
+    def poll(self) -> None:
+        """Subscribe to wanted topics that now have publishers."""
+        from tactile_tools.io.bag_record import BagRecorder, BagWriteError
+        from tactile_common.ros.qos import subscription_event_callbacks
+
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self._subscriptions:
+                continue
+            if self.topics is None:
+                if name in IGNORED_WITH_ALL:
+                    continue
+            elif name not in self.topics:
+                continue
+            if len(types) != 1:
+                print(f'record: skipping {name}: it has several types {types}', file=sys.stderr)
+                self._subscriptions[name] = None
+                continue
+            infos = self.node.get_publishers_info_by_topic(name)
+            if not infos:
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
+            try:
+                msg_cls = message_class(types[0])
+            except UsageError as exc:
+                print(f'record: skipping {name}: {exc}', file=sys.stderr)
+                self._subscriptions[name] = None
+                continue
+            profiles = [i.qos_profile for i in infos]
+            if self.bag is None:
+                self.bag = BagRecorder(self.bag_path, flush_interval_s=self.flush_interval_s)
+            try:
+                self.bag.add_topic(name, types[0], [bag_qos(p) for p in profiles])
+            except BagWriteError as exc:  # e.g. a custom type the rosbags typestore lacks
+                print(f'record: skipping {name}: {exc}', file=sys.stderr)
+                self._subscriptions[name] = None
+                continue
+            self._subscriptions[name] = self.node.create_subscription(
+                msg_cls, name, self._callback(name), subscription_qos(profiles), raw=True,
+                event_callbacks=subscription_event_callbacks())
+
+    def _callback(self, topic: str):
+        def on_message(cdr: bytes, info: dict) -> None:
+            if self.full:
+                return
+            # DDS receive time, not the (later) moment the executor ran this callback.
+            self.bag.write(topic, cdr, info.get('received_timestamp') or time.time_ns())
+            self.total += 1
+        return on_message
+
+    def close(self) -> dict[str, int]:
+        """Close the bag (if one was created); per-topic message counts."""
+        if self.bag is None:
+            return {}
+        self.bag.close()
+        return dict(self.bag.counts)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog='tactile record',
+        description='Write live topics into a rosbag2 MCAP bag, like ros2 bag record.')
+    p.add_argument('-o', '--output', required=True, type=Path,
+                   help='bag directory to create (must not exist)')
+    which = p.add_mutually_exclusive_group()
+    which.add_argument('--topics', nargs='+', metavar='TOPIC', help='topics to record')
+    which.add_argument('--all', action='store_true',
+                       help='record every topic with a publisher '
+                            '(except /rosout and /parameter_events)')
+    which.add_argument('--recover', type=Path, metavar='BROKEN_BAG',
+                       help='copy the intact messages of an unfinished bag into -o, then exit')
+    p.add_argument('--duration', type=float, metavar='S', help='stop after S seconds')
+    p.add_argument('--max-messages', type=int, metavar='N', help='stop after N messages in total')
+    p.add_argument('--discovery-timeout', type=float, default=10.0, metavar='S',
+                   help='fail if none of --topics has a publisher after S seconds (default 10)')
+    p.add_argument('--flush-interval', type=float, default=1.0, metavar='S',
+                   help='write buffered messages to disk at least every S seconds (default 1): '
+                        'at most this much is lost on SIGKILL')
+    args = p.parse_args(argv)
+    if not (args.topics or args.all or args.recover):
+        p.error('give --topics TOPIC ..., --all or --recover BAG')
+    if args.topics:
+        bad = [t for t in args.topics if not t.startswith('/')]
+        if bad:
+            p.error(f'topic names must be absolute (start with /): {" ".join(bad)}')
+    for name in ('duration', 'discovery_timeout'):
+        v = getattr(args, name)
+        if v is not None and not v > 0:
+            p.error(f'--{name.replace("_", "-")} must be > 0, got {v}')
+    if args.flush_interval < 0:
+        p.error(f'--flush-interval must be >= 0, got {args.flush_interval}')
+    if args.max_messages is not None and args.max_messages < 1:
+        p.error(f'--max-messages must be >= 1, got {args.max_messages}')
+    if args.output.exists():
+        p.error(f'{args.output} already exists, not overwriting')
+    return args
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from tactile_tools.io.bag_record import BagWriteError, recover_bag
+
+    try:
+        counts = recover_bag(args.recover, args.output)
+    except (BagWriteError, OSError) as exc:
+        print(f'record: error: {exc}', file=sys.stderr)
+        return 2
+    total = sum(counts.values())
+    print(f'record: recovered {total} messages on {len(counts)} topics into {args.output}',
+          file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    # SIGINT/SIGTERM only set a flag: the main loop drains DDS and closes the bag itself (rclpy's
+    # own handler would shut the context down with samples still undelivered). Installed first,
+    # so a Ctrl-C while rclpy imports is not lost.
+    stop = [False]
+
+    def handler(signum, frame):
+        stop[0] = True
+    previous = handover(handler)
+    try:
+        return _record(sys.argv if argv is None else argv, stop, previous)
+    finally:
+        restore(previous)
+
+
+def _record(argv: list[str], stop: list[bool], previous: dict) -> int:
+    from rclpy.utilities import remove_ros_args
+
+    args = parse_args(remove_ros_args(argv)[1:])
+    if args.recover:
+        restore(previous)           # a batch job: Ctrl-C interrupts it as usual
+        return 0 if stop[0] else _recover(args)
+
+    from tactile_common.ros.env import apply_ros_defaults
+    apply_ros_defaults()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    if stop[0]:
+        return 0
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('tactile_record', enable_rosout=False,
+                             start_parameter_services=False)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    recorder = GraphRecorder(node, args.output, args.topics, args.max_messages,
+                             args.flush_interval)
+    start = time.monotonic()
+    next_poll = start
+    code = 0
+    try:
+        while not stop[0] and not recorder.full:
+            now = time.monotonic()
+            if args.duration is not None and now - start >= args.duration:
+                break
+            if now >= next_poll:
+                recorder.poll()
+                next_poll = now + POLL_PERIOD_S
+                if (args.topics and not recorder.subscribed
+                        and now - start >= args.discovery_timeout):
+                    print(f'record: error: none of {" ".join(args.topics)} has a publisher after '
+                          f'{args.discovery_timeout:g} s', file=sys.stderr)
+                    code = 2
+                    break
+            executor.spin_once(timeout_sec=0.05)
+            if recorder.bag is not None:
+                recorder.bag.tick(time.time_ns())
+        # Drain: take what DDS has already received until the stream is quiet for 0.2 s.
+        quiet_since, last_total = time.monotonic(), recorder.total
+        drain_end = quiet_since + 5.0
+        while (time.monotonic() - quiet_since < 0.2 and time.monotonic() < drain_end
+               and not recorder.full):
+            executor.spin_once(timeout_sec=0.02)
+            if recorder.total != last_total:
+                quiet_since, last_total = time.monotonic(), recorder.total
+    finally:
+        counts = recorder.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if recorder.bag is not None:
+        missing = sorted(set(args.topics or ()) - set(counts))
+        summary = ', '.join(f'{t}: {n}' for t, n in counts.items())
+        print(f'record: wrote {sum(counts.values())} messages to {args.output} ({summary})',
+              file=sys.stderr)
+        if missing:
+            print(f'record: warning: never saw a publisher on {" ".join(missing)}',
+                  file=sys.stderr)
+    elif code == 0:
+        print('record: no topic was recorded, no bag written', file=sys.stderr)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,377 @@
+"""run_graph: start a node graph described in YAML, without ``launch`` (plain rclpy executors).
+
+``tactile run GRAPH.yaml`` (or ``python -m tactile_tools.run_graph GRAPH.yaml``) composes every node of the graph in this
+process on one executor; ``--processes`` starts one process per node instead. ``-p key:=value``
+sets a parameter on every node that declares it (e.g. the classifier's ``model_path``). Ctrl-C
+or SIGTERM stops all nodes and exits 0. A node that fails to start (bad parameter, missing
+model, foreign or missing measurement spec, a crashed process) stops the whole run; the exit
+code is the node's own (2 bad configuration, 3 measurement spec) or 1, and the message names it.
+
+GRAPH is a path or the name of a packaged graph (``demo``, ``two_skins``: see
+``tactile_tools.core.graph.find_graph``). The file format is in ``tactile_tools.core.graph``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import faulthandler
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from tactile_tools.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
+from tactile_common.stop_signals import STOP_REQUESTED, handover, restore
+
+PROG = 'tactile run'
+#: Seconds a stopped process gets to exit after SIGINT before it is killed.
+STOP_TIMEOUT_S = 10.0
+
+
+class NodeFailure(RuntimeError):
+    """A node of the graph could not start or stopped with an error; ``exit_code`` is the run's."""
+
+    def __init__(self, node: NodeSpec, problem: str, exit_code: int = 1):
+        super().__init__(f'node {node.label} {problem}')
+        self.node = node
+        self.exit_code = exit_code or 1
+
+
+def import_entry(entry: str):
+    """``'package.module:Name'`` -> the object (a Node class)."""
+    module, _, attr = entry.partition(':')
+    return getattr(importlib.import_module(module), attr)
+
+
+def write_params_file(nodes, directory) -> str | None:
+    """Write the parameters of ``nodes`` as one ``--params-file`` (sections per fully qualified
+    node name, exact YAML types); return its path, or None when no node has parameters."""
+    import yaml
+    content = params_yaml(nodes)
+    if not content:
+        return None
+    fd, path = tempfile.mkstemp(prefix='graph_params_', suffix='.yaml', dir=directory)
+    with os.fdopen(fd, 'w') as f:
+        yaml.dump(content, f, Dumper=_no_alias_dumper(), default_flow_style=False, sort_keys=False)
+    return path
+
+
+def _no_alias_dumper():
+    import yaml
+
+    class NoAliasDumper(yaml.SafeDumper):
+        """rcl's params-file parser rejects YAML aliases ('Will not support aliasing'), which
+        PyYAML writes for a list shared by two nodes: write every value out in full."""
+
+        def ignore_aliases(self, data):
+            return True
+    return NoAliasDumper
+
+
+class ComposedGraph:
+    """The nodes of a graph in this process, added to one executor (the caller spins it)."""
+
+    def __init__(self, context, executor, workdir):
+        self.context, self.executor, self.workdir = context, executor, workdir
+        self.nodes: list[tuple[NodeSpec, object]] = []
+
+    def start(self, specs) -> list:
+        """Build each node (in order) and add it to the executor; raise :class:`NodeFailure`
+        for the first that cannot start. Returns the new Node objects."""
+        from tactile_common.ros.params import StartupError
+        params_file = write_params_file(specs, self.workdir)
+        started = []
+        for spec in specs:
+            try:
+                cls = import_entry(spec.entry)
+                node = cls(context=self.context, cli_args=spec.ros_args(params_file))
+            except StartupError as exc:
+                raise NodeFailure(spec, f'failed to start: {exc}', exc.exit_code) from None
+            except Exception as exc:   # an import error, a bug in the node: name the node
+                raise NodeFailure(spec, f'failed to start: {type(exc).__name__}: {exc}') from None
+            self.executor.add_node(node)
+            self.nodes.append((spec, node))
+            started.append(node)
+        return started
+
+    def check(self) -> None:
+        """Raise :class:`NodeFailure` if a node has given up (``node.startup_error`` set, e.g.
+        the classifier when the measurement spec is foreign or does not come in time)."""
+        for spec, node in self.nodes:
+            error = getattr(node, 'startup_error', None)
+            if error is not None:
+                raise NodeFailure(spec, f'stopped: {error}', getattr(error, 'exit_code', 1))
+
+    def node(self, name: str):
+        """The Node object whose name or fully qualified name is ``name``."""
+        for spec, node in self.nodes:
+            if name in (spec.name, spec.fqn):
+                return node
+        raise KeyError(name)
+
+    def close(self) -> None:
+        for _, node in reversed(self.nodes):
+            try:
+                self.executor.remove_node(node)
+            finally:
+                node.destroy_node()
+        self.nodes.clear()
+
+
+def _child_preexec():
+    # die with the runner: a killed runner must not leave node processes behind (Linux only)
+    try:
+        import ctypes
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class ProcessGraph:
+    """One process per node: ``python -m tactile_tools.run_graph --node module:Class
+    --ros-args ...``, each in its own process group so only the runner signals it."""
+
+    def __init__(self, workdir, env=None, stdout=None, stderr=None):
+        self.workdir, self.env = workdir, env
+        self.stdout, self.stderr = stdout, stderr
+        self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
+
+    def command(self, spec: NodeSpec, params_file) -> list[str]:
+        return [sys.executable, '-m', 'tactile_tools.run_graph', '--node', spec.entry,
+                *spec.ros_args(params_file)]
+
+    def start(self, specs) -> list:
+        params_file = write_params_file(specs, self.workdir)
+        started = []
+        for spec in specs:
+            proc = subprocess.Popen(self.command(spec, params_file), env=self.env,
+                                    stdout=self.stdout, stderr=self.stderr,
+                                    start_new_session=True, preexec_fn=_child_preexec)
+            self.procs.append((spec, proc))
+            started.append(proc)
+        return started
+
+    def check(self) -> bool:
+        """Raise :class:`NodeFailure` for a process that exited with an error; return True while
+        at least one process runs."""
+        running = False
+        for spec, proc in self.procs:
+            code = proc.poll()
+            if code is None:
+                running = True
+            elif code != 0:
+                how = f'signal {-code}' if code < 0 else f'code {code}'
+                raise NodeFailure(spec, f'exited with {how}', code if code > 0 else 1)
+        return running
+
+    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> dict[str, int]:
+        """SIGINT every running process, wait up to ``timeout_s``, kill the rest; return the exit
+        codes by fully qualified node name."""
+        for _, proc in self.procs:
+            if proc.poll() is None:
+                try:
+                    proc.send_signal(signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout_s
+        codes = {}
+        for spec, proc in self.procs:
+            try:
+                codes[spec.fqn] = proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log(f'{spec.fqn} did not exit within {timeout_s:g} s of SIGINT: killed '
+                    '(its stderr has a stack dump if it got that far)')
+                proc.kill()
+                codes[spec.fqn] = proc.wait()
+        return codes
+
+
+class StopFlag:
+    """Set by SIGINT / SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
+
+    def __init__(self, dump_after_s: float = 0.0):
+        # dump_after_s > 0: every thread's stack goes to stderr (faulthandler) if the process is
+        # still alive that long after the first signal, so a stop that hangs says where
+        self.dump_after_s = dump_after_s
+        # the process-wide request: the composed nodes' subscription callbacks skip their work
+        # once it is set, so a backlog cannot delay the stop
+        self.event = STOP_REQUESTED
+        self.event.clear()
+        self.signal = None
+        self._previous = {}
+
+    def install(self):
+        self._previous = handover(self._handle)   # with a signal held since start-up, if any
+        return self
+
+    def _handle(self, signum, frame):
+        if self.dump_after_s > 0 and not self.event.is_set():
+            faulthandler.dump_traceback_later(self.dump_after_s, exit=False)
+        self.signal = signal.Signals(signum).name
+        self.event.set()
+
+    def restore(self):
+        restore(self._previous)
+        self.event.clear()
+        if self.dump_after_s > 0:
+            faulthandler.cancel_dump_traceback_later()
+
+    def __bool__(self):
+        return self.event.is_set()
+
+
+def log(text: str) -> None:
+    print(f'[{PROG}] {text}', file=sys.stderr, flush=True)
+
+
+def run_composed(graph: Graph, stop: StopFlag, executor_kind: str = 'events') -> int:
+    import rclpy
+
+    from tactile_common.ros.env import apply_ros_defaults
+    from tactile_common.ros.node_main import make_executor
+    apply_ros_defaults()
+    context = rclpy.Context()
+    rclpy.init(context=context)   # a non-default context: rclpy installs no signal handlers
+    executor = make_executor(executor_kind, context)
+    with tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
+        composed = ComposedGraph(context, executor, workdir)
+        try:
+            composed.start(graph.nodes)
+            log(f'{len(graph.nodes)} node(s) in one process, one {executor_kind} executor: '
+                + ', '.join(n.fqn for n in graph.nodes) + ' (Ctrl-C stops)')
+            while not stop and context.ok():
+                executor.spin_once(timeout_sec=0.1)
+                composed.check()
+        except NodeFailure as exc:
+            log(f'error: {exc}; stopping the graph')
+            return exc.exit_code
+        except KeyboardInterrupt:   # a second Ctrl-C during startup
+            pass
+        finally:
+            composed.close()
+            executor.shutdown()
+            context.try_shutdown()
+    log(f'stopped ({stop.signal or "shutdown"})')
+    return 0
+
+
+def run_processes(graph: Graph, stop: StopFlag) -> int:
+    with tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
+        procs = ProcessGraph(workdir)
+        try:
+            started = procs.start(graph.nodes)
+            log(f'{len(graph.nodes)} node process(es): ' + ', '.join(
+                f'{n.fqn} (pid {p.pid})' for n, p in zip(graph.nodes, started)) + ' (Ctrl-C stops)')
+            while not stop and procs.check():
+                stop.event.wait(0.1)
+        except NodeFailure as exc:
+            log(f'error: {exc}; stopping the graph')
+            procs.stop()
+            return exc.exit_code
+        codes = procs.stop()
+    bad = {name: code for name, code in codes.items() if code not in (0, -signal.SIGINT)}
+    if bad:
+        log('error: ' + ', '.join(f'{n} exited with {c}' for n, c in bad.items()))
+        return 1
+    log(f'stopped ({stop.signal or "all nodes exited"})')
+    return 0
+
+
+def parse_param(text: str) -> tuple[str, object]:
+    """``'key:=value'`` -> ``(key, value)``; the value is parsed as YAML, as ``ros2 run`` does."""
+    import yaml
+    key, sep, value = text.partition(':=')
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f'expected key:=value, got {text!r}')
+    try:
+        return key, yaml.safe_load(value) if value else ''
+    except yaml.YAMLError as exc:
+        raise argparse.ArgumentTypeError(f'{text!r}: value is not valid YAML: {exc}') from None
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    p.add_argument('graph', help='graph YAML file, or a packaged graph name (demo, two_skins)')
+    p.add_argument('--processes', action='store_true',
+                   help='one process per node (default: all nodes in this process, one executor)')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help="one-process mode: rclpy's C++ EventsExecutor (default) or the "
+                        'SingleThreadedExecutor')
+    p.add_argument('-p', '--param', dest='params', action='append', default=[], type=parse_param,
+                   metavar='KEY:=VALUE', help='set a parameter on every node (nodes that do not '
+                   'declare it ignore it); beats the graph file; repeatable')
+    return p.parse_args(argv)
+
+
+def run_one(entry: str, args) -> int:
+    """Child mode (``--node module:Class --ros-args ...``): one node in its own process.
+
+    SIGINT / SIGTERM only set a flag that the spin loop checks, so a stop never lands inside a
+    callback (no half-published message, no traceback); the node is destroyed outside callbacks.
+    """
+    # first, so a Ctrl-C while rclpy imports is not lost; half the runner's kill timeout
+    stop = StopFlag(dump_after_s=STOP_TIMEOUT_S / 2).install()
+    import rclpy
+
+    from tactile_common.ros.env import apply_ros_defaults
+    from tactile_common.ros.node_main import make_executor
+    from tactile_common.ros.params import StartupError
+    apply_ros_defaults()
+    if stop:
+        stop.restore()
+        return 0
+    context = rclpy.Context()
+    rclpy.init(args=args, context=context)   # global --ros-args apply to the node of this context
+    executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), context)
+    node, code = None, 0
+    try:
+        cls = import_entry(entry)
+        node = cls(context=context)
+        executor.add_node(node)
+        while not stop and context.ok():
+            executor.spin_once(timeout_sec=0.1)
+            error = getattr(node, 'startup_error', None)
+            if error is not None:
+                raise error
+    except StartupError as exc:
+        if not exc.logged:
+            rclpy.logging.get_logger(entry.rpartition(':')[2]).error(str(exc))
+        code = exc.exit_code
+    finally:
+        if node is not None:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        context.try_shutdown()
+        stop.restore()
+    return code
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ['--node'] and len(argv) >= 2:
+        return run_one(argv[1], [PROG] + argv[2:])
+    stop = StopFlag().install()
+    try:
+        args = parse_args(argv)
+        try:
+            graph = load_graph(find_graph(args.graph))
+        except (FileNotFoundError, ValueError) as exc:
+            log(f'error: {exc}')
+            return 2
+        if args.params:
+            graph = graph.with_parameters(dict(args.params))
+        if stop:
+            return 0
+        if args.processes:
+            return run_processes(graph, stop)
+        return run_composed(graph, stop, args.executor)
+    finally:
+        stop.restore()
+
+
+if __name__ == '__main__':
+    sys.exit(main())
