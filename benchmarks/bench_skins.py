@@ -77,7 +77,7 @@ def message_sizes(m: int) -> dict[str, int]:
 
 def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     import rclpy
-    from tactile_common.ros.node_main import make_executor
+    from tactile_common.ros.middleware.rclpy_events import make_executor
     from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     from tactile_classify.nodes.label_monitor import LabelMonitor

@@ -113,7 +113,7 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     from rclpy.parameter import Parameter
 
     from tactile_bringup.demo import wait_for_label_path
-    from tactile_common.ros.node_main import make_executor
+    from tactile_common.ros.middleware.rclpy_events import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
     from tactile_cs.nodes.compressor_node import CompressorNode

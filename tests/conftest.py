@@ -23,8 +23,8 @@ import pytest  # noqa: E402  (after the environment above)
 def _no_empty_fast_dds_ports():
     """Before each test, remove the empty Fast DDS port files of this worker's domain that a
     SIGKILLed node can leave: a participant of this process opening one would hang for good
-    (tactile_common.ros.shm; the nodes' entry points do the same for themselves)."""
-    from tactile_common.ros.shm import remove_stale_empty_ports
+    (tactile_common.ros.middleware.fastdds; the nodes' entry points do the same for themselves)."""
+    from tactile_common.ros.middleware.fastdds import remove_stale_empty_ports
     remove_stale_empty_ports(int(os.environ['ROS_DOMAIN_ID']))
 
 

@@ -91,3 +91,15 @@ def test_no_package_names_a_package_above_or_beside_it_even_in_a_string():
                         found.append(f'{path.relative_to(REPO)}:{lineno}: names {match[1]}: '
                                      f'{line.strip()[:100]}')
     assert not found, '\n'.join(found)
+
+
+def test_the_package_picture_in_the_architecture_doc_is_the_import_graph():
+    """docs/ARCHITECTURE.md's mermaid arrows are exactly the direct imports between packages."""
+    import grimp
+    text = (REPO / 'docs/ARCHITECTURE.md').read_text()
+    block = text.split('```mermaid', 1)[1].split('```', 1)[0]
+    drawn = set(re.findall(r'(tactile_\w+) --> (tactile_\w+)', block))
+    graph = grimp.build_graph(*PACKAGES)
+    actual = {(a, b) for a in PACKAGES for b in PACKAGES
+              if a != b and graph.direct_import_exists(importer=a, imported=b, as_packages=True)}
+    assert drawn == actual, f'missing: {sorted(actual - drawn)}; not in the code: {sorted(drawn - actual)}'

@@ -80,7 +80,7 @@ class RosGraph:
         if executor_kind == 'single':
             self.executor = SingleThreadedExecutor(context=self.ctx)
         else:
-            from tactile_common.ros.node_main import make_executor
+            from tactile_common.ros.middleware.rclpy_events import make_executor
             self.executor = make_executor(executor_kind, self.ctx)
         self.nodes = []
 

@@ -18,7 +18,7 @@ from helpers.graph import ask_for_stacks
 from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import save_model
-from tactile_common.ros.node_main import make_executor
+from tactile_common.ros.middleware.rclpy_events import make_executor
 from tactile_cs.core.sbhe import make_operator
 from tactile_sim.core.objects import CLASS_NAMES
 

@@ -68,7 +68,7 @@ def test_overflowing_queue_counts_exactly_the_frames_that_never_arrived(graph):
     assert monitor.lost == never_arrived
     assert monitor.received == len(listener.got)
     # Fast DDS: the message_lost event is not registered (it can deadlock the node,
-    # qos.message_lost_events); with it, it reported 0 for this (docs/reliability.md)
+    # middleware.fastdds.qos_events_allowed); with it, it reported 0 for this (docs/reliability.md)
     assert monitor.lost_event is None
     assert listener.counter.snapshot()['lost./tactile/label'] == never_arrived
     graph.spin_until(lambda: probe.values('/slow_listener').get('lost') == str(never_arrived),

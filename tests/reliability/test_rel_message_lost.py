@@ -22,7 +22,8 @@ import pytest
 from rclpy.event_handler import QoSSubscriptionEventType
 from rclpy.node import Node
 
-from tactile_common.ros import qos, topics
+from tactile_common.ros import topics
+from tactile_common.ros.middleware import fastdds
 from tactile_common.ros.diagnostics import DropCounter
 
 from issue13_helpers import Graph
@@ -36,14 +37,14 @@ import message_lost_deadlock  # noqa: E402
     ('auto', 'rmw_cyclonedds_cpp', True), ('on', 'rmw_fastrtps_cpp', True),
     ('OFF', 'rmw_cyclonedds_cpp', False), ('1', 'rmw_fastrtps_cpp', True)])
 def test_the_event_is_registered_only_where_it_cannot_deadlock(monkeypatch, value, rmw, expected):
-    monkeypatch.setenv(qos.MESSAGE_LOST_ENV, value)
-    assert qos.message_lost_events(rmw) is expected
+    monkeypatch.setenv(fastdds.QOS_EVENTS_ENV, value)
+    assert fastdds.qos_events_allowed(rmw) is expected
 
 
 def test_a_wrong_setting_is_refused_with_its_name(monkeypatch):
-    monkeypatch.setenv(qos.MESSAGE_LOST_ENV, 'maybe')
+    monkeypatch.setenv(fastdds.QOS_EVENTS_ENV, 'maybe')
     with pytest.raises(ValueError, match='TACTILE_MESSAGE_LOST_EVENTS must be auto, on or off'):
-        qos.message_lost_events('rmw_fastrtps_cpp')
+        fastdds.qos_events_allowed('rmw_fastrtps_cpp')
 
 
 def message_lost_handlers(sub):
@@ -53,7 +54,7 @@ def message_lost_handlers(sub):
 
 @pytest.mark.parametrize('setting', ['auto', 'on'])
 def test_subscriptions_follow_the_setting(monkeypatch, setting):
-    monkeypatch.setenv(qos.MESSAGE_LOST_ENV, setting)
+    monkeypatch.setenv(fastdds.QOS_EVENTS_ENV, setting)
     g = Graph('events')
     try:
         node = g.add(Node('lost_event_probe', context=g.ctx))

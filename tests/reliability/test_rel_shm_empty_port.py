@@ -4,7 +4,7 @@ Found in a 10-run repeat of the suite: run 2 had a classifier and, minutes later
 stuck for good in rclpy's ``Node()`` (py-spy: ``SharedMemGlobal::open_port_internal`` ->
 Boost's ``priv_open_or_create`` spinning on ``/dev/shm/fastrtps_port18163``, 0 bytes since a
 SIGKILL test), deaf to SIGINT; the leaked stream then failed two later tests. Every entry point
-now removes such files of its domain before rclpy starts (tactile_common.ros.shm, called by
+now removes such files of its domain before rclpy starts (tactile_common.ros.middleware.fastdds, called by
 ``apply_ros_defaults``), and the suite does so before each test.
 """
 
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 from helpers.graph import stacks_of
-from tactile_common.ros.shm import (
+from tactile_common.ros.middleware.fastdds import (
     DOMAIN_GAIN,
     PORT_BASE,
     port_domain,
@@ -81,7 +81,7 @@ def test_a_node_removes_the_empty_port_file_that_hangs_a_raw_participant(empty_p
     try:
         out, err = raw.communicate(timeout=5)
         pytest.fail(f'plain rclpy created its node despite the empty {path.name} (rc '
-                    f'{raw.returncode}): these wheels no longer hang, see tactile_common.ros.shm'
+                    f'{raw.returncode}): these wheels no longer hang, see tactile_common.ros.middleware.fastdds'
                     f'\n{out}\n{err}')
     except subprocess.TimeoutExpired:
         pass

@@ -165,3 +165,11 @@ def test_descriptors_document_ranges(ros):
     assert d.floating_point_range[0].from_value > 0 and d.floating_point_range[0].to_value >= 1000.0
     assert sim.describe_parameter('mode').read_only
     assert 'press_sequence' in sim.describe_parameter('mode').description
+
+
+def test_the_parameter_tables_in_the_docs_are_the_nodes_declarations():
+    """docs/ros_graph.md's tables are generated from every node's Param table; a parameter added
+    or changed without `scripts/update_param_docs.py` fails here."""
+    res = subprocess.run([sys.executable, str(SRC.parent / 'scripts/update_param_docs.py'),
+                          '--check'], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr

@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 from tactile_common.ros.env import apply_ros_defaults
-from tactile_common.ros.node_main import make_executor
-from tactile_common.stop_signals import EXIT_INTERRUPTED, STOP_REQUESTED, handover, restore
+from tactile_common.ros.middleware.rclpy_events import make_executor
+from tactile_common.ros.session import StopRequest, ros_context
+from tactile_common.stop_signals import EXIT_INTERRUPTED, STOP_REQUESTED
 
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'tactile_skin'
 
@@ -252,20 +253,14 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
     LabelMonitor until every expected frame is labelled (or the stream stops); -> its report."""
     import tempfile
 
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    from tactile_classify.nodes.label_monitor import LabelMonitor
     from tactile_tools.run_graph import NodeFailure
 
-    from tactile_classify.nodes.label_monitor import LabelMonitor
-
-    context = rclpy.Context()
-    # no rclpy handler (its default for a non-default context, made explicit): main's handles it
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    executor = make_executor(executor_kind, context)
-    monitor = LabelMonitor(on_match=on_match, context=context)
-    executor.add_node(monitor)
     first, sims = _split(graph)
-    with tempfile.TemporaryDirectory(prefix='demo_') as workdir:
+    with ros_context(own=True) as context, tempfile.TemporaryDirectory(prefix='demo_') as workdir:
+        executor = make_executor(executor_kind, context)
+        monitor = LabelMonitor(on_match=on_match, context=context)
+        executor.add_node(monitor)
         runner, close = start_graph(context, executor, workdir)
         spin_once = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
         try:
@@ -281,7 +276,6 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
             close()
             executor.remove_node(monitor)
             monitor.destroy_node()
-            context.try_shutdown()
 
 
 def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float):
@@ -305,18 +299,13 @@ def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float)
 def main(argv=None):
     streaming = [False]
 
-    def on_signal(signum, frame):
-        # Preparing (simulation, training): Python's usual Ctrl-C. Streaming: a flag, so the
-        # spin loop ends between callbacks, the graph is closed and the partial result printed.
-        STOP_REQUESTED.set()
+    def on_signal(signum):
+        # Preparing (simulation, training): Python's usual Ctrl-C. Streaming: a stop request, so
+        # the spin loop ends between callbacks, the graph is closed and the partial result printed.
         if not streaming[0]:
             raise KeyboardInterrupt
-    previous = handover(on_signal)
-    try:
+    with StopRequest(on_signal=on_signal):
         return _demo(sys.argv[1:] if argv is None else argv, streaming)
-    finally:
-        restore(previous)
-        STOP_REQUESTED.clear()
 
 
 def _demo(argv, streaming):

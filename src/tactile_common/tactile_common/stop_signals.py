@@ -2,11 +2,10 @@
 imports, handed to the program's own handler once it installs one), and the process-wide
 :data:`STOP_REQUESTED` that those handlers set.
 
-Why: a node executable spends ~0.5-1.5 s importing numpy, scipy, trimesh and rclpy before its
-handler exists. A Ctrl-C in that window raised KeyboardInterrupt at an arbitrary import: a
-traceback and exit code -2 (7 of 20 SIGINTs at 0.1-2.0 s after start of ``recovery_node``), or
-worse, a library that imports its optional parts under ``except BaseException`` (trimesh does)
-swallowed it and the node then ran on as if never asked to stop (the rare "shutdown hang").
+Why: a node executable spends up to ~1.5 s importing numpy, scipy, trimesh and rclpy before its
+handler exists; a Ctrl-C in that window would raise KeyboardInterrupt at an arbitrary import (a
+traceback, or a library importing under ``except BaseException`` swallows it and the node runs on).
+How that was found: docs/reliability.md.
 
 Stdlib only, so importing it costs nothing. Usage::
 

@@ -25,7 +25,7 @@ import sys
 import time
 from collections import OrderedDict
 
-from tactile_common.stop_signals import handover, restore
+from tactile_common.ros.session import StopRequest, ros_context, tool_node
 from tactile_tools.graph_snapshot import (
     DEFAULT_SETTLE_S,
     OWN_TOPICS,
@@ -50,7 +50,7 @@ def use_colour(when: str, stream) -> bool:
 def wait_for_topic(node, executor, topic: str, timeout_s: float, stop) -> str:
     """The type name of ``topic`` once it has a publisher; raises UsageError after timeout."""
     deadline = time.monotonic() + timeout_s
-    while not stop[0]:
+    while not stop:
         types = dict(node.get_topic_names_and_types()).get(topic)
         if types and node.count_publishers(topic) > 0:
             if len(types) != 1:
@@ -177,7 +177,7 @@ def _cmd_param(node, executor, args, stop) -> int:
 
 
 def _cmd_echo(node, executor, args, stop) -> int:
-    from tactile_common.ros.qos import subscription_event_callbacks
+    from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
 
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     profiles = [i.qos_profile for i in node.get_publishers_info_by_topic(args.topic)]
@@ -194,16 +194,14 @@ def _cmd_echo(node, executor, args, stop) -> int:
     node.create_subscription(message_class(type_name), args.topic, on_message,
                              subscription_qos(profiles, lossless=False),
                              event_callbacks=subscription_event_callbacks())
-    while not stop[0] and (args.count is None or seen[0] < args.count):
+    while not stop and (args.count is None or seen[0] < args.count):
         executor.spin_once(timeout_sec=0.1)
     return 0
 
 
 def _cmd_hz(node, executor, args, stop) -> int:
-    from tactile_common.ros.qos import (
-        SENSOR_SUBSCRIBER_QOS,
-        subscription_event_callbacks,
-    )
+    from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
+    from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
     type_name = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     meter = RateMeter(args.window, silence_s=args.silence)
@@ -214,7 +212,7 @@ def _cmd_hz(node, executor, args, stop) -> int:
                              event_callbacks=subscription_event_callbacks())
     start = time.monotonic()
     next_report = start + 1.0
-    while not stop[0]:
+    while not stop:
         now = time.monotonic()
         if args.duration is not None and now - start >= args.duration:
             break
@@ -231,10 +229,8 @@ def _cmd_view(node, executor, args, stop) -> int:
     from std_msgs.msg import Header
 
     from tactile_common.ros.conversions import MessageError, image_to_array, stamp_to_ns
-    from tactile_common.ros.qos import (
-        SENSOR_SUBSCRIBER_QOS,
-        subscription_event_callbacks,
-    )
+    from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
+    from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 
     latest = {}                                    # 'image', 'label', 'truth' -> newest
     labels = {'label': OrderedDict(), 'truth': OrderedDict()}   # stamp ns -> class id
@@ -261,7 +257,7 @@ def _cmd_view(node, executor, args, stop) -> int:
     first_image_at = None
     period = 1.0 / args.fps
     next_draw = time.monotonic()
-    while not stop[0]:
+    while not stop:
         executor.spin_once(timeout_sec=0.02)
         msg = latest.get('image')
         now = time.monotonic()
@@ -388,34 +384,24 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    stop = [False]
-
-    def handler(signum, frame):
-        stop[0] = True
-    previous = handover(handler)     # first, so a Ctrl-C while rclpy imports is not lost
-    try:
+    with StopRequest() as stop:     # first, so a Ctrl-C while rclpy imports is not lost
         return _inspect(sys.argv if argv is None else argv, stop)
-    finally:
-        restore(previous)
 
 
-def _inspect(argv: list[str], stop: list[bool]) -> int:
+def _inspect(argv: list[str], stop: StopRequest) -> int:
     from rclpy.utilities import remove_ros_args
 
     args = parse_args(remove_ros_args(argv)[1:])
 
-    from tactile_common.ros.env import apply_ros_defaults
-    apply_ros_defaults()
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    if stop[0]:
+    if stop:
         return 0
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('tactile_inspect', enable_rosout=False,
-                             start_parameter_services=False)
-    executor = SingleThreadedExecutor()
+    with ros_context(argv):
+        return _run_command(args, tool_node('tactile_inspect'), SingleThreadedExecutor(), stop)
+
+
+def _run_command(args, node, executor, stop: StopRequest) -> int:
     executor.add_node(node)
     commands = {'list': _cmd_list, 'node': _cmd_node, 'topic': _cmd_topic, 'param': _cmd_param,
                 'echo': _cmd_echo, 'hz': _cmd_hz, 'view': _cmd_view}
@@ -429,7 +415,6 @@ def _inspect(argv: list[str], stop: list[bool]) -> int:
     finally:
         executor.shutdown()
         node.destroy_node()
-        rclpy.try_shutdown()
 
 
 if __name__ == '__main__':

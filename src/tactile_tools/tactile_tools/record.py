@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from tactile_common.stop_signals import handover, restore
+from tactile_common.ros.session import StopRequest, ros_context, tool_node
 
 #: Topics every node creates; never worth recording with --all.
 IGNORED_WITH_ALL = ('/rosout', '/parameter_events')
@@ -122,7 +122,7 @@ class GraphRecorder:
     def poll(self) -> None:
         """Subscribe to wanted topics that now have publishers."""
         from tactile_tools.io.bag_record import BagRecorder, BagWriteError
-        from tactile_common.ros.qos import subscription_event_callbacks
+        from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self._subscriptions:
@@ -233,36 +233,29 @@ def main(argv: list[str] | None = None) -> int:
     # SIGINT/SIGTERM only set a flag: the main loop drains DDS and closes the bag itself (rclpy's
     # own handler would shut the context down with samples still undelivered). Installed first,
     # so a Ctrl-C while rclpy imports is not lost.
-    stop = [False]
-
-    def handler(signum, frame):
-        stop[0] = True
-    previous = handover(handler)
-    try:
-        return _record(sys.argv if argv is None else argv, stop, previous)
-    finally:
-        restore(previous)
+    with StopRequest() as stop:
+        return _record(sys.argv if argv is None else argv, stop)
 
 
-def _record(argv: list[str], stop: list[bool], previous: dict) -> int:
+def _record(argv: list[str], stop: StopRequest) -> int:
     from rclpy.utilities import remove_ros_args
 
     args = parse_args(remove_ros_args(argv)[1:])
     if args.recover:
-        restore(previous)           # a batch job: Ctrl-C interrupts it as usual
-        return 0 if stop[0] else _recover(args)
+        if stop:
+            return 0
+        stop.restore()              # a batch job: Ctrl-C interrupts it as usual
+        return _recover(args)
 
-    from tactile_common.ros.env import apply_ros_defaults
-    apply_ros_defaults()
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    if stop[0]:
+    if stop:
         return 0
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('tactile_record', enable_rosout=False,
-                             start_parameter_services=False)
+    with ros_context(argv):
+        return _record_graph(args, tool_node('tactile_record'), stop)
+
+
+def _record_graph(args, node, stop: StopRequest) -> int:
+    from rclpy.executors import SingleThreadedExecutor
+
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     recorder = GraphRecorder(node, args.output, args.topics, args.max_messages,
@@ -271,7 +264,7 @@ def _record(argv: list[str], stop: list[bool], previous: dict) -> int:
     next_poll = start
     code = 0
     try:
-        while not stop[0] and not recorder.full:
+        while not stop and not recorder.full:
             now = time.monotonic()
             if args.duration is not None and now - start >= args.duration:
                 break
@@ -299,7 +292,6 @@ def _record(argv: list[str], stop: list[bool], previous: dict) -> int:
         counts = recorder.close()
         executor.shutdown()
         node.destroy_node()
-        rclpy.try_shutdown()
     if recorder.bag is not None:
         missing = sorted(set(args.topics or ()) - set(counts))
         summary = ', '.join(f'{t}: {n}' for t, n in counts.items())

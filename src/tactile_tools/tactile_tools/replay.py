@@ -25,12 +25,11 @@ import sys
 import time
 from pathlib import Path
 
-from tactile_common.stop_signals import handover, restore
+from tactile_common.ros.session import StopRequest, ros_context, tool_node
 from tactile_tools.record import UsageError, message_class
 
-#: Final wait for reliable subscribers' acknowledgements. A slow subscriber drains a full keep-all
-#: history at its own pace (thousands of messages on a loaded machine): the old fixed 5 s wait
-#: expired first, replay exited 0 and the unacknowledged tail was lost (the flaky test).
+#: Final wait for reliable subscribers' acknowledgements: a slow subscriber drains a full keep-all
+#: history at its own pace (thousands of messages on a loaded machine).
 ACK_TIMEOUT_S = 60.0
 #: --rate 0: give up when a full keep-all history has not drained for this long.
 STALL_TIMEOUT_S = 10.0
@@ -173,7 +172,7 @@ class LossReport:
     def __init__(self, node, topics: list[str]):
         from rclpy.executors import SingleThreadedExecutor
 
-        from tactile_common.ros.qos import subscription_event_callbacks
+        from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
         from tactile_common.ros.topics import DIAGNOSTICS
 
         self.topics = topics
@@ -273,11 +272,8 @@ class Player:
                  keep_all: bool = False):
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from tactile_common.ros.qos import (
-            LATCHED_QOS,
-            PUBLISHER_QOS,
-            publisher_event_callbacks,
-        )
+        from tactile_common.ros.middleware.fastdds import publisher_event_callbacks
+        from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
         # keep_all (--rate 0): queue every unacknowledged sample instead of overwriting it.
         stream_qos = (QoSProfile(history=HistoryPolicy.KEEP_ALL,
@@ -316,7 +312,7 @@ class Player:
         deadline = time.monotonic() + timeout_s
         while True:
             lonely = [t for t, p in self.publishers.items() if p.get_subscription_count() == 0]
-            if not lonely or time.monotonic() >= deadline or stop[0]:
+            if not lonely or time.monotonic() >= deadline or stop:
                 return lonely
             time.sleep(0.02)
 
@@ -336,12 +332,12 @@ class Player:
     def _publish(self, pub, data: bytes, stop: list[bool]) -> None:
         """Publish; when a keep-all history is full (Fast DDS refuses the sample after blocking
         100 ms), retry until the subscribers catch up, for at most STALL_TIMEOUT_S."""
-        from tactile_common.ros.qos import publish_waiting
+        from tactile_common.ros.middleware.fastdds import publish_waiting
 
         if not self.keep_all:
             pub.publish(data)
-        elif not publish_waiting(pub, data, STALL_TIMEOUT_S, stop=lambda: stop[0]):
-            if stop[0]:
+        elif not publish_waiting(pub, data, STALL_TIMEOUT_S, stop=lambda: bool(stop)):
+            if stop:
                 raise KeyboardInterrupt
             raise NotAcked(f'subscribers of {pub.topic_name} stopped acknowledging '
                            f'for {STALL_TIMEOUT_S:g} s')
@@ -350,14 +346,14 @@ class Player:
         """Publish every selected message once; returns how many were published."""
         start_wall, start_bag, n = time.monotonic(), None, 0
         for conn, t_ns, data in self.reader.messages(connections=self.connections):
-            if stop[0]:
+            if stop:
                 break
             if rate > 0:
                 start_bag = t_ns if start_bag is None else start_bag
                 target = start_wall + (t_ns - start_bag) / 1e9 / rate
-                while not stop[0] and (wait := target - time.monotonic()) > 0:
+                while not stop and (wait := target - time.monotonic()) > 0:
                     time.sleep(min(wait, 0.1))
-                if stop[0]:
+                if stop:
                     break
             pub = self._by_conn[conn.id]
             self._publish(pub, bytes(data), stop)
@@ -367,19 +363,12 @@ class Player:
 
 
 def main(argv: list[str] | None = None) -> int:
-    stop = [False]
-
-    def handler(signum, frame):
-        stop[0] = True
     # first of all, so a Ctrl-C while opening the bag or importing rclpy is not lost
-    previous = handover(handler)
-    try:
+    with StopRequest() as stop:
         return _replay(sys.argv if argv is None else argv, stop)
-    finally:
-        restore(previous)
 
 
-def _replay(argv: list[str], stop: list[bool]) -> int:
+def _replay(argv: list[str], stop: StopRequest) -> int:
     own, ros_args = split_ros_args(argv)
     args = parse_args(own)
     try:
@@ -388,23 +377,23 @@ def _replay(argv: list[str], stop: list[bool]) -> int:
         print(f'replay: error: {exc}', file=sys.stderr)
         return 2
 
-    from tactile_common.ros.env import apply_ros_defaults
-    apply_ros_defaults()
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    if stop[0]:
+    if stop:
         return 0
-    rclpy.init(args=argv[:1] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('tactile_replay', enable_rosout=False,
-                             start_parameter_services=False)
+    with ros_context(argv[:1] + ros_args):
+        try:
+            return _play(reader, args, tool_node('tactile_replay'), stop)
+        finally:
+            reader.close()
+
+
+def _play(reader, args, node, stop: StopRequest) -> int:
     code = 0
     report = None
     try:
         player = Player(node, reader, args.topics, args.remap, keep_all=args.rate == 0)
         if args.wait_subscribers > 0:
             lonely = player.wait_for_subscribers(args.wait_subscribers, stop)
-            if lonely and not stop[0]:
+            if lonely and not stop:
                 print(f'replay: warning: no subscriber on {" ".join(lonely)} after '
                       f'{args.wait_subscribers:g} s, publishing anyway', file=sys.stderr)
         streams = [t for t, p in player.publishers.items() if t not in player.latched]
@@ -413,7 +402,7 @@ def _replay(argv: list[str], stop: list[bool]) -> int:
             report.take_baseline()
         t0 = time.monotonic()
         total = 0
-        while not stop[0]:
+        while not stop:
             total += player.play_once(args.rate, stop)
             if not args.loop:
                 break
@@ -447,9 +436,7 @@ def _replay(argv: list[str], stop: list[bool]) -> int:
     finally:
         if report is not None:
             report.close()
-        reader.close()
         node.destroy_node()
-        rclpy.try_shutdown()
     return code
 
 

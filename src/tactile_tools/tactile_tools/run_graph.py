@@ -14,7 +14,6 @@ GRAPH is a path or the name of a packaged graph (``demo``, ``two_skins``: see
 from __future__ import annotations
 
 import argparse
-import faulthandler
 import importlib
 import os
 import signal
@@ -24,7 +23,7 @@ import tempfile
 import time
 
 from tactile_tools.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
-from tactile_common.stop_signals import STOP_REQUESTED, handover, restore
+from tactile_common.ros.session import StopRequest, ros_context
 
 PROG = 'tactile run'
 #: Seconds a stopped process gets to exit after SIGINT before it is killed.
@@ -189,62 +188,21 @@ class ProcessGraph:
         return codes
 
 
-class StopFlag:
-    """Set by SIGINT / SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
-
-    def __init__(self, dump_after_s: float = 0.0):
-        # dump_after_s > 0: every thread's stack goes to stderr (faulthandler) if the process is
-        # still alive that long after the first signal, so a stop that hangs says where
-        self.dump_after_s = dump_after_s
-        # the process-wide request: the composed nodes' subscription callbacks skip their work
-        # once it is set, so a backlog cannot delay the stop
-        self.event = STOP_REQUESTED
-        self.event.clear()
-        self.signal = None
-        self._previous = {}
-
-    def install(self):
-        self._previous = handover(self._handle)   # with a signal held since start-up, if any
-        return self
-
-    def _handle(self, signum, frame):
-        if self.dump_after_s > 0 and not self.event.is_set():
-            faulthandler.dump_traceback_later(self.dump_after_s, exit=False)
-        self.signal = signal.Signals(signum).name
-        self.event.set()
-
-    def restore(self):
-        restore(self._previous)
-        self.event.clear()
-        if self.dump_after_s > 0:
-            faulthandler.cancel_dump_traceback_later()
-
-    def __bool__(self):
-        return self.event.is_set()
-
-
 def log(text: str) -> None:
     print(f'[{PROG}] {text}', file=sys.stderr, flush=True)
 
 
-def run_composed(graph: Graph, stop: StopFlag, executor_kind: str = 'events') -> int:
-    import rclpy
-
-    from tactile_common.ros.env import apply_ros_defaults
-    from tactile_common.ros.node_main import make_executor
-    apply_ros_defaults()
-    context = rclpy.Context()
-    rclpy.init(context=context)   # a non-default context: rclpy installs no signal handlers
-    executor = make_executor(executor_kind, context)
-    with tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
+def run_composed(graph: Graph, stop: StopRequest, executor_kind: str = 'events') -> int:
+    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_until
+    with ros_context(own=True) as context, \
+            tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
+        executor = make_executor(executor_kind, context)
         composed = ComposedGraph(context, executor, workdir)
         try:
             composed.start(graph.nodes)
             log(f'{len(graph.nodes)} node(s) in one process, one {executor_kind} executor: '
                 + ', '.join(n.fqn for n in graph.nodes) + ' (Ctrl-C stops)')
-            while not stop and context.ok():
-                executor.spin_once(timeout_sec=0.1)
-                composed.check()
+            spin_until(executor, lambda: bool(stop) or not context.ok(), check=composed.check)
         except NodeFailure as exc:
             log(f'error: {exc}; stopping the graph')
             return exc.exit_code
@@ -253,12 +211,11 @@ def run_composed(graph: Graph, stop: StopFlag, executor_kind: str = 'events') ->
         finally:
             composed.close()
             executor.shutdown()
-            context.try_shutdown()
     log(f'stopped ({stop.signal or "shutdown"})')
     return 0
 
 
-def run_processes(graph: Graph, stop: StopFlag) -> int:
+def run_processes(graph: Graph, stop: StopRequest) -> int:
     with tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
         procs = ProcessGraph(workdir)
         try:
@@ -307,70 +264,36 @@ def parse_args(argv):
 
 
 def run_one(entry: str, args) -> int:
-    """Child mode (``--node module:Class --ros-args ...``): one node in its own process.
-
-    SIGINT / SIGTERM only set a flag that the spin loop checks, so a stop never lands inside a
-    callback (no half-published message, no traceback); the node is destroyed outside callbacks.
-    """
-    # first, so a Ctrl-C while rclpy imports is not lost; half the runner's kill timeout
-    stop = StopFlag(dump_after_s=STOP_TIMEOUT_S / 2).install()
-    import rclpy
-
-    from tactile_common.ros.env import apply_ros_defaults
-    from tactile_common.ros.node_main import make_executor
-    from tactile_common.ros.params import StartupError
-    apply_ros_defaults()
-    if stop:
-        stop.restore()
-        return 0
-    context = rclpy.Context()
-    rclpy.init(args=args, context=context)   # global --ros-args apply to the node of this context
-    executor = make_executor(os.environ.get('TACTILE_EXECUTOR', 'events'), context)
-    node, code = None, 0
-    try:
-        cls = import_entry(entry)
-        node = cls(context=context)
-        executor.add_node(node)
-        while not stop and context.ok():
-            executor.spin_once(timeout_sec=0.1)
-            error = getattr(node, 'startup_error', None)
-            if error is not None:
-                raise error
-    except StartupError as exc:
-        if not exc.logged:
-            rclpy.logging.get_logger(entry.rpartition(':')[2]).error(str(exc))
-        code = exc.exit_code
-    finally:
-        if node is not None:
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        context.try_shutdown()
-        stop.restore()
-    return code
+    """Child mode (``--node module:Class --ros-args ...``): one node in its own process, run
+    like a node executable (:func:`tactile_common.ros.node_main.run_node`); a process still alive
+    half the runner's kill timeout after its stop signal dumps its threads' stacks."""
+    from tactile_common.ros.node_main import run_node
+    return run_node(lambda: import_entry(entry)(), entry.rpartition(':')[2], args,
+                    stop_dump_s=STOP_TIMEOUT_S / 2)
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ['--node'] and len(argv) >= 2:
         return run_one(argv[1], [PROG] + argv[2:])
-    stop = StopFlag().install()
+    with StopRequest() as stop:
+        return _run(argv, stop)
+
+
+def _run(argv, stop: StopRequest) -> int:
+    args = parse_args(argv)
     try:
-        args = parse_args(argv)
-        try:
-            graph = load_graph(find_graph(args.graph))
-        except (FileNotFoundError, ValueError) as exc:
-            log(f'error: {exc}')
-            return 2
-        if args.params:
-            graph = graph.with_parameters(dict(args.params))
-        if stop:
-            return 0
-        if args.processes:
-            return run_processes(graph, stop)
-        return run_composed(graph, stop, args.executor)
-    finally:
-        stop.restore()
+        graph = load_graph(find_graph(args.graph))
+    except (FileNotFoundError, ValueError) as exc:
+        log(f'error: {exc}')
+        return 2
+    if args.params:
+        graph = graph.with_parameters(dict(args.params))
+    if stop:
+        return 0
+    if args.processes:
+        return run_processes(graph, stop)
+    return run_composed(graph, stop, args.executor)
 
 
 if __name__ == '__main__':

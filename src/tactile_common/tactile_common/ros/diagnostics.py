@@ -19,7 +19,8 @@ from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from tactile_common.ros.qos import PUBLISHER_QOS, publisher_event_callbacks
+from tactile_common.ros.middleware.fastdds import publisher_event_callbacks
+from tactile_common.ros.qos import PUBLISHER_QOS
 
 DIAGNOSTICS_TOPIC = '/diagnostics'  # absolute: one aggregator for every namespace
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -43,7 +44,7 @@ class InputMonitor:
     (``publishers``, refreshed at most every second); a publisher restart (the sequence starts
     over) or a late join starts a new baseline. ``lost_event`` is the middleware's own
     ``message_lost`` total, or None where the event is not registered
-    (:func:`tactile_common.ros.qos.message_lost_events`: not on Fast DDS, whose event can
+    (:func:`tactile_common.ros.middleware.fastdds.qos_events_allowed`: not on Fast DDS, whose event can
     deadlock the node; it also does not fire for a KEEP_LAST queue overflowing inside the
     subscriber - both measured, see docs/reliability.md).
     """

@@ -4,7 +4,7 @@ Fast DDS multicasts discovery onto the real network interface by default. On a r
 you want; on shared machines (CI, laptops on a campus network) it is not, so every entry point of
 this project keeps discovery on the loopback interface unless the user has chosen otherwise.
 Each entry point also clears the empty Fast DDS port files that would hang its participant
-(:mod:`tactile_common.ros.shm`).
+(:mod:`tactile_common.ros.middleware.fastdds`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import sys
 
-from tactile_common.ros.shm import SHM_DIR, remove_stale_empty_ports
+from tactile_common.ros.middleware.fastdds import SHM_DIR, remove_stale_empty_ports
 
 #: Defaults applied when the variable is unset. A user's own value always wins.
 ROS_DEFAULTS = {
@@ -25,7 +25,7 @@ def apply_ros_defaults(environ: dict | None = None) -> dict:
 
     Must run before ``rclpy.init()`` (the RMW reads the variables when the participant is created).
     It also removes the empty Fast DDS port files a killed process can leave, which would hang
-    this process's participant for good (:mod:`tactile_common.ros.shm`), and says so on stderr.
+    this process's participant for good (:mod:`tactile_common.ros.middleware.fastdds`), and says so on stderr.
     """
     env = os.environ if environ is None else environ
     for key, value in ROS_DEFAULTS.items():

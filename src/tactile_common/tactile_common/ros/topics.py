@@ -13,7 +13,6 @@ transient local, depth 1) on both sides so a late joiner gets it.
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -24,8 +23,9 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
 from tactile_common.ros.diagnostics import InputMonitor
-from tactile_common.ros.qos import (LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS,
-                                    message_lost_events, publisher_event_callbacks)
+from tactile_common.ros.middleware.fastdds import publisher_event_callbacks, qos_events_allowed
+from tactile_common.ros.middleware.rclpy_events import MessageInfoCallback
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 from tactile_common.stop_signals import STOP_REQUESTED
 
 
@@ -54,58 +54,31 @@ class Topic:
         Every message is counted by an :class:`InputMonitor` (``subscription.monitor``; also
         registered in ``counter.inputs`` under the resolved topic, ``counter`` defaulting to
         ``node.counter``): arrival time, and messages that never arrived, from the publisher's
-        sequence numbers and, where :func:`message_lost_events` allows it, the middleware's
-        ``message_lost`` event. ``callback(msg)`` is called as usual.
+        sequence numbers and, where :func:`~tactile_common.ros.middleware.fastdds.qos_events_allowed`
+        allows it, the middleware's ``message_lost`` event. ``callback(msg)`` is called as usual,
+        except while a stop is requested (:class:`~tactile_common.ros.middleware.rclpy_events.MessageInfoCallback`).
         """
         counter = counter if counter is not None else getattr(node, 'counter', None)
         topic = node.resolve_topic_name(self.name)
         monitor = InputMonitor(topic, stream=self.publisher_qos is not LATCHED_QOS,
                                count_publishers=lambda: node.count_publishers(topic))
-        allowed = message_lost_events()
+        allowed = qos_events_allowed()
         events = (kwargs.pop('event_callbacks', None)
                   or SubscriptionEventCallbacks(use_default_callbacks=allowed))
         if allowed:
             events.message_lost = monitor.on_message_lost
             monitor.lost_event = 0
-        sub = node.create_subscription(self.msg_type, self.name, _Counted(callback, monitor),
+        def counted(msg, info):
+            monitor.on_message(info)
+            return callback(msg)
+        sub = node.create_subscription(self.msg_type, self.name,
+                                       MessageInfoCallback(counted, STOP_REQUESTED),
                                        qos if qos is not None else self.subscriber_qos,
                                        event_callbacks=events, **kwargs)
         sub.monitor = monitor
         if counter is not None:
             counter.inputs[topic] = monitor
         return sub
-
-
-class _Counted:
-    """A subscription callback that takes the message info, counts the message in its
-    :class:`InputMonitor` and calls ``callback(msg)``; once a stop is requested
-    (:data:`tactile_common.stop_signals.STOP_REQUESTED`) it returns at once instead.
-
-    It declares two parameters so rclpy hands it the message info. It also accepts the
-    ``(msg, info)`` tuple as one argument: that is how rclpy's EventsExecutor in these wheels
-    calls a message-info callback (a plain ``def cb(msg, info)`` fails there with
-    ``SystemError: null argument to internal routine``).
-    """
-
-    __signature__ = inspect.Signature([
-        inspect.Parameter('msg', inspect.Parameter.POSITIONAL_ONLY),
-        inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
-
-    def __init__(self, callback, monitor: InputMonitor):
-        self._callback = callback
-        self._monitor = monitor
-
-    def __call__(self, *args):
-        if STOP_REQUESTED.is_set():
-            # Stopping: skip the work. The EventsExecutor hands over a subscription's whole
-            # backlog in one spin_once (~800 messages queue at 1 kHz while a node starts), and
-            # run_node sees its stop flag only after that: at ~20 ms a recovery, 16 s late.
-            return None
-        if len(args) == 1:      # EventsExecutor: one (msg, info) tuple
-            args = args[0]
-        msg, info = args
-        self._monitor.on_message(info)
-        return self._callback(msg)
 
 
 def _stream(name: str, msg_type: type, description: str) -> Topic:

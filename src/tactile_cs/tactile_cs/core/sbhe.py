@@ -61,8 +61,8 @@ from tactile_cs.core.spec import (
 __all__ = ['KINDS', 'MeasurementOperator', 'as_signal_batch', 'make_operator']
 
 # apply() computes only the kept rows (m * B multiply-adds) up to this m; above it, fast
-# Walsh-Hadamard transforms of the touched blocks (<= n log2 B adds) are cheaper. Measured on the
-# 2-core dev box: rows faster for m <= 256, FWHT faster at m = 1024.
+# Walsh-Hadamard transforms of the touched blocks (<= n log2 B adds) are cheaper
+# (benchmarks/bench_sbhe.py: rows faster for m <= 256, FWHT faster at m = 1024).
 _ROWS_PATH_MAX_M = 256
 
 

@@ -20,7 +20,8 @@ from tactile_common.ros import topics
 from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_common.ros.node_main import run_node
-from tactile_common.ros.qos import LOSSLESS_QOS, STALL_TIMEOUT_S, publish_waiting
+from tactile_common.ros.middleware.fastdds import STALL_TIMEOUT_S, publish_waiting
+from tactile_common.ros.qos import LOSSLESS_QOS
 from tactile_common.ros.params import (
     FORCE_LIMIT_PARAMS,
     INPUT_HEALTH_PARAMS,

@@ -22,35 +22,42 @@ def main(argv=None) -> int:
     p.add_argument('--timeout', type=float, default=30.0, help='seconds to wait for the answer')
     args = p.parse_args(argv)
 
-    from tactile_common.ros.env import apply_ros_defaults
-    apply_ros_defaults()
-    import rclpy
     from std_srvs.srv import Trigger
 
-    rclpy.init()
-    node = rclpy.create_node('tare_client')
-    try:
-        client = node.create_client(Trigger, args.node.rstrip('/') + '/tare')
-        deadline = time.monotonic() + args.timeout
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                print(f'tare: no service {client.srv_name} within {args.timeout:g} s', file=sys.stderr)
-                return 2
-            rclpy.spin_once(node, timeout_sec=0.1)
-        future = client.call_async(Trigger.Request())
-        while not future.done():
-            if time.monotonic() > deadline:
-                print(f'tare: {client.srv_name} did not answer within {args.timeout:g} s',
-                      file=sys.stderr)
-                return 2
-            rclpy.spin_once(node, timeout_sec=0.1)
-        res = future.result()
-        print(f'tare: {res.message}', file=sys.stdout if res.success else sys.stderr)
-        return 0 if res.success else 1
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    from tactile_common.ros.session import StopRequest, ros_context, tool_node
 
+    with StopRequest() as stop, ros_context():
+        node = tool_node('tare_client')
+        try:
+            return _call(node, Trigger, args, stop)
+        finally:
+            node.destroy_node()
+
+
+def _call(node, trigger, args, stop) -> int:
+    import rclpy
+
+    client = node.create_client(trigger, args.node.rstrip('/') + '/tare')
+    deadline = time.monotonic() + args.timeout
+    while not client.service_is_ready():
+        if stop:
+            return 0
+        if time.monotonic() > deadline:
+            print(f'tare: no service {client.srv_name} within {args.timeout:g} s', file=sys.stderr)
+            return 2
+        rclpy.spin_once(node, timeout_sec=0.1)
+    future = client.call_async(trigger.Request())
+    while not future.done():
+        if stop:
+            return 0
+        if time.monotonic() > deadline:
+            print(f'tare: {client.srv_name} did not answer within {args.timeout:g} s',
+                  file=sys.stderr)
+            return 2
+        rclpy.spin_once(node, timeout_sec=0.1)
+    res = future.result()
+    print(f'tare: {res.message}', file=sys.stdout if res.success else sys.stderr)
+    return 0 if res.success else 1
 
 if __name__ == '__main__':
     sys.exit(main())

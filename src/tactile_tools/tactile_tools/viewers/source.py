@@ -121,23 +121,25 @@ class RosThread:
             raise self.error
 
     def _run(self):
-        import rclpy
+        from tactile_common.ros.session import ros_context
 
-        ctx = rclpy.Context()
         try:
-            rclpy.init(args=self.args, context=ctx)
-            node = ViewerNode(self.state, context=ctx)
-        except BaseException as exc:   # reported to start()
+            with ros_context(self.args, own=True) as ctx:
+                try:
+                    node = ViewerNode(self.state, context=ctx)
+                except BaseException as exc:   # reported to start()
+                    self.error = exc
+                    return
+                self._ready.set()
+                try:
+                    while ctx.ok() and not self._stop.wait(POLL_S):
+                        node.drain()
+                finally:
+                    node.destroy_node()
+        except BaseException as exc:           # rclpy.init failed: reported to start()
             self.error = exc
-            self._ready.set()
-            return
-        self._ready.set()
-        try:
-            while ctx.ok() and not self._stop.wait(POLL_S):
-                node.drain()
         finally:
-            node.destroy_node()
-            ctx.try_shutdown()
+            self._ready.set()
 
     def stop(self) -> None:
         self._stop.set()

@@ -18,7 +18,7 @@ import signal
 import sys
 import time
 
-from tactile_common.stop_signals import handover, restore
+from tactile_common.ros.session import StopRequest
 
 DEFAULT_WEB_PORT = 8080
 DEFAULT_FOXGLOVE_PORT = 8765
@@ -53,11 +53,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 async def serve(args, ros_args, stop: asyncio.Event) -> int:
-    from tactile_common.ros.env import apply_ros_defaults
     from tactile_tools.viewers.core import Decimator, Renderer, ViewerState, stats
     from tactile_tools.viewers.source import RosThread, decode_image
 
-    apply_ros_defaults()
     state = ViewerState()
     ros = RosThread(state, ros_args)
     ros.start()
@@ -113,25 +111,23 @@ def main(argv: list[str] | None = None) -> int:
         own, ros_args = argv[1:i], argv[i:]
     else:
         own, ros_args = argv[1:], []
-    early = []      # a Ctrl-C before the event loop takes the signals over is not lost
-    previous = handover(lambda signum, frame: early.append(signum))
-    args = parse_args(own)
+    # a Ctrl-C before the event loop takes the signals over is not lost
+    with StopRequest() as early:
+        args = parse_args(own)
 
-    async def run():
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop.set)
-        if early:
-            return 0
-        return await serve(args, [argv[0], *ros_args], stop)
-    try:
-        return asyncio.run(run())
-    except OSError as exc:              # port in use, address not available
-        print(f'tactile view: error: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        restore(previous)
+        async def run():
+            stop = asyncio.Event()
+            loop = asyncio.get_running_loop()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.add_signal_handler(sig, stop.set)
+            if early:
+                return 0
+            return await serve(args, [argv[0], *ros_args], stop)
+        try:
+            return asyncio.run(run())
+        except OSError as exc:              # port in use, address not available
+            print(f'tactile view: error: {exc}', file=sys.stderr)
+            return 2
 
 
 if __name__ == '__main__':

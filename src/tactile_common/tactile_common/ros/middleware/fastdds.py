@@ -1,0 +1,178 @@
+"""Workarounds for Fast DDS 2.14.5 / rmw_fastrtps_cpp 8.4.3 (the Jazzy PyPI wheels).
+
+Importing this module does not import rclpy (the port-file clean-up runs before the middleware
+starts); the functions that need rclpy import it when called.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+
+from tactile_common.ros.middleware import Workaround
+
+# -- QoS events deadlock ------------------------------------------------------------------------
+
+#: RMW implementations whose QoS events can deadlock the process.
+QOS_EVENT_DEADLOCKS = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp')
+QOS_EVENTS_ENV = 'TACTILE_MESSAGE_LOST_EVENTS'
+
+
+def qos_events_allowed(rmw: str | None = None) -> bool:
+    """Whether the contract's subscriptions register the middleware's ``message_lost`` event
+    and its publishers and subscriptions rclpy's default QoS-event callbacks.
+
+    ``$TACTILE_MESSAGE_LOST_EVENTS``: ``auto`` (the default) registers none on the RMWs of
+    :data:`QOS_EVENT_DEADLOCKS` (``rmw``, default: the one rclpy loaded); ``on`` / ``off``
+    decide outright (``on`` for a build with the fix). Loss is counted from the publishers'
+    sequence numbers either way.
+    """
+    choice = os.environ.get(QOS_EVENTS_ENV, 'auto').strip().lower()
+    if choice in ('on', '1', 'true'):
+        return True
+    if choice in ('off', '0', 'false'):
+        return False
+    if choice not in ('auto', ''):
+        raise ValueError(f'{QOS_EVENTS_ENV} must be auto, on or off, not {choice!r}')
+    if rmw is None:
+        import rclpy
+        rmw = rclpy.get_rmw_implementation_identifier()
+    return rmw not in QOS_EVENT_DEADLOCKS
+
+
+def subscription_event_callbacks():
+    """``SubscriptionEventCallbacks`` for a subscription: rclpy's defaults where
+    :func:`qos_events_allowed`, none otherwise."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    return SubscriptionEventCallbacks(use_default_callbacks=qos_events_allowed())
+
+
+def publisher_event_callbacks():
+    """``PublisherEventCallbacks`` for a publisher: rclpy's defaults (an incompatible-QoS
+    warning) where :func:`qos_events_allowed`, none otherwise."""
+    from rclpy.event_handler import PublisherEventCallbacks
+    return PublisherEventCallbacks(use_default_callbacks=qos_events_allowed())
+
+
+# -- keep-all publishers refuse a sample when their history is full -------------------------------
+
+#: A keep-all publisher gives up on subscribers that have not acknowledged for this long (s).
+STALL_TIMEOUT_S = 10.0
+
+
+def publish_waiting(publisher, msg, timeout_s: float = STALL_TIMEOUT_S, stop=lambda: False) -> bool:
+    """Publish on a keep-all publisher, waiting while its history is full.
+
+    Fast DDS blocks a keep-all ``publish`` for the reliability's ``max_blocking_time`` (100 ms)
+    when the history holds only samples reliable subscribers have not acknowledged, then refuses
+    it (rclpy raises ``RCLError``). Retry until they catch up; return False after ``timeout_s``
+    without progress or when ``stop()`` says so.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    deadline = None
+    while True:
+        try:
+            publisher.publish(msg)
+            return True
+        except rclpy_implementation.RCLError:
+            deadline = deadline or time.monotonic() + timeout_s
+            if stop() or time.monotonic() > deadline:
+                return False
+            time.sleep(0.001)
+
+
+# -- empty shared-memory port files ---------------------------------------------------------------
+
+SHM_DIR = '/dev/shm'
+#: A port segment; not its ``_el`` lock file, which is empty by design.
+PORT_SEGMENT = re.compile(r'fastrtps_port(\d+)')
+#: The creator sizes the file microseconds after creating it; an empty one this old (seconds,
+#: far beyond any descheduling of a live process) was left by a process that died.
+STALE_AFTER_S = 2.0
+#: RTPS port mapping (DDSI-RTPS 9.6.1.1, Fast DDS defaults): domain d owns ports
+#: PORT_BASE + DOMAIN_GAIN * d up to the next domain's.
+PORT_BASE, DOMAIN_GAIN = 7400, 250
+SHM_CLEANUP_ENV = 'TACTILE_SHM_CLEANUP'
+
+
+def port_domain(port: int) -> int | None:
+    """The DDS domain id whose port range holds ``port``, or None below the first domain's."""
+    return (port - PORT_BASE) // DOMAIN_GAIN if port >= PORT_BASE else None
+
+
+def remove_stale_empty_ports(domain: int | None = None, shm_dir: str = SHM_DIR,
+                             min_age_s: float = STALE_AFTER_S,
+                             now: float | None = None) -> list[str]:
+    """Remove empty Fast DDS port segments last modified at least ``min_age_s`` seconds ago.
+
+    Parameters
+    ----------
+    domain : only the ports of this DDS domain id (the ones a participant of it opens);
+        None: every port.
+    shm_dir : directory of the POSIX shared memory (``/dev/shm`` on Linux); missing -> nothing.
+    min_age_s : seconds since the file's mtime before an empty segment counts as dead.
+    now : the current time (seconds since the epoch), default ``time.time()``.
+
+    Returns
+    -------
+    The removed file names, sorted. A file that vanishes or cannot be removed meanwhile is
+    skipped (another process may be cleaning up too). Nothing is removed when
+    ``$TACTILE_SHM_CLEANUP`` is ``off``.
+    """
+    if os.environ.get(SHM_CLEANUP_ENV, 'on').strip().lower() in ('off', '0', 'false'):
+        return []
+    now = time.time() if now is None else now
+    removed = []
+    try:
+        entries = list(os.scandir(shm_dir))
+    except OSError:
+        return removed
+    for entry in entries:
+        match = PORT_SEGMENT.fullmatch(entry.name)
+        if not match or (domain is not None and port_domain(int(match[1])) != domain):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if st.st_size == 0 and now - st.st_mtime >= min_age_s:
+                os.unlink(entry.path)
+                removed.append(entry.name)
+        except OSError:
+            continue
+    return sorted(removed)
+
+
+WORKAROUNDS = (
+    Workaround(
+        name='no QoS event handlers',
+        problem='A Fast DDS receive thread holds the DataReader mutex while it reports a lost '
+                'sample and waits for the rmw event mutex, which the executor holds in '
+                'take_event while it waits for the DataReader mutex: an AB-BA deadlock that '
+                'hangs the node for good, deaf to SIGINT (publishers\' events take the same '
+                'locks).',
+        upstream='ros2/rmw_fastrtps#890 (fixed after 8.4.3)',
+        applies_to='rmw_fastrtps_cpp / rmw_fastrtps_dynamic_cpp 8.4.3',
+        switch=f'{QOS_EVENTS_ENV}=auto|on|off',
+        where='fastdds.qos_events_allowed, fastdds.subscription_event_callbacks, '
+              'fastdds.publisher_event_callbacks'),
+    Workaround(
+        name='keep-all publish retried',
+        problem='A KEEP_ALL reliable publisher whose history holds only unacknowledged samples '
+                'blocks for max_blocking_time (100 ms), then refuses the sample (RCLError).',
+        upstream='Fast DDS documented behaviour: ReliabilityQosPolicy.max_blocking_time '
+                 '(fast-dds.docs.eprosima.com, "ReliabilityQosPolicy")',
+        applies_to='Fast DDS 2.14.5 (rmw_fastrtps_cpp 8.4.3)',
+        switch='none: only keep-all publishers (reliable_input, replay --rate 0) use it',
+        where='fastdds.publish_waiting'),
+    Workaround(
+        name='empty port files removed',
+        problem='A process killed between creating /dev/shm/fastrtps_port<N> and sizing it '
+                'leaves an empty file; Boost.Interprocess then waits for it to get a size in a '
+                'loop without a timeout, so every participant that opens the port hangs in '
+                'Node(), holding the GIL. `fastdds shm clean` does not remove it.',
+        upstream='none fixed; the same Boost open loop on a port segment: eProsima/Fast-DDS#3878',
+        applies_to='Fast DDS 2.14.5 shared-memory transport (Boost.Interprocess bundled)',
+        switch=f'{SHM_CLEANUP_ENV}=on|off',
+        where='fastdds.remove_stale_empty_ports (from env.apply_ros_defaults)'),
+)

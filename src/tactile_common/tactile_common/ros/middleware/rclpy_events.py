@@ -1,0 +1,102 @@
+"""Workarounds for rclpy 7.1.6's experimental EventsExecutor (the Jazzy PyPI wheels).
+
+Importing this module does not import rclpy; :func:`make_executor` does.
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+import threading
+from typing import Callable
+
+from tactile_common.ros.middleware import Workaround
+
+EXECUTOR_ENV = 'TACTILE_EXECUTOR'
+#: spin_once's timeout (s): how often the spin loop looks at its stop condition
+SPIN_PERIOD_S = 0.1
+
+
+def make_executor(kind: str | None = None, context=None):
+    """``'events'``: rclpy's C++ EventsExecutor (``rclpy.experimental``), which sustains 1 kHz
+    through the graph on 2 cores; ``'single'``: the Python SingleThreadedExecutor of
+    ``rclpy.spin``. ``kind`` None: ``$TACTILE_EXECUTOR``, default ``events``."""
+    kind = kind or os.environ.get(EXECUTOR_ENV, 'events')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"unknown executor {kind!r}: expected 'events' or 'single'")
+
+
+def spin_until(executor, done: Callable[[], bool], check: Callable[[], None] | None = None,
+               period_s: float = SPIN_PERIOD_S) -> None:
+    """Spin ``executor`` until ``done()``; ``check()`` runs after each ``spin_once`` (it raises
+    to end the loop, e.g. a node's startup error).
+
+    ``spin_once`` in a loop, never ``spin()``: the EventsExecutor's ``spin()`` does not return
+    to Python, so its caller never sees a stop request.
+    """
+    while not done():
+        executor.spin_once(timeout_sec=period_s)
+        if check is not None:
+            check()
+
+
+class MessageInfoCallback:
+    """A subscription callback that gets the message info: ``on_message(msg, info)``.
+
+    It declares two parameters, so rclpy hands it the message info, and also accepts the
+    ``(msg, info)`` tuple as one argument: that is how the EventsExecutor calls a message-info
+    callback (a plain ``def cb(msg, info)`` fails there with ``SystemError: null argument to
+    internal routine``). While ``stop`` is set it returns at once: the EventsExecutor hands a
+    subscription's whole backlog to one ``spin_once`` (~800 messages after a busy start at
+    1 kHz), and the stop request would otherwise be seen only after all of it.
+    """
+
+    __signature__ = inspect.Signature([
+        inspect.Parameter('msg', inspect.Parameter.POSITIONAL_ONLY),
+        inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+    def __init__(self, on_message: Callable, stop: threading.Event):
+        self._on_message = on_message
+        self._stop = stop
+
+    def __call__(self, *args):
+        if self._stop.is_set():
+            return None
+        if len(args) == 1:      # EventsExecutor: one (msg, info) tuple
+            args = args[0]
+        return self._on_message(*args)
+
+
+WORKAROUNDS = (
+    Workaround(
+        name='spin_once loop',
+        problem="EventsExecutor.spin() does not return to Python: its caller never sees a stop "
+                'request (Ctrl-C looks ignored) and its timers stall.',
+        upstream='rclpy EventsExecutor is experimental (ros2/rclpy#1391); no issue filed for '
+                 'this behaviour of the 7.1.6 wheels',
+        applies_to='rclpy 7.1.6 (rclpy.experimental.EventsExecutor)',
+        switch=f'{EXECUTOR_ENV}=events|single (single: the Python SingleThreadedExecutor)',
+        where='rclpy_events.spin_until'),
+    Workaround(
+        name='message-info callback as one tuple',
+        problem='The EventsExecutor calls a message-info subscription callback with one '
+                '(msg, info) tuple; a two-argument callback fails with SystemError.',
+        upstream='rclpy EventsExecutor (ros2/rclpy#1391); no issue filed',
+        applies_to='rclpy 7.1.6 (rclpy.experimental.EventsExecutor)',
+        switch='none needed: the adapter accepts both calling conventions',
+        where='rclpy_events.MessageInfoCallback'),
+    Workaround(
+        name='backlog skipped once a stop is requested',
+        problem="The EventsExecutor hands a subscription's whole queued backlog to one "
+                'spin_once, so a stop request is seen only after up to ~800 callbacks (16 s '
+                'for a recovery node).',
+        upstream='rclpy EventsExecutor (ros2/rclpy#1391); no issue filed',
+        applies_to='rclpy 7.1.6 (rclpy.experimental.EventsExecutor)',
+        switch='none: callbacks skip only while a stop is requested',
+        where='rclpy_events.MessageInfoCallback'),
+)
