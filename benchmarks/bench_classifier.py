@@ -20,6 +20,7 @@ import timeit
 from pathlib import Path
 
 import numpy as np
+from benchlib import Recorder, add_out_argument
 
 from tactile_classify.core.dagsvm import DAGSVM
 
@@ -51,7 +52,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--repeat', type=int, default=7)
     ap.add_argument('--number', type=int, default=20000)
+    add_out_argument(ap, 'bench_classifier')
     args = ap.parse_args()
+    rec = Recorder('bench_classifier', args)
+    rows = {}
     print('loadavg:', Path('/proc/loadavg').read_text().strip())
     old = load_old_module()
     rng = np.random.default_rng(0)
@@ -80,7 +84,11 @@ def main():
         else:
             prev_s = ratio = 'n/a (no git history)'
         print(f'| {m} | {now:.2f} | {now32:.2f} | {floor:.2f} | {prev_s} | {ratio} |')
+        rows[str(m)] = {'predict_us': now, 'predict_f32_us': now32, 'gemv_floor_us': floor,
+                        'previous_predict_us': prev if old is not None else None}
     print('loadavg:', Path('/proc/loadavg').read_text().strip())
+    rec.save({'unit': 'microseconds per one-frame predict, medians', 'previous_commit': BEFORE,
+              'by_m': rows})
     return 0
 
 

@@ -26,6 +26,7 @@ import time
 import numpy as np
 import pylops
 import spgl1
+from benchlib import Recorder, add_out_argument
 from pylops.optimization.sparsity import fista as pylops_fista
 
 from tactile_cs.core.recovery import DEFAULT_LAM_SCALE, WaveletRecovery
@@ -86,7 +87,10 @@ def main():
     ap.add_argument('--warm-tol', type=float, default=3e-3,
                     help='looser stopping tolerance for an extra warm-started row')
     ap.add_argument('--seed', type=int, default=0)
+    add_out_argument(ap, 'bench_recovery')
     args = ap.parse_args()
+    recorder = Recorder('bench_recovery', args)
+    table = []
 
     frames, note = load_frames(args.objects, args.seed)
     print(f'# frames: {note}; {len(DEPTHS)} depths 0.1..10 mm; noise sigma {SIGMA} N clipped to '
@@ -144,6 +148,13 @@ def main():
                 closer = np.mean(err < raw_sub[len(err)])
                 print(f'| {m} | {name} | {fps} | {iters} | {np.median(err):.4f} | '
                       f'{err[-1]:.4f} | {100 * closer:.0f}% | {ratio} |')
+                table.append({'object': label, 'm': m, 'method': name,
+                              'frames_per_s': 1 / per_frame if np.isfinite(per_frame) else None,
+                              'median_iters': iters if isinstance(iters, str) else float(iters),
+                              'median_rel_err': float(np.median(err)),
+                              'closer_than_raw': float(closer)})
+    recorder.save({'raw_median_rel_err': {k: float(np.median(rel_errors(r[1], r[0])))
+                                          for k, r in frames.items()}, 'rows': table})
 
 
 def pylops_baseline(op, ys, lam, tol_rel):

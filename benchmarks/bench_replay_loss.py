@@ -1,6 +1,6 @@
 """Replay a dataset bag into compressor_node -> classifier_node (separate processes) and count.
 
-    .venv/bin/python benchmarks/bench_replay_loss.py --bag data/icra17_dataset [--lossy] [--json out.json]
+    .venv/bin/python benchmarks/bench_replay_loss.py --bag data/icra17_dataset [--lossy] [--out benchmarks/results/bench_replay_loss.json]
 
 Default (lossless mode): ``replay --rate 0`` with both nodes started ``-p reliable_input:=true``;
 the claim under test is that N image frames give exactly N measurements (the compressor's
@@ -20,6 +20,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchlib import Recorder, add_out_argument
 
 from tactile_common.ros.env import apply_ros_defaults
 
@@ -57,7 +59,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--bag', type=Path, required=True, help='dataset bag with /dataset/r64/image')
     ap.add_argument('--lossy', action='store_true', help='best-effort node inputs (the default QoS)')
-    ap.add_argument('--json', type=Path)
+    add_out_argument(ap, 'bench_replay_loss')
     args = ap.parse_args(argv)
 
     import rclpy
@@ -112,8 +114,7 @@ def main(argv=None):
     result['images_in_bag'] = next(t['message_count'] for t in meta['topics_with_message_count']
                                    if t['topic_metadata']['name'] == '/dataset/r64/image')
     print(json.dumps(result, indent=2))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=2) + '\n')
+    Recorder('bench_replay_loss', args).save(result)
     ok = result['replay_rc'] == 0 and result['measurements'] == result['labels'] == result['images_in_bag']
     return 0 if (ok or args.lossy) else 1
 

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from benchlib import Recorder, add_out_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = 'd5e37bd'
@@ -82,8 +83,11 @@ def main():
                     help='with --full: also the ovr / rbf / std comparisons (reproduce --comparisons)')
     ap.add_argument('--solvers', nargs='+', default=['libsvm', 'smo'], choices=['libsvm', 'smo'])
     ap.add_argument('--splits', type=int, default=3, help='splits of the subset run')
-    ap.add_argument('--out', default=None, help='write the outputs (figures, results) here')
+    ap.add_argument('--outputs', default=None, help='write the outputs (figures, results) here')
+    add_out_argument(ap, 'bench_reproduce')
     args = ap.parse_args()
+    rec = Recorder('bench_reproduce', args)
+    numbers = {}
     from tactile_sim.core.dataset import generate_dataset
 
     from tactile_experiments import reproduce
@@ -108,7 +112,7 @@ def main():
         finally:
             reproduce.fit_with_validation = original
         t0 = time.perf_counter()
-        out = Path(args.out or tempfile.mkdtemp()) / solver
+        out = Path(args.outputs or tempfile.mkdtemp()) / solver
         write_outputs(res, out)
         t_fig = time.perf_counter() - t0
         walls[solver] = t_sim + t_run + t_fig
@@ -129,6 +133,10 @@ def main():
         print('accuracy raw:64 / sbhe:16 / raw:4 at 3%: ' + ' / '.join(
             f"{100 * acc.get((k, 3), float('nan')):.1f}" for k in ('raw:64', 'sbhe:16', 'raw:4')))
         print('loadavg:', Path('/proc/loadavg').read_text().strip())
+        numbers[solver] = {'run': what, 'simulation_s': t_sim, 'experiments_wall_s': t_run,
+                           'figures_s': t_fig, 'end_to_end_s': walls[solver],
+                           'stage_seconds': {k: st[k] for k in st}}
+    rec.save(numbers)
     if {'libsvm', 'smo'} <= set(walls):
         print(f"\nend to end: smo {walls['smo']:.1f} s, libsvm {walls['libsvm']:.1f} s: "
               f"libsvm / smo = {walls['libsvm'] / walls['smo']:.2f} (SMO kept only if this is >= 1.5)")

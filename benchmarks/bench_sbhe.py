@@ -1,6 +1,6 @@
 """SBHE apply / adjoint time per frame and per batch, vs a dense matrix product, same run.
 
-    .venv/bin/python benchmarks/bench_sbhe.py [--batch 256] [--repeat 5]
+    .venv/bin/python benchmarks/bench_sbhe.py [--batch 256] [--repeat 5] [--out benchmarks/results/bench_sbhe.json]
 
 Prints medians (microseconds) of ``--repeat`` timing runs on a shared machine (noisy), and the
 dense/fast ratio. The dense baseline is ``Phi @ x`` / ``X @ Phi.T`` with ``Phi = op.to_dense()``
@@ -13,6 +13,7 @@ import argparse
 import timeit
 
 import numpy as np
+from benchlib import Recorder, add_out_argument
 
 from tactile_cs.core.sbhe import make_operator
 
@@ -27,7 +28,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--batch', type=int, default=256)
     ap.add_argument('--repeat', type=int, default=5)
+    add_out_argument(ap, 'bench_sbhe')
     args = ap.parse_args()
+    rec = Recorder('bench_sbhe', args)
+    rows = {}
     rng = np.random.default_rng(0)
     x = rng.random(4096)
     xs = rng.random((args.batch, 4096))
@@ -51,7 +55,11 @@ def main():
             tf = median_us(fast, number, args.repeat) / per
             td = median_us(dense, number, args.repeat) / per
             cells += [f'{tf:.2f}', f'{td:.2f}', f'{td / tf:.1f}x']
+            rows.setdefault(str(m), []).append({'fast_us': tf, 'dense_us': td})
         print(f'| {m} | ' + ' | '.join(cells) + ' |')
+    rec.save({'unit': 'microseconds per frame, medians', 'columns': [
+        'apply 1 frame', f'apply batch of {args.batch}', 'adjoint 1 frame',
+        f'adjoint batch of {args.batch}'], 'by_m': rows})
 
 
 if __name__ == '__main__':

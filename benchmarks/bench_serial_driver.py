@@ -11,13 +11,12 @@ the pty, publishes), and this script (subscribes, raw CDR bytes, counts per seco
    m = 64 and m = 1024): bytes/s on the wire (the driver's ``bytes_read``) and on the topics
    (serialized CDR message sizes of ``tactile/image`` or ``tactile/measurements``).
 
-    .venv/bin/python benchmarks/bench_serial_driver.py [--seconds 10] [--json out.json]
+    .venv/bin/python benchmarks/bench_serial_driver.py [--seconds 10] [--out benchmarks/results/bench_serial_driver.json]
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -25,6 +24,8 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+from benchlib import Recorder, add_out_argument
 
 from tactile_common.ros.env import apply_ros_defaults
 
@@ -228,11 +229,10 @@ def main(argv=None):
     p.add_argument('--seconds', type=float, default=10.0, help='rate measurement (default 10)')
     p.add_argument('--bytes-rate', type=float, default=100.0, help='device rate for bytes/s (Hz)')
     p.add_argument('--bytes-seconds', type=float, default=5.0)
-    p.add_argument('--json', default=None, help='also write the results as JSON')
+    add_out_argument(p, 'bench_serial_driver')
     args = p.parse_args(argv)
     results = run(args)
-    if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2))
+    Recorder('bench_serial_driver', args).save(results)
     return 0
 
 

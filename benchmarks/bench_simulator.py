@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from benchlib import Recorder, add_out_argument
 
 from tactile_sim.core.contact import ARRAY_SIZE, press, press_batch
 from tactile_sim.core.dataset import generate_dataset, perturbation_grid
@@ -75,7 +76,10 @@ def main() -> None:
     ap.add_argument('--mesh-dir', default=DEFAULT_MESH_DIR if Path(DEFAULT_MESH_DIR).is_dir() else None)
     ap.add_argument('--repeats', type=int, default=3, help='full-dataset runs (median reported)')
     ap.add_argument('--press-repeats', type=int, default=500)
+    add_out_argument(ap, 'bench_simulator')
     args = ap.parse_args()
+    rec = Recorder('bench_simulator', args)
+    res = {}
     print(f'python {sys.version.split()[0]}, numpy {np.__version__}, cores {os.cpu_count()}, '
           f'mesh_dir {args.mesh_dir}')
 
@@ -84,6 +88,7 @@ def main() -> None:
         cached = warmup_seconds(cache)
     print(f'JIT warm-up (new process: import + first press + first batch): cold compile {cold:.2f} s, '
           f'with numba cache {cached:.2f} s')
+    res['warmup_cold_s'], res['warmup_cached_s'] = cold, cached
 
     t = time.perf_counter()
     objects = load_objects(CLASS_NAMES, mesh_dir=args.mesh_dir)
@@ -98,6 +103,9 @@ def main() -> None:
     print(f'single 64x64 drill press: median {per_press * 1e3:.3f} ms over {args.press_repeats} repeats; '
           f'numpy baseline median {per_base * 1e3:.1f} ms over {base_reps} repeats; '
           f'speed-up x{per_base / per_press:.0f}')
+    res['drill'] = {'spheres': int(len(drill.radii)), 'source': drill.source,
+                    'press_ms': per_press * 1e3, 'press_repeats': args.press_repeats,
+                    'numpy_baseline_ms': per_base * 1e3}
     keep = drill.centers[:, 2] + drill.radii > drill.top() - 0.010     # spheres that can touch at 10 mm
     per_filt, _, ref2 = timed(lambda: numpy_press(drill.centers[keep], drill.radii[keep], 64, 0.010), base_reps)
     assert np.allclose(img, ref2, atol=1e-8), 'kernel and filtered baseline disagree'
@@ -118,6 +126,8 @@ def main() -> None:
           f'{[round(t, 2) for t in runs]}, {presses / med:.0f} presses/s')
     one, _, _ = timed(lambda: full(workers=1), 1)
     print(f'full dataset with workers=1: {one:.2f} s (parallel speed-up x{one / med:.2f})')
+    res['dataset'] = {'presses': presses, 'median_s': med, 'runs_s': runs, 'one_worker_s': one,
+                      'press_batch_drill_360_s': per_batch}
     base_poses = 3
     t = time.perf_counter()
     for pose in poses[:base_poses]:
@@ -138,8 +148,10 @@ def main() -> None:
         assert back.raw[64].tobytes() == ds.raw[64].tobytes()
         print(f'bag: write {write_s:.2f} s, {size / 1e6:.1f} MB; full load median {load:.2f} s of '
               f'{[round(x, 2) for x in loads]}; load 64x64 only median {load64:.2f} s')
+        res['bag'] = {'write_s': write_s, 'mb': size / 1e6, 'load_s': load, 'load_64_s': load64}
     finally:
         shutil.rmtree(out, ignore_errors=True)
+    rec.save(res)
 
 
 if __name__ == '__main__':

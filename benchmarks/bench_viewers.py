@@ -28,6 +28,8 @@ import threading
 import time
 from pathlib import Path
 
+from benchlib import Recorder, add_out_argument
+
 from tactile_common.ros.env import apply_ros_defaults
 
 apply_ros_defaults()
@@ -166,8 +168,9 @@ def main(argv=None):
     p.add_argument('--fps', type=float, default=30.0, help='viewer update rate (default 30)')
     p.add_argument('--browser', action='store_true', help='headless chromium on the page '
                    'instead of a /ws client')
-    p.add_argument('--json', default=None, help='also write the results as JSON')
+    add_out_argument(p, 'bench_viewers')
     args = p.parse_args(argv)
+    rec = Recorder('bench_viewers', args)
 
     demo_args = demo.parse_args(['--quiet', '--rate', str(args.rate)])
     setup = demo.prepare(demo_args, lambda text: print(f'[bench] {text}', file=sys.stderr))
@@ -196,10 +199,7 @@ def main(argv=None):
     print(f'median frames/s through the graph: without viewer {fb:.1f}, with viewer {fv:.1f}; '
           f'ratio {fv / fb:.4f}')
     print(f'loadavg now {loadavg()} (2 cores, shared with other jobs)')
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump({'runs': results, 'ratio': ratio, 'frames_per_s_ratio': fv / fb}, f,
-                      indent=2, default=str)
+    rec.save({'runs': results, 'ratio': ratio, 'frames_per_s_ratio': fv / fb})
     return 0
 
 

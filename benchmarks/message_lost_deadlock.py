@@ -1,7 +1,7 @@
 """Why subscriptions do not register the middleware's ``message_lost`` event on Fast DDS.
 
     .venv/bin/python benchmarks/message_lost_deadlock.py [--modes raw-event raw-plain project]
-        [--trials 10] [--concurrent 1] [--seconds 20] [--json out.json]
+        [--trials 10] [--concurrent 1] [--seconds 20] [--out benchmarks/results/message_lost_deadlock.json]
 
 A publisher floods ``tactile/image`` (bursts of 50 64x64 images every ~1 ms, the contract's
 reliable publisher QoS); subscriber processes with the contract's best-effort QoS, a ~0.1 ms
@@ -22,14 +22,14 @@ iff no ``project`` subscriber wedged. (The deadlock: ros2/rmw_fastrtps#890; docs
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import select
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
+
+from benchlib import Recorder, add_out_argument
 
 from tactile_common.ros.env import apply_ros_defaults
 
@@ -191,7 +191,7 @@ def main(argv=None) -> int:
     ap.add_argument('--trials', type=int, default=10)
     ap.add_argument('--concurrent', type=int, default=1)
     ap.add_argument('--seconds', type=float, default=20.0)
-    ap.add_argument('--json', type=Path)
+    add_out_argument(ap, 'message_lost_deadlock')
     args = ap.parse_args(argv)
     if args.role == 'pub':
         publisher()
@@ -221,9 +221,7 @@ def main(argv=None) -> int:
         stop_publisher(pub)
     load.append(open('/proc/loadavg').read().strip())
     print(f'loadavg: {load[0]} -> {load[1]}')
-    if args.json:
-        args.json.write_text(json.dumps({'args': {k: str(v) for k, v in vars(args).items()},
-                                         'loadavg': load, 'modes': summary}, indent=1))
+    Recorder('message_lost_deadlock', args).save({'loadavg': load, 'modes': summary})
     return 1 if summary.get('project', {}).get('wedged') else 0
 
 

@@ -12,7 +12,7 @@ accuracy, the achieved frame rate, and resident memory (VmRSS of this process, f
 /proc/self/status) at the start of streaming, every ``--report-every`` frames and at the end.
 
     .venv/bin/python benchmarks/soak.py                         # 1,000,000 frames at 1000 Hz
-    .venv/bin/python benchmarks/soak.py --frames 20000 --rate 500 --json soak.json
+    .venv/bin/python benchmarks/soak.py --frames 20000 --rate 500 --out benchmarks/results/soak.json
 
 Exit code 0 iff no frame was dropped, none duplicated, and RSS grew by less than
 ``--max-growth`` (fraction of the start value, default 0.10) -- or ``--max-growth-mb``.
@@ -21,9 +21,10 @@ Exit code 0 iff no frame was dropped, none duplicated, and RSS grew by less than
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
+
+from benchlib import Recorder, add_out_argument
 
 from tactile_common.ros.env import apply_ros_defaults
 
@@ -209,8 +210,9 @@ def main(argv=None) -> int:
     p.add_argument('--max-growth-mb', type=float, default=None, help='allowed RSS growth in MiB instead')
     p.add_argument('--executor', choices=['single', 'events'], default='events',
                    help='in-process executor (default events: rclpy\'s C++ EventsExecutor)')
-    p.add_argument('--json', default=None, help='also write the summary as JSON')
+    add_out_argument(p, 'soak')
     args = p.parse_args(argv)
+    rec = Recorder('soak', args)
     if args.frames < 1 or args.rate <= 0:
         p.error('--frames and --rate must be positive')
 
@@ -233,8 +235,7 @@ def main(argv=None) -> int:
           f"{r['duplicates']}, orphans {r['orphans']}, accuracy {r['accuracy']:.1%}; VmRSS "
           f"{r['rss_start_mb']:.1f} -> {r['rss_end_mb']:.1f} MiB ({100 * r['rss_growth_frac']:+.1f} %, "
           f"max {r['rss_max_mb']:.1f}) -> {'PASS' if ok else 'FAIL'}")
-    if args.json:
-        Path(args.json).write_text(json.dumps(r, indent=2) + '\n')
+    rec.save(dict(r, passed=ok))
     return 0 if ok else 1
 
 

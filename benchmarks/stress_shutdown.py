@@ -1,7 +1,7 @@
 """Stress clean shutdown: start each node as a real process N times and signal it at a random
 moment while a 1 kHz stream flows; count clean exits.
 
-    .venv/bin/python benchmarks/stress_shutdown.py --repeats 30 [--kinds compressor recovery] [--json out.json]
+    .venv/bin/python benchmarks/stress_shutdown.py --repeats 30 [--kinds compressor recovery] [--out benchmarks/results/stress_shutdown.json]
     .venv/bin/python benchmarks/stress_shutdown.py --from-start ...   (signal while still starting)
 
 A simulator (1 kHz) and a compressor run as the stream; each repetition starts one process of
@@ -22,6 +22,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchlib import Recorder, add_out_argument
 
 import numpy as np
 
@@ -54,7 +56,7 @@ def main(argv=None):
     ap.add_argument('--repeats', type=int, default=30)
     ap.add_argument('--kinds', nargs='+', default=['simulator', 'compressor', 'recovery', 'classifier'])
     ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--json', type=Path)
+    add_out_argument(ap, 'stress_shutdown')
     ap.add_argument('--from-start', action='store_true',
                     help='signal at a random 0..2 s from when the process has used --cpu-start s '
                          'of CPU (imports, node construction), not after its node is in the graph')
@@ -133,8 +135,7 @@ def main(argv=None):
     summary = {'repeats': args.repeats, 'wall_s': time.monotonic() - t0, 'loadavg': load,
                'results': results}
     print(json.dumps(summary, indent=2))
-    if args.json:
-        args.json.write_text(json.dumps(summary, indent=2) + '\n')
+    Recorder('stress_shutdown', args).save(summary)
     return 0 if all(v['clean'] == v['total'] for v in results.values()) else 1
 
 
