@@ -9,6 +9,7 @@ checks < 10 %).
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,7 @@ OBJECTS = ['banana', 'cracker_box', 'tuna_can']
 
 
 def _load_soak():
+    sys.path.insert(0, str(SOAK.parent))       # the benchmarks import their benchlib
     spec = importlib.util.spec_from_file_location('tactile_soak', SOAK)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
