@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Create or refresh .venv: pinned requirements + the packages in editable mode.
 # Idempotent: a stamp of the inputs skips pip when nothing changed. Prints the venv's python.
+# TACTILE_VENV: the venv (default .venv); TACTILE_REQUIREMENTS: the requirements file (default
+# requirements.txt; requirements/floor.txt gives the Ubuntu 24.04 floor, scripts/test.sh --floor).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="${TACTILE_VENV:-$root/.venv}"
+reqs="${TACTILE_REQUIREMENTS:-$root/requirements.txt}"
 
 pick_python() {
   for cand in "${PYTHON:-}" python3.11 python3.12 python3; do
@@ -26,12 +29,14 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 
 stamp="$venv/.tactile-stamp"
-want="$(cat "$root/requirements.txt" "$root"/src/*/setup.py "$root"/src/*/setup.cfg | sha256sum | cut -d' ' -f1)"
+# (the file's name too: the same venv switched to another requirements file is reinstalled)
+want="$( { echo "$reqs"; cat "$reqs" "$root"/requirements/*.txt "$root"/src/*/setup.py \
+           "$root"/src/*/setup.cfg; } | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "bootstrap: installing pinned requirements into $venv (about 1 minute on first run)" >&2
   # (grep drops pip's warnings about this machine's absent local mirror folders)
   quiet_pip() { "$venv/bin/python" -m pip --disable-pip-version-check "$@" 2>&1 | { grep -v "' is ignored: it is neither a file nor a directory" || true; } >&2; }
-  quiet_pip install --quiet -r "$root/requirements.txt"
+  quiet_pip install --quiet -r "$reqs"
   # every package under src/ (each an ament_python package with its setup.py)
   packages=$(cd "$root/src" && ls -d */setup.py | cut -d/ -f1)
   for pkg in $packages; do

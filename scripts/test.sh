@@ -1,8 +1,17 @@
 #!/usr/bin/env bash
 # Set up .venv (if needed) and run the whole test suite. Extra arguments go to pytest.
+# --floor (first): the same in .venv-floor, built from requirements/floor.txt (Ubuntu 24.04's
+# versions), running only the tiers that need no node processes, browser or colcon build.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/ros_env.sh"
+if [ "${1:-}" = "--floor" ]; then
+  shift
+  py="$(TACTILE_VENV="${TACTILE_FLOOR_VENV:-$root/.venv-floor}" \
+        TACTILE_REQUIREMENTS="$root/requirements/floor.txt" "$root/scripts/bootstrap.sh")"
+  cd "$root"
+  exec "$py" -m pytest tests -m "not (processes or browser or colcon)" "$@"
+fi
 py="$("$root/scripts/bootstrap.sh")"
 cd "$root"
 # Debian chromium for the headless-browser test of the web viewer (quick no-op when present)

@@ -5,10 +5,11 @@ import sys
 import numpy as np
 import pytest
 from sklearn.svm import SVC
-from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from tactile_classify.core.dagsvm import (DAGSVM, dag_decide, default_C_grid, fit_with_validation,
                                           pair_index_matrix, pair_list, saturation_C, search_C)
+
+from helpers.sklearn_checks import parametrize_with_checks
 
 
 def blobs(n_classes=4, n_per=40, d=5, spread=0.3, seed=0):
@@ -306,6 +307,6 @@ EXPECTED_FAILED_CHECKS = {
 }
 
 
-@parametrize_with_checks([DAGSVM()], expected_failed_checks=lambda est: EXPECTED_FAILED_CHECKS)
+@parametrize_with_checks([DAGSVM()], EXPECTED_FAILED_CHECKS)
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)

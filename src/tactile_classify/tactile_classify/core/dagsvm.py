@@ -24,7 +24,8 @@ a positive pair score favours class i (the lower index), a negative one class j.
 Nothing heavy is imported at module level (no numba, no scikit-learn: ``sklearn.base`` alone
 pulls in scipy, ~1-2 s): the classifier node imports this module, and its start-up time matters.
 ``DAGSVM`` implements scikit-learn's estimator protocol itself (``get_params`` / ``set_params`` /
-``__sklearn_tags__``) and imports libsvm and the validation helpers when it fits or validates.
+``__sklearn_tags__``) and imports libsvm and the validation helpers when it fits or validates;
+``sklearn_compat`` gives it the same validation and tags on scikit-learn 1.4 (Ubuntu 24.04's).
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ import numbers
 import warnings
 
 import numpy as np
+
+from . import sklearn_compat
 
 _MODEL_ARRAYS = ('coef_', 'intercept_', 'mean_', 'scale_')
 
@@ -288,9 +291,11 @@ class _EstimatorProtocol:
         return f'{type(self).__name__}({args})'
 
     def __sklearn_tags__(self):
-        from sklearn.utils import ClassifierTags, Tags, TargetTags
-        return Tags(estimator_type='classifier', target_tags=TargetTags(required=True),
-                    classifier_tags=ClassifierTags())
+        return sklearn_compat.classifier_tags()
+
+    def _more_tags(self) -> dict:
+        # scikit-learn < 1.6 reads these instead (it must be in the class of __sklearn_tags__)
+        return sklearn_compat.classifier_more_tags()
 
     def score(self, X, y, sample_weight=None) -> float:
         """Mean accuracy of ``predict`` on (X, y) (weighted by ``sample_weight`` if given)."""
@@ -334,10 +339,9 @@ class DAGSVM(_EstimatorProtocol):
     def fit(self, X, y):
         """Train all M(M-1)/2 pairwise SVMs. X (k, d) float, y (k,) labels (at least 2 classes)."""
         from sklearn.utils.multiclass import check_classification_targets
-        from sklearn.utils.validation import validate_data
 
         C = _check_C(self.C)
-        X, y = validate_data(self, X, y, dtype=np.float64)
+        X, y = sklearn_compat.validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
         classes, y_idx = np.unique(y, return_inverse=True)
         if len(classes) < 2:
@@ -405,10 +409,10 @@ class DAGSVM(_EstimatorProtocol):
             s = X @ self._WT
             s += self._b
             return s
-        from sklearn.utils.validation import check_is_fitted, validate_data
+        from sklearn.utils.validation import check_is_fitted
 
         check_is_fitted(self, '_W')
-        X = validate_data(self, X, reset=False, dtype=np.float64)
+        X = sklearn_compat.validate_data(self, X, reset=False, dtype=np.float64)
         return X @ self._W.T + self._b
 
     def predict(self, X) -> np.ndarray:
