@@ -1,25 +1,32 @@
-# The tactile stack on the official ROS 2 Jazzy image (Ubuntu 24.04 noble, Python 3.12).
+# The tactile stack on the official ROS 2 Jazzy image (Ubuntu 24.04 noble, Python 3.12): ROS and
+# the Python packages from noble's apt through rosdep (the keys in each package.xml), the few
+# pip-only ones at the versions of requirements/floor.txt.
 #   docker build -f docker/Dockerfile -t tactile-skin .      (from the repository root)
 FROM ros:jazzy
 
 SHELL ["/bin/bash", "-o", "pipefail", "-c"]
-# Noble's Python is "externally managed" (PEP 668): the few pip-only packages go in anyway.
+# Noble's Python is "externally managed" (PEP 668): rosdep's pip keys need this to install at all.
 ENV PIP_BREAK_SYSTEM_PACKAGES=1 \
     PYTHONUNBUFFERED=1 \
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
 WORKDIR /ws
+# the rosdep keys ros/rosdistro lacks (python3-numba-pip, python3-pywt, ...), and the floor's pins
+COPY rosdep/tactile.yaml /etc/ros/rosdep/tactile.yaml
+COPY requirements/floor.txt /etc/ros/rosdep/tactile-floor.txt
 COPY src/ /ws/src/
 
-# apt packages through the package.xml keys. PyWavelets has no rosdep key (not in
-# ros/rosdistro rosdep/python.yaml) and python3-numba resolves on Ubuntu bionic/focal only, so
-# both are installed by their Ubuntu names; rosbags, mcap and trimesh come from pip.
-RUN apt-get update \
+# python3-pip before rosdep: rosdep installs the pip keys with it. The extra rosdep source is
+# registered before `rosdep update`, which reads the sources. PIP_CONSTRAINT (the pins of
+# floor.txt) holds rosdep's pip installs to the floor's versions; else pip takes the newest.
+RUN export PIP_CONSTRAINT=/etc/ros/rosdep/tactile-floor-constraints.txt \
+ && apt-get update \
+ && apt-get install -y --no-install-recommends python3-pip \
+ && sed -n 's/^\([A-Za-z][A-Za-z0-9._-]*==[^ #]*\).*/\1/p' /etc/ros/rosdep/tactile-floor.txt \
+        > "$PIP_CONSTRAINT" \
+ && echo "yaml file:///etc/ros/rosdep/tactile.yaml" > /etc/ros/rosdep/sources.list.d/10-tactile.list \
  && rosdep update --rosdistro "$ROS_DISTRO" \
  && rosdep install --from-paths src --ignore-src -y --rosdistro "$ROS_DISTRO" \
- && apt-get install -y --no-install-recommends python3-pip python3-pywt python3-numba \
- && pip install --no-cache-dir rosbags==0.11.9 mcap==1.6.0 mcap-ros2-support==0.6.0 \
-        trimesh==5.2.4 foxglove-sdk==0.30.3 \
  && rm -rf /var/lib/apt/lists/*
 
 RUN . "/opt/ros/$ROS_DISTRO/setup.sh" \
@@ -29,4 +36,4 @@ RUN . "/opt/ros/$ROS_DISTRO/setup.sh" \
 COPY docker/ros_entrypoint.sh /ros_entrypoint.sh
 RUN chmod +x /ros_entrypoint.sh
 ENTRYPOINT ["/ros_entrypoint.sh"]
-CMD ["ros2", "run", "tactile_common", "tactile", "demo"]
+CMD ["ros2", "run", "tactile_tools", "tactile", "demo"]

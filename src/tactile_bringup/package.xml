@@ -14,6 +14,7 @@
   <exec_depend>tactile_classify</exec_depend>
   <exec_depend>tactile_driver</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <!-- Python: rosdep keys (ros/rosdistro, or rosdep/tactile.yaml at the repository root) -->
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -15,7 +15,12 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/graphs', glob('tactile_bringup/graphs/*.yaml')),
     ],
-    install_requires=['setuptools'],
+    # third-party pip names, unpinned (the pins: requirements/); ROS and tactile packages are
+    # package.xml's (rosdep / colcon), not pip's
+    install_requires=['setuptools', 'numpy'],
+    extras_require={
+        'test': ['pytest'],
+    },
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',

@@ -14,10 +14,10 @@
   <exec_depend>tactile_common</exec_depend>
   <exec_depend>tactile_sim</exec_depend>
   <exec_depend>tactile_cs</exec_depend>
+  <!-- Python: rosdep keys (ros/rosdistro, or rosdep/tactile.yaml at the repository root) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-sklearn</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

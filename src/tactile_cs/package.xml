@@ -12,11 +12,14 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>tactile_common</exec_depend>
+  <!-- Python: rosdep keys (ros/rosdistro, or rosdep/tactile.yaml at the repository root) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <!-- PyWavelets, numba, trimesh, rosbags have no rosdep keys for noble: docker/Dockerfile installs them by apt/pip name. -->
+  <exec_depend>python3-numba-pip</exec_depend>
+  <exec_depend>python3-pywt</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -14,11 +14,12 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>tactile_common</exec_depend>
   <exec_depend>tactile_cs</exec_depend>
-  <!-- the fake device simulates its frames -->
+  <!-- Python: rosdep keys (ros/rosdistro, or rosdep/tactile.yaml at the repository root) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -10,7 +10,12 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools'],
+    # third-party pip names, unpinned (the pins: requirements/); ROS and tactile packages are
+    # package.xml's (rosdep / colcon), not pip's
+    install_requires=['setuptools', 'numpy', 'pyserial'],
+    extras_require={
+        'test': ['pytest', 'hypothesis'],
+    },
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',

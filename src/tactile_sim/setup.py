@@ -11,7 +11,15 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools'],
+    # third-party pip names, unpinned (the pins: requirements/); ROS and tactile packages are
+    # package.xml's (rosdep / colcon), not pip's
+    install_requires=[
+        'setuptools', 'numpy', 'scipy', 'numba', 'matplotlib', 'tqdm', 'PyYAML', 'trimesh',
+        'rosbags',
+    ],
+    extras_require={
+        'test': ['pytest', 'mcap-ros2-support'],
+    },
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',

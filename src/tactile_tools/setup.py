@@ -11,7 +11,14 @@ setup(
         ('share/' + package_name, ['package.xml']),
     ],
     package_data={'tactile_tools.viewers': ['static/*.html', 'layouts/*.json']},
-    install_requires=['setuptools'],
+    # third-party pip names, unpinned (the pins: requirements/); ROS and tactile packages are
+    # package.xml's (rosdep / colcon), not pip's
+    install_requires=[
+        'setuptools', 'numpy', 'PyYAML', 'rosbags', 'mcap', 'aiohttp', 'foxglove-sdk',
+    ],
+    extras_require={
+        'test': ['pytest', 'websockets', 'playwright'],
+    },
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',
