@@ -20,7 +20,8 @@ setup(
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',
-    description='Scrambled Block Hadamard Ensemble measurements as tactile skin hardware would take them, and wavelet-sparse recovery of the full image.',
+    description='Scrambled Block Hadamard Ensemble measurements as tactile skin hardware would '
+                'take them, and wavelet-sparse recovery of the full image.',
     license='Apache-2.0',
     entry_points={
         'tactile.nodes': [

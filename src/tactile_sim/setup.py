@@ -23,7 +23,8 @@ setup(
     zip_safe=False,
     maintainer='Tactile Skin Maintainers',
     maintainer_email='maintainers@tactile-skin.dev',
-    description='BubbleTouch-style quasi-static tactile array simulator, the ICRA 2017 datasets as rosbag2, and the raw taxel image publisher.',
+    description='BubbleTouch-style quasi-static tactile array simulator, the ICRA 2017 datasets '
+                'as rosbag2, and the raw taxel image publisher.',
     license='Apache-2.0',
     entry_points={
         'tactile.verbs': [
