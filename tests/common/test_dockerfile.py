@@ -1,6 +1,6 @@
 """docker/Dockerfile, read without a Docker engine: its steps come in an order that can work
 (pip before rosdep's pip keys, the extra rosdep source before `rosdep update`), what it copies
-exists and is not ignored, and every `ros2 run PACKAGE EXECUTABLE` it and the ROS docs name is a
+exists and is not ignored, and every `ros2 run PACKAGE EXECUTABLE` it and the docs name is a
 console script of that package."""
 import ast
 import fnmatch
@@ -100,7 +100,8 @@ def test_the_constraints_it_makes_are_the_floor_pins():
     assert script in (REPO / 'docs' / 'ros2_install.md').read_text(), 'the docs show the same sed'
 
 
-@pytest.mark.parametrize('doc', ['docker/Dockerfile', 'docker/README.md', 'docs/ros2_install.md'])
+@pytest.mark.parametrize('doc', ['docker/Dockerfile', 'docker/README.md', 'docs/ros2_install.md',
+                                 'docs/ros_graph.md', 'docs/tools.md'])
 def test_every_ros2_run_names_a_console_script_of_its_package(doc):
     text = (REPO / doc).read_text()
     if doc == 'docker/Dockerfile':
