@@ -21,11 +21,15 @@ from dataclasses import replace
 
 import numpy as np
 from rclpy.node import Node
-from sensor_msgs.msg import Image
-from std_msgs.msg import Header, String
+from std_msgs.msg import String
 from tactile_common.core.images import block_average
 from tactile_common.ros import topics
-from tactile_common.ros.conversions import MessageError, image_to_array
+from tactile_common.ros.conversions import (
+    MessageError,
+    image_cdr_to_array,
+    image_view,
+    image_view_to_array,
+)
 from tactile_common.ros.diagnostics import (
     ERROR,
     DiagnosticsPublisher,
@@ -33,7 +37,6 @@ from tactile_common.ros.diagnostics import (
     warn_drop,
 )
 from tactile_common.ros.node_main import run_node
-from tactile_common.ros.qos import LOSSLESS_QOS
 from tactile_common.ros.params import (
     FORCE_LIMIT_PARAMS,
     INPUT_HEALTH_PARAMS,
@@ -43,6 +46,8 @@ from tactile_common.ros.params import (
     declare,
     force_limits_problem,
 )
+from tactile_common.ros.qos import LOSSLESS_QOS
+from tactile_common.ros.wire import HeaderOut
 from tactile_cs.core.spec import MeasurementSpec
 
 from tactile_classify.core.model_io import load_model
@@ -99,6 +104,7 @@ class ClassifierNode(Node):
         self.startup_error = None         # StartupError when the first spec is not the model's
         self._sub = None
         self._label_pub = topics.LABEL.publisher(self)
+        self._label_out = HeaderOut(self._label_pub)
         self._diag = DiagnosticsPublisher(self, self.counter, status_fn=self._status,
                                           extra_fn=lambda: {'model': self.p['model_path'],
                                                             'spec_state': self.spec_state,
@@ -125,7 +131,8 @@ class ClassifierNode(Node):
             if kind == 'block_average':
                 side = FULL_SIDE
             self._image_shape = (side, side)
-            self._sub = topics.IMAGE.subscription(self, self._on_image, self._input_qos())
+            self._sub = topics.IMAGE.subscription(self, self._on_image, self._input_qos(),
+                                                  raw=True)
             self.get_logger().info(f'model {self.p["model_path"]} ({kind}, {side}x{side} input, '
                                    f'dim {self.features.dim}): {self._sub.topic_name} -> '
                                    f'{self._label_pub.topic_name}')
@@ -194,7 +201,7 @@ class ClassifierNode(Node):
             self.spec_state = 'matched'
             if self._sub is None:
                 self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement,
-                                                              self._input_qos())
+                                                              self._input_qos(), raw=True)
             return
         text = (f'measurement spec mismatch: the compressor publishes {spec.fingerprint}, the model '
                 f'{self.p["model_path"]} was trained on {self.fingerprint} (model vs compressor: '
@@ -206,37 +213,39 @@ class ClassifierNode(Node):
             self.get_logger().error(text + '; measurements from another Phi will be dropped')
         self.spec_state = 'mismatch'
 
-    def _on_measurement(self, msg: Image):
+    def _on_measurement(self, cdr: bytes):
         self.counter.received += 1
-        if msg.header.frame_id != self.fingerprint:
-            count = self.counter.drop('foreign_phi')
-            self.get_logger().warning(
-                f"dropped measurements from another Phi: frame_id '{msg.header.frame_id}', model "
-                f'expects {self.fingerprint} ({count} dropped)', throttle_duration_sec=5.0)
-            return
         try:
-            y = image_to_array(msg, (1, self.expected.m))
+            view = image_view(cdr)
+            if view.frame_id != self.fingerprint:
+                count = self.counter.drop('foreign_phi')
+                self.get_logger().warning(
+                    f"dropped measurements from another Phi: frame_id '{view.frame_id}', model "
+                    f'expects {self.fingerprint} ({count} dropped)', throttle_duration_sec=5.0)
+                return
+            y = image_view_to_array(view, (1, self.expected.m))
         except (MessageError, ValueError) as exc:
             warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
-        self._publish(y, msg.header.stamp)
+        self._publish(y, view.sec, view.nanosec)
 
-    def _on_image(self, msg: Image):
+    def _on_image(self, cdr: bytes):
         self.counter.received += 1
+        p = self.p
         try:
-            x = image_to_array(msg, self._image_shape,
-                               value_range=(self.p['min_force'], self.p['max_force']))
+            view, x = image_cdr_to_array(cdr, self._image_shape,
+                                         value_range=(p['min_force'], p['max_force']))
         except (MessageError, ValueError) as exc:
             warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
         if self._block is not None:
             x = block_average(x[None], self._block)[0]
-        self._publish(x.reshape(1, -1), msg.header.stamp)
+        self._publish(x.reshape(1, -1), view.sec, view.nanosec)
 
-    def _publish(self, features: np.ndarray, stamp):
+    def _publish(self, features: np.ndarray, sec: int, nanosec: int):
         # DAGSVM.predict is the one evaluator (~8 us for one frame: folded weights cached at load)
         label = self.model.predict(features)[0]
-        self._label_pub.publish(Header(stamp=stamp, frame_id=self._names[label]))
+        self._label_out.publish(sec, nanosec, self._names[label])
         self.counter.published += 1
 
 

@@ -16,6 +16,8 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
+from tactile_common.core.cdr import CdrError, ImageView, read_image
+
 FLOAT_ENCODING = '32FC1'
 
 
@@ -78,35 +80,80 @@ def image_to_array(msg: Image, shape: tuple[int, int] | None = None,
     ``len(data) != step * height``, an unexpected shape, (with ``finite``) NaN/Inf values or (with
     ``value_range`` = (lo, hi)) values outside [lo, hi].
     """
-    if msg.encoding != FLOAT_ENCODING:
-        raise MessageError(f'encoding {msg.encoding!r}, expected {FLOAT_ENCODING!r}', 'encoding')
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    return float_pixels(msg.encoding, msg.height, msg.width, msg.step, msg.is_bigendian,
+                        msg.data, shape, finite, value_range)
+
+
+def image_view_to_array(view: ImageView, shape: tuple[int, int] | None = None,
+                        finite: bool = True,
+                        value_range: tuple[float, float] | None = None) -> np.ndarray:
+    """:func:`image_to_array` for an Image read from its CDR bytes
+    (:func:`tactile_common.core.cdr.read_image`, a raw subscription): the same checks, the same
+    drop reasons and messages; the array is a view into the CDR bytes where the layout allows."""
+    return float_pixels(view.encoding, view.height, view.width, view.step, view.is_bigendian,
+                        view.data, shape, finite, value_range)
+
+
+def image_cdr_to_array(cdr: bytes, shape: tuple[int, int] | None = None, finite: bool = True,
+                       value_range: tuple[float, float] | None = None
+                       ) -> tuple[ImageView, np.ndarray]:
+    """``(view, array)`` of the CDR bytes of an Image: :func:`image_view` then
+    :func:`image_view_to_array`."""
+    view = image_view(cdr)
+    return view, image_view_to_array(view, shape, finite, value_range)
+
+
+def image_view(cdr: bytes) -> ImageView:
+    """:func:`tactile_common.core.cdr.read_image`, raising :class:`MessageError` (reason
+    ``'cdr'``) for bytes that are not an Image."""
+    try:
+        return read_image(cdr)
+    except CdrError as exc:
+        raise MessageError(str(exc), exc.reason) from None
+
+
+def float_pixels(encoding: str, height: int, width: int, step: int, is_bigendian,
+                 data, shape: tuple[int, int] | None = None, finite: bool = True,
+                 value_range: tuple[float, float] | None = None) -> np.ndarray:
+    """The checks and the view of :func:`image_to_array`, on the Image's fields (``data`` any
+    buffer of its pixel bytes)."""
+    if encoding != FLOAT_ENCODING:
+        raise MessageError(f'encoding {encoding!r}, expected {FLOAT_ENCODING!r}', 'encoding')
+    h, w, step = int(height), int(width), int(step)
     if h < 1 or w < 1:
         raise MessageError(f'empty image ({h} x {w})', 'shape')
     if shape is not None and (h, w) != tuple(shape):
         raise MessageError(f'image is {h} x {w}, expected {shape[0]} x {shape[1]}', 'shape')
     if step < 4 * w:
         raise MessageError(f'step {step} is shorter than a row of {w} x 4 bytes', 'layout')
-    if len(msg.data) != step * h:
-        raise MessageError(f'data has {len(msg.data)} bytes, expected step {step} x height {h} = '
+    if len(data) != step * h:
+        raise MessageError(f'data has {len(data)} bytes, expected step {step} x height {h} = '
                            f'{step * h} for {h} x {w} 32FC1', 'layout')
-    dtype = '>f4' if msg.is_bigendian else '<f4'
+    dtype = '>f4' if is_bigendian else '<f4'
     if step == 4 * w:
-        a = np.frombuffer(msg.data, dtype=dtype).reshape(h, w)
+        a = np.frombuffer(data, dtype=dtype).reshape(h, w)
     else:  # padded rows: keep the first 4 * w bytes of each
-        rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(h, step)[:, :4 * w]
+        rows = np.frombuffer(data, dtype=np.uint8).reshape(h, step)[:, :4 * w]
         a = np.ascontiguousarray(rows).view(dtype).reshape(h, w)
-    if msg.is_bigendian:
+    if is_bigendian:
         a = a.astype(np.float32)  # native byte order
-    if finite and not np.isfinite(a).all():
-        raise MessageError('image contains NaN or Inf', 'non_finite')
     if value_range is not None:
+        # min and max carry any NaN (np.minimum propagates it) or Inf, so finite extremes mean
+        # finite data: one check of two reductions instead of three passes
+        flat = a.reshape(-1)
+        a_min, a_max = float(_MIN(flat)), float(_MAX(flat))
+        if finite and not (math.isfinite(a_min) and math.isfinite(a_max)):
+            raise MessageError('image contains NaN or Inf', 'non_finite')
         lo, hi = value_range
-        a_min, a_max = float(a.min()), float(a.max())
         if a_min < lo or a_max > hi:
             raise MessageError(f'values span [{a_min:g}, {a_max:g}], outside the plausible range '
                                f'[{lo:g}, {hi:g}]', 'out_of_range')
+    elif finite and not np.isfinite(a).all():
+        raise MessageError('image contains NaN or Inf', 'non_finite')
     return a
+
+
+_MIN, _MAX = np.minimum.reduce, np.maximum.reduce
 
 
 def label_header(stamp: Time, class_name: str) -> Header:

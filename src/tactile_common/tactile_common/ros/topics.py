@@ -23,7 +23,10 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
 from tactile_common.ros.diagnostics import InputMonitor
-from tactile_common.ros.middleware.fastdds import publisher_event_callbacks, qos_events_allowed
+from tactile_common.ros.middleware.fastdds import (
+    publisher_event_callbacks,
+    qos_events_allowed,
+)
 from tactile_common.ros.middleware.rclpy_events import MessageInfoCallback
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 from tactile_common.stop_signals import STOP_REQUESTED
@@ -47,7 +50,7 @@ class Topic:
                                      event_callbacks=publisher_event_callbacks())
 
     def subscription(self, node, callback, qos: QoSProfile | None = None, *, counter=None,
-                     **kwargs):
+                     raw: bool = False, **kwargs):
         """``node.create_subscription`` for this topic; ``qos`` overrides the contract's
         subscriber QoS (e.g. a reliable input for lossless replay).
 
@@ -57,6 +60,10 @@ class Topic:
         sequence numbers and, where :func:`~tactile_common.ros.middleware.fastdds.qos_events_allowed`
         allows it, the middleware's ``message_lost`` event. ``callback(msg)`` is called as usual,
         except while a stop is requested (:class:`~tactile_common.ros.middleware.rclpy_events.MessageInfoCallback`).
+        With ``raw``, ``msg`` is the message's CDR ``bytes``, not deserialised: read an Image or
+        Header from them with :mod:`tactile_common.core.cdr` and
+        :func:`~tactile_common.ros.conversions.image_cdr_to_array` (the same checks as
+        ``image_to_array``), a node's fast path at 1 kHz.
         """
         counter = counter if counter is not None else getattr(node, 'counter', None)
         topic = node.resolve_topic_name(self.name)
@@ -68,13 +75,11 @@ class Topic:
         if allowed:
             events.message_lost = monitor.on_message_lost
             monitor.lost_event = 0
-        def counted(msg, info):
-            monitor.on_message(info)
-            return callback(msg)
         sub = node.create_subscription(self.msg_type, self.name,
-                                       MessageInfoCallback(counted, STOP_REQUESTED),
+                                       MessageInfoCallback(callback, STOP_REQUESTED,
+                                                           on_info=monitor.on_message),
                                        qos if qos is not None else self.subscriber_qos,
-                                       event_callbacks=events, **kwargs)
+                                       event_callbacks=events, raw=raw, **kwargs)
         sub.monitor = monitor
         if counter is not None:
             counter.inputs[topic] = monitor

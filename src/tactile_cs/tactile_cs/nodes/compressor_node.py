@@ -14,14 +14,12 @@ from __future__ import annotations
 import sys
 
 from rclpy.node import Node
-from sensor_msgs.msg import Image
 from std_msgs.msg import String
 from tactile_common.ros import topics
-from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
+from tactile_common.ros.conversions import MessageError, image_cdr_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
-from tactile_common.ros.node_main import run_node
 from tactile_common.ros.middleware.fastdds import STALL_TIMEOUT_S, publish_waiting
-from tactile_common.ros.qos import LOSSLESS_QOS
+from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import (
     FORCE_LIMIT_PARAMS,
     INPUT_HEALTH_PARAMS,
@@ -31,6 +29,8 @@ from tactile_common.ros.params import (
     force_limits_problem,
     install_validator,
 )
+from tactile_common.ros.qos import LOSSLESS_QOS
+from tactile_common.ros.wire import ImageOut
 
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import KINDS, validate_parameters
@@ -71,6 +71,7 @@ class CompressorNode(Node):
         self.counter = DropCounter()
         lossless = self.p['reliable_input']
         self._meas_pub = topics.MEASUREMENTS.publisher(self, LOSSLESS_QOS if lossless else None)
+        self._meas_out = ImageOut(self._meas_pub)
         self._spec_pub = topics.MEASUREMENT_SPEC.publisher(self)
         self._image_topic = self.resolve_topic_name(topics.IMAGE.name)
         self._diag = DiagnosticsPublisher(self, self.counter,
@@ -78,8 +79,9 @@ class CompressorNode(Node):
                                                             'input': self._image_topic,
                                                             'output': self._meas_pub.topic_name})
         self._rebuild()
+        # raw: the image is read straight from its CDR bytes (no message object)
         self._sub = topics.IMAGE.subscription(self, self._on_image,
-                                              LOSSLESS_QOS if lossless else None)
+                                              LOSSLESS_QOS if lossless else None, raw=True)
         install_validator(self, PARAMS, lambda: self.p, cross_check=config_problem)
         self.add_post_set_parameters_callback(self._on_params_set)
 
@@ -106,17 +108,19 @@ class CompressorNode(Node):
         if changed:
             self._rebuild()
 
-    def _on_image(self, msg: Image):
+    def _on_image(self, cdr: bytes):
         self.counter.received += 1
+        p = self.p
         try:
-            x = image_to_array(msg, self._shape,
-                               value_range=(self.p['min_force'], self.p['max_force']))
+            image, x = image_cdr_to_array(cdr, self._shape,
+                                          value_range=(p['min_force'], p['max_force']))
             y = self._op.apply(x.reshape(-1))
         except (MessageError, ValueError) as exc:
             warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
-        out = array_to_image(y.reshape(1, -1), msg.header.stamp, self.fingerprint)
-        if self.p['reliable_input']:
+        out = self._meas_out.serialize(y.reshape(1, -1), image.sec, image.nanosec,
+                                       self.fingerprint)
+        if p['reliable_input']:
             if not publish_waiting(self._meas_pub, out):
                 count = self.counter.drop('output_stalled')
                 self.get_logger().warning(

@@ -13,14 +13,14 @@ import sys
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import Image
 from std_msgs.msg import String
 from tactile_common.ros import topics
-from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array
+from tactile_common.ros.conversions import MessageError, image_view, image_view_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
 from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import INPUT_HEALTH_PARAMS, Param, declare
 from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
+from tactile_common.ros.wire import ImageOut
 
 from tactile_cs.core.recovery import WaveletRecovery
 from tactile_cs.core.spec import MeasurementSpec
@@ -51,13 +51,14 @@ class RecoveryNode(Node):
         self._recovery = None
         self._previous = None
         self._pub = topics.RECOVERED.publisher(self)
+        self._out = ImageOut(self._pub)
         self._diag = DiagnosticsPublisher(self, self.counter,
                                           extra_fn=lambda: {'fingerprint': self.fingerprint or ''})
         self._spec_sub = topics.MEASUREMENT_SPEC.subscription(self, self._on_spec)
         qos = QoSProfile(history=SENSOR_SUBSCRIBER_QOS.history, depth=self.p['queue_depth'],
                          reliability=SENSOR_SUBSCRIBER_QOS.reliability,
                          durability=SENSOR_SUBSCRIBER_QOS.durability)
-        self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement, qos)
+        self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement, qos, raw=True)
         # the short queue skips measurements by design: counted (lost.<topic>), but not a WARN
         self._sub.monitor.loss_expected = True
         self.get_logger().info(f'waiting for {self._spec_sub.topic_name}; recovering '
@@ -82,17 +83,22 @@ class RecoveryNode(Node):
         self.fingerprint, self._recovery, self._previous = spec.fingerprint, recovery, None
         self._m, self._shape = spec.m, (side, side)
 
-    def _on_measurement(self, msg: Image):
+    def _on_measurement(self, cdr: bytes):
         self.counter.received += 1
-        if self._recovery is None or msg.header.frame_id != self.fingerprint:
+        try:
+            view = image_view(cdr)
+        except MessageError as exc:
+            warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
+            return
+        if self._recovery is None or view.frame_id != self.fingerprint:
             reason = 'no_spec' if self._recovery is None else 'foreign_spec'
             count = self.counter.drop(reason)
             self.get_logger().warning(
-                f"dropped measurement with frame_id '{msg.header.frame_id}': current spec is "
+                f"dropped measurement with frame_id '{view.frame_id}': current spec is "
                 f'{self.fingerprint} ({count} dropped for {reason})', throttle_duration_sec=5.0)
             return
         try:
-            y = image_to_array(msg, (1, self._m)).reshape(-1)
+            y = image_view_to_array(view, (1, self._m)).reshape(-1)
         except (MessageError, ValueError) as exc:
             warn_drop(self.get_logger(), self.counter, self._sub.topic_name, exc)
             return
@@ -105,7 +111,7 @@ class RecoveryNode(Node):
                                       throttle_duration_sec=5.0)
             return
         self._previous = image if self.p['warm_start'] else None
-        self._pub.publish(array_to_image(image, msg.header.stamp, self.frame_id))
+        self._out.publish(image, view.sec, view.nanosec, self.frame_id)
         self.counter.published += 1
 
 

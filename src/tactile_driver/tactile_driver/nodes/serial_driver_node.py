@@ -32,14 +32,19 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from tactile_common.ros import topics
-from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp
 from tactile_common.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter
 from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import Param, StartupError, declare, install_validator
+from tactile_common.ros.wire import HeaderOut, ImageOut
 from tactile_cs.core.spec import MeasurementSpec
 
 from tactile_driver.core import frame as fmt
-from tactile_driver.core.calibration import Calibration, load_calibration, save_calibration, tare
+from tactile_driver.core.calibration import (
+    Calibration,
+    load_calibration,
+    save_calibration,
+    tare,
+)
 from tactile_driver.core.timesync import DeviceClockMapper
 
 DECODER_DROPS = ('header_crc', 'crc', 'truncated')
@@ -128,6 +133,9 @@ class SerialDriverNode(Node):
         self._label_pub = topics.TRUE_LABEL.publisher(self)
         self._meas_pub = topics.MEASUREMENTS.publisher(self)
         self._spec_pub = topics.MEASUREMENT_SPEC.publisher(self)
+        # published as pre-serialised bytes from the reader thread
+        self._image_out, self._label_out = ImageOut(self._image_pub), HeaderOut(self._label_pub)
+        self._meas_out = ImageOut(self._meas_pub)
         self._diag = DiagnosticsPublisher(self, self.counter, hardware_id=self.p['port'],
                                           status_fn=self._status, extra_fn=self._extra)
         self._tare_srv = self.create_service(Trigger, '~/tare', self._on_tare)
@@ -307,7 +315,8 @@ class SerialDriverNode(Node):
         if not np.isfinite(frame.data).all():
             self._drop('non_finite', 'measurements contain NaN or Inf')
             return
-        self._meas_pub.publish(array_to_image(frame.data, ns_to_stamp(stamp_ns), self.spec.fingerprint))
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._meas_out.publish(frame.data, sec, nanosec, self.spec.fingerprint)
         self.counter.published += 1
 
     def _on_image(self, frame: fmt.Frame, stamp_ns: int) -> None:
@@ -330,11 +339,11 @@ class SerialDriverNode(Node):
             image = cal.apply(raw)
         else:
             image = raw
-        stamp = ns_to_stamp(stamp_ns)
-        self._image_pub.publish(array_to_image(image, stamp, self.frame_id))
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._image_out.publish(image, sec, nanosec, self.frame_id)
         label = self.p['label']
         if label and float(image.max()) >= self.p['label_min_force']:
-            self._label_pub.publish(label_header(stamp, label))
+            self._label_out.publish(sec, nanosec, label)
         self.counter.published += 1
 
     # ---- tare -------------------------------------------------------------------------------

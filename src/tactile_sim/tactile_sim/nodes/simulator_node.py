@@ -17,13 +17,17 @@ import math
 import sys
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.time import Time
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
+from tactile_common.core.cdr import StampedTemplate
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import (
     array_to_image,
     label_header,
-    ns_to_stamp,
     pose_stamped,
 )
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter
@@ -145,6 +149,25 @@ def simulate_frames(p: dict):
     return frames, labels, np.zeros((len(frames), 3)), names
 
 
+class FrameMessages:
+    """The precomputed frames as serialised (image, true label, pose) triples, each a
+    :class:`~tactile_common.core.cdr.StampedTemplate` whose stamp is rewritten when it is
+    published. Indexing gives the three messages as rclpy objects, stamped as last published
+    (for tests and tools; the timer publishes the bytes)."""
+
+    TYPES = (Image, Header, PoseStamped)
+
+    def __init__(self, triples):
+        self.templates = [tuple(StampedTemplate(serialize_message(m)) for m in t) for t in triples]
+
+    def __len__(self) -> int:
+        return len(self.templates)
+
+    def __getitem__(self, k: int):
+        return tuple(deserialize_message(t.with_stamp(*t.stamp), cls)
+                     for t, cls in zip(self.templates[k], self.TYPES))
+
+
 class SimulatorNode(Node):
     """Cycles through precomputed frames on a timer; one image + label + pose per frame."""
 
@@ -155,14 +178,14 @@ class SimulatorNode(Node):
             frames, labels, poses, class_names = simulate_frames(self.p)
         except (ValueError, OSError) as exc:
             raise StartupError(f'cannot simulate the frames: {exc}') from None
-        # One message triple per frame, built once: the timer only stamps and publishes them
-        # (rclpy serialises on publish, so reusing a message object is safe).
+        # One message triple per frame, serialised once: the timer only writes the stamp into
+        # the bytes and publishes them.
         frame_id = self.frame_id = self.p['frame_id'] or topics.skin_frame_id(self.get_namespace())
         zero = Time().to_msg()
-        self._messages = [
+        self._messages = FrameMessages(
             (array_to_image(frame, zero, frame_id), label_header(zero, class_names[label]),
              pose_stamped(zero, frame_id, dx / 1000.0, dy / 1000.0, math.radians(rot)))
-            for frame, label, (dx, dy, rot) in zip(frames, labels, poses)]
+            for frame, label, (dx, dy, rot) in zip(frames, labels, poses))
         del frames
         self._index = 0
         self._t0_ns = self._k = None
@@ -224,6 +247,9 @@ class SimulatorNode(Node):
                                       f'{skipped / rate * 1000:.0f} ms late', throttle_duration_sec=5.0)
             due = 1
         max_frames = self.p['max_frames']
+        templates = self._messages.templates
+        publish_image, publish_label = self._image_pub.publish, self._label_pub.publish
+        publish_pose = self._pose_pub.publish
         for _ in range(due):
             if max_frames and self.counter.published >= max_frames:
                 self._timer.cancel()
@@ -231,16 +257,17 @@ class SimulatorNode(Node):
                                        'stopped')
                 return
             k = self._index
-            self._index = (k + 1) % len(self._messages)
-            image, label, pose = self._messages[k]
+            self._index = (k + 1) % len(templates)
+            image, label, pose = templates[k]
             # acquisition time, shared by the three messages (one clock read per frame)
-            stamp = ns_to_stamp(now_ns) if now_ns else self.get_clock().now().to_msg()
+            if not now_ns:
+                now_ns = self.get_clock().now().nanoseconds
+            sec, nanosec = divmod(now_ns, 1_000_000_000)
             now_ns = 0
             self._k += 1
-            image.header.stamp = label.stamp = pose.header.stamp = stamp
-            self._image_pub.publish(image)
-            self._label_pub.publish(label)
-            self._pose_pub.publish(pose)
+            publish_image(image.with_stamp(sec, nanosec))
+            publish_label(label.with_stamp(sec, nanosec))
+            publish_pose(pose.with_stamp(sec, nanosec))
             self.counter.published += 1
 
 

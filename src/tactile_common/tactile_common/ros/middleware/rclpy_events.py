@@ -8,7 +8,7 @@ from __future__ import annotations
 import inspect
 import os
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 from tactile_common.ros.middleware import Workaround
 
@@ -33,20 +33,44 @@ def make_executor(kind: str | None = None, context=None):
 
 def spin_until(executor, done: Callable[[], bool], check: Callable[[], None] | None = None,
                period_s: float = SPIN_PERIOD_S) -> None:
-    """Spin ``executor`` until ``done()``; ``check()`` runs after each ``spin_once`` (it raises
-    to end the loop, e.g. a node's startup error).
+    """Spin ``executor`` until ``done()``; ``check()`` runs after each period (it raises to
+    end the loop, e.g. a node's startup error).
 
-    ``spin_once`` in a loop, never ``spin()``: the EventsExecutor's ``spin()`` does not return
-    to Python, so its caller never sees a stop request.
+    Never ``spin()``: the EventsExecutor's ``spin()`` does not return to Python, so its caller
+    never sees a stop request. The EventsExecutor spins for ``period_s`` at a time
+    (``spin_until_future_complete`` on a future nobody completes, :func:`spin_period`), the
+    others ``spin_once`` in a loop.
     """
+    spin = spin_period(executor, period_s)
     while not done():
-        executor.spin_once(timeout_sec=period_s)
+        spin()
         if check is not None:
             check()
 
 
+def spin_period(executor, period_s: float = SPIN_PERIOD_S) -> Callable[[], None]:
+    """A function that spins ``executor`` once for up to ``period_s``.
+
+    For the EventsExecutor: every callback due within ``period_s``, in C++, without returning
+    to Python between them (``spin_until_future_complete`` with a timeout, on a new future each
+    time so no done-callbacks pile up); its ``spin_once`` returns after each callback and then
+    checks the context from Python, which cost about a fifth of a 1 kHz subscriber's CPU
+    (benchmarks/bench_node_cost.py, docs/ros_graph.md). For the Python executors:
+    ``spin_once(timeout_sec=period_s)``.
+    """
+    if type(executor).__name__ == 'EventsExecutor':
+        from rclpy.task import Future
+
+        def spin():
+            executor.spin_until_future_complete(Future(), period_s)
+        return spin
+    return lambda: executor.spin_once(timeout_sec=period_s)
+
+
 class MessageInfoCallback:
-    """A subscription callback that gets the message info: ``on_message(msg, info)``.
+    """A subscription callback that gets the message info: ``on_message(msg, info)``, or with
+    ``on_info``, ``on_info(info)`` then ``on_message(msg)`` (one call less per message than a
+    wrapper function: the contract's subscriptions count every message this way).
 
     It declares two parameters, so rclpy hands it the message info, and also accepts the
     ``(msg, info)`` tuple as one argument: that is how the EventsExecutor calls a message-info
@@ -59,17 +83,22 @@ class MessageInfoCallback:
     __signature__ = inspect.Signature([
         inspect.Parameter('msg', inspect.Parameter.POSITIONAL_ONLY),
         inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+    __slots__ = ('_on_info', '_on_message', '_stop')
 
-    def __init__(self, on_message: Callable, stop: threading.Event):
+    def __init__(self, on_message: Callable, stop: threading.Event,
+                 on_info: Callable | None = None):
         self._on_message = on_message
         self._stop = stop
+        self._on_info = on_info
 
     def __call__(self, *args):
         if self._stop.is_set():
             return None
-        if len(args) == 1:      # EventsExecutor: one (msg, info) tuple
-            args = args[0]
-        return self._on_message(*args)
+        msg, info = args if len(args) == 2 else args[0]   # EventsExecutor: one (msg, info) tuple
+        if self._on_info is None:
+            return self._on_message(msg, info)
+        self._on_info(info)
+        return self._on_message(msg)
 
 
 WORKAROUNDS = (
@@ -81,7 +110,7 @@ WORKAROUNDS = (
                  'this behaviour of the 7.1.6 wheels',
         applies_to='rclpy 7.1.6 (rclpy.experimental.EventsExecutor)',
         switch=f'{EXECUTOR_ENV}=events|single (single: the Python SingleThreadedExecutor)',
-        where='rclpy_events.spin_until'),
+        where='rclpy_events.spin_until, rclpy_events.spin_period'),
     Workaround(
         name='message-info callback as one tuple',
         problem='The EventsExecutor calls a message-info subscription callback with one '
