@@ -33,3 +33,28 @@ def test_the_port_file_clean_up_can_be_switched_off(tmp_path, monkeypatch):
     assert fastdds.remove_stale_empty_ports(0, str(tmp_path), now=later) == []
     monkeypatch.setenv(fastdds.SHM_CLEANUP_ENV, 'on')
     assert fastdds.remove_stale_empty_ports(0, str(tmp_path), now=later) == [port.name]
+
+
+def test_the_fastdds_profile_loads_unless_the_user_chose_otherwise(tmp_path):
+    assert fastdds.profile_to_load({}, cwd=str(tmp_path)) == fastdds.PROFILE_PATH
+    assert fastdds.profile_to_load({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'localhost'},
+                                   cwd=str(tmp_path)) == fastdds.PROFILE_PATH
+    for env in ({fastdds.PROFILE_ENV: 'off'}, {'FASTRTPS_DEFAULT_PROFILES_FILE': 'mine.xml'},
+                {'FASTDDS_DEFAULT_PROFILES_FILE': 'mine.xml'}, {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
+                {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}):
+        assert fastdds.profile_to_load(env, cwd=str(tmp_path)) is None, env
+    (tmp_path / fastdds.CWD_PROFILE).write_text('<dds/>')
+    assert fastdds.profile_to_load({}, cwd=str(tmp_path)) is None
+    env = {}
+    assert fastdds.apply_profile(env) in (None, fastdds.PROFILE_PATH)
+    assert env.get('FASTRTPS_DEFAULT_PROFILES_FILE') in (None, fastdds.PROFILE_PATH)
+
+
+def test_the_fastdds_profile_is_well_formed_xml_that_keeps_discovery_on_the_loopback():
+    import xml.etree.ElementTree as ET
+    root = ET.parse(fastdds.PROFILE_PATH).getroot()
+    ns = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    udp = [t for t in root.iterfind('.//d:transport_descriptor', ns)
+           if t.findtext('d:type', namespaces=ns) == 'UDPv4']
+    assert udp and all(t.findtext('.//d:address', namespaces=ns) == '127.0.0.1' for t in udp)
+    assert root.findtext('.//d:participant/d:rtps/d:useBuiltinTransports', namespaces=ns) == 'false'

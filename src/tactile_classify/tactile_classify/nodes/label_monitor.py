@@ -18,9 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from rclpy.node import Node
-from std_msgs.msg import Header
+from tactile_common.core.cdr import read_header
 from tactile_common.ros import topics
-from tactile_common.ros.conversions import stamp_to_ns
 from tactile_common.ros.diagnostics import DropCounter
 
 
@@ -77,23 +76,25 @@ class LabelMonitor(Node):
         self.matched = 0   # frames with truth and at least one prediction (kept O(1) per message)
         self._on_match = on_match
         self.counter = DropCounter()   # holds the two subscriptions' loss monitors
-        self._label_sub = topics.LABEL.subscription(self, self._on_label)
-        self._truth_sub = topics.TRUE_LABEL.subscription(self, self._on_truth)
+        # raw: two 1 kHz Header streams per skin, read from their CDR bytes (no message objects)
+        self._label_sub = topics.LABEL.subscription(self, self._on_label, raw=True)
+        self._truth_sub = topics.TRUE_LABEL.subscription(self, self._on_truth, raw=True)
 
-    def _record(self, msg: Header) -> tuple[int, LabelRecord]:
-        stamp = stamp_to_ns(msg.stamp)
-        return stamp, self.records.setdefault(stamp, LabelRecord())
+    def _record(self, cdr: bytes):
+        header = read_header(cdr)
+        stamp = header.stamp_ns
+        return stamp, header.frame_id, self.records.setdefault(stamp, LabelRecord())
 
-    def _on_label(self, msg: Header):
+    def _on_label(self, cdr: bytes):
         received = time.time_ns()
-        stamp, record = self._record(msg)
-        record.predictions.append((msg.frame_id, received))
+        stamp, name, record = self._record(cdr)
+        record.predictions.append((name, received))
         if record.truth is not None and len(record.predictions) == 1:
             self._matched(stamp, record)
 
-    def _on_truth(self, msg: Header):
-        stamp, record = self._record(msg)
-        record.truth = msg.frame_id
+    def _on_truth(self, cdr: bytes):
+        stamp, name, record = self._record(cdr)
+        record.truth = name
         if record.predictions:
             self._matched(stamp, record)
 

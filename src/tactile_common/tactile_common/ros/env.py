@@ -12,7 +12,11 @@ from __future__ import annotations
 import os
 import sys
 
-from tactile_common.ros.middleware.fastdds import SHM_DIR, remove_stale_empty_ports
+from tactile_common.ros.middleware.fastdds import (
+    SHM_DIR,
+    apply_profile,
+    remove_stale_empty_ports,
+)
 
 #: Defaults applied when the variable is unset. A user's own value always wins.
 ROS_DEFAULTS = {
@@ -31,6 +35,7 @@ def apply_ros_defaults(environ: dict | None = None) -> dict:
     for key, value in ROS_DEFAULTS.items():
         if not env.get(key):
             env[key] = value
+    apply_profile(env)        # the project's Fast DDS profile unless the user chose their own
     for name in remove_stale_empty_ports(_domain_id(env)):
         print(f'[WARN] removed {SHM_DIR}/{name}: an empty Fast DDS port file left by a process '
               'killed while creating it (every participant opening it would hang)',

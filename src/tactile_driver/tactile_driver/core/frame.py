@@ -161,6 +161,9 @@ class FrameDecoder:
     def __init__(self):
         self._buf = bytearray()
         self.stats: Counter = Counter()
+        #: frames rejected so far (every drop reason together), so a caller can tell in O(1)
+        #: whether ``stats`` has new drops
+        self.rejected = 0
         self._last_seq: int | None = None
 
     @property
@@ -174,6 +177,7 @@ class FrameDecoder:
         if self._buf:
             if self._buf.startswith(SYNC) or SYNC in self._buf:
                 self.stats['truncated'] += 1
+                self.rejected += 1
             else:
                 self.stats['garbage_bytes'] += len(self._buf)
         self._buf.clear()
@@ -194,6 +198,7 @@ class FrameDecoder:
     def _reject(self) -> None:
         """Drop the frame starting at the buffer head: skip to the next sync word (the rejected
         frame's bytes are counted by the caller's reason, not as garbage)."""
+        self.rejected += 1
         nxt = self._buf.find(SYNC, 1)
         self._skip(nxt if nxt > 0 else max(1, len(self._buf) - (len(SYNC) - 1)))
 

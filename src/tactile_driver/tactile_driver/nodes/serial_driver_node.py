@@ -122,6 +122,7 @@ class SerialDriverNode(Node):
         self.counter = DropCounter()
         self.decoder = fmt.FrameDecoder()
         self._mirrored: dict[str, int] = {}
+        self._rejected_seen = 0
         self.clock = DeviceClockMapper(self.p['clock_window_s'], latency_ns=int(self.p['latency_s'] * 1e9))
         self.state = 'connecting'
         self.reconnects = 0
@@ -269,6 +270,9 @@ class SerialDriverNode(Node):
         gone, so a partial frame still buffered is truncated)."""
         if reset:
             self.decoder.reset()
+        if self.decoder.rejected == self._rejected_seen:
+            return                 # nothing new: the per-chunk path stays O(1)
+        self._rejected_seen = self.decoder.rejected
         for k, v in list(self.decoder.stats.items()):
             if k in DECODER_DROPS or k.startswith('bad_header.'):
                 n = v - self._mirrored.get(k, 0)

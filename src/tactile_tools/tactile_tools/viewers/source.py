@@ -17,10 +17,9 @@ import threading
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import Image
-
+from tactile_common.core.cdr import CdrError, read_image
 from tactile_common.ros import topics
+
 from tactile_tools.viewers.core import NodeHealth, ViewerState
 
 #: Best effort, newest sample only: a viewer wants the newest frame, not every frame.
@@ -33,11 +32,15 @@ POLL_S = 0.01
 
 
 def decode_image(cdr: bytes) -> np.ndarray | None:
-    """CDR of a ``sensor_msgs/Image`` 32FC1 -> ``(H, W)`` float32, or None if not 32FC1."""
-    msg = deserialize_message(cdr, Image)
-    if msg.encoding != '32FC1' or len(msg.data) != 4 * msg.height * msg.width:
+    """CDR of a ``sensor_msgs/Image`` 32FC1 -> ``(H, W)`` float32, or None if not 32FC1 (read
+    straight from the bytes, :mod:`tactile_common.core.cdr`)."""
+    try:
+        v = read_image(cdr)
+    except CdrError:
         return None
-    return np.frombuffer(msg.data, dtype='<f4').reshape(msg.height, msg.width).copy()
+    if v.encoding != '32FC1' or len(v.data) != 4 * v.height * v.width:
+        return None
+    return np.frombuffer(v.data, dtype='<f4').reshape(v.height, v.width).copy()
 
 
 class ViewerNode(Node):

@@ -143,6 +143,49 @@ def remove_stale_empty_ports(domain: int | None = None, shm_dir: str = SHM_DIR,
     return sorted(removed)
 
 
+# -- the project's Fast DDS profile --------------------------------------------------------------
+
+PROFILE_ENV = 'TACTILE_FASTDDS_PROFILE'
+#: The variables through which a user names their own Fast DDS XML (2.x reads the first).
+PROFILE_FILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+#: Fast DDS also loads this file from the working directory by itself.
+CWD_PROFILE = 'DEFAULT_FASTRTPS_PROFILES.xml'
+PROFILE_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'fastdds_profile.xml')
+
+
+def profile_to_load(environ=None, cwd: str | None = None) -> str | None:
+    """The XML profile this process should hand Fast DDS, or None to leave Fast DDS alone.
+
+    The project's profile (:data:`PROFILE_PATH`: shared memory with a segment that holds a
+    publisher's whole history of 64 x 64 images, UDP discovery on the loopback only) applies
+    when ``$TACTILE_FASTDDS_PROFILE`` is not ``off``, the user has named no profile of their own
+    (:data:`PROFILE_FILE_VARS`, a :data:`CWD_PROFILE` in the working directory), has not chosen
+    Fast DDS's builtin transports (``FASTDDS_BUILTIN_TRANSPORTS``, e.g. ``UDPv4`` between
+    containers), and discovery is on the local host (``ROS_AUTOMATIC_DISCOVERY_RANGE`` unset or
+    ``LOCALHOST``): a robot that talks to other hosts keeps Fast DDS's own transports.
+    """
+    env = os.environ if environ is None else environ
+    if env.get(PROFILE_ENV, 'on').strip().lower() in ('off', '0', 'false'):
+        return None
+    if any(env.get(v) for v in PROFILE_FILE_VARS) or env.get('FASTDDS_BUILTIN_TRANSPORTS'):
+        return None
+    if env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST').strip().upper() != 'LOCALHOST':
+        return None
+    if os.path.exists(os.path.join(cwd or os.getcwd(), CWD_PROFILE)):
+        return None
+    return PROFILE_PATH
+
+
+def apply_profile(environ=None) -> str | None:
+    """Set ``FASTRTPS_DEFAULT_PROFILES_FILE`` to :func:`profile_to_load`'s answer (before the
+    middleware starts); return the path, or None when the user's choice stands."""
+    env = os.environ if environ is None else environ
+    path = profile_to_load(env)
+    if path is not None:
+        env[PROFILE_FILE_VARS[0]] = path
+    return path
+
+
 WORKAROUNDS = (
     Workaround(
         name='no QoS event handlers',
@@ -175,4 +218,17 @@ WORKAROUNDS = (
         applies_to='Fast DDS 2.14.5 shared-memory transport (Boost.Interprocess bundled)',
         switch=f'{SHM_CLEANUP_ENV}=on|off',
         where='fastdds.remove_stale_empty_ports (from env.apply_ros_defaults)'),
+    Workaround(
+        name='Fast DDS profile',
+        problem='Fast DDS\'s default shared-memory segment (512 kB) holds 31 images of 64 x 64, '
+                'a third of a publisher\'s history (depth 100); the profile sizes it for the '
+                'whole history. Its effect on the CPU per message is measured by '
+                'benchmarks/bench_node_cost.py (docs/ros_graph.md, "Cost per message").',
+        upstream='Fast DDS documented configuration: SharedMemTransportDescriptor segment_size, '
+                 'XML profiles (fast-dds.docs.eprosima.com, "Shared Memory Transport", "XML '
+                 'profiles"); rmw_fastrtps README "Full QoS configuration"',
+        applies_to='Fast DDS 2.14.5 (rmw_fastrtps_cpp 8.4.3)',
+        switch=f'{PROFILE_ENV}=on|off; any FASTRTPS_DEFAULT_PROFILES_FILE / '
+               'FASTDDS_DEFAULT_PROFILES_FILE / FASTDDS_BUILTIN_TRANSPORTS of the user wins',
+        where='fastdds.profile_to_load, fastdds.apply_profile (from env.apply_ros_defaults)'),
 )
