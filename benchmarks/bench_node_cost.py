@@ -18,7 +18,7 @@ the node's /diagnostics report arrives, together with the report's counts; the c
 ``published`` for the simulator, ``received`` for the others, the simulator's frames for the
 viewer. The per-thread split (main thread, Fast DDS receive threads ``dds.shm.*``/``dds.udp.*``,
 other Fast DDS threads, other threads) comes from /proc/<pid>/task. The science of the same
-frame is timed in this process during the run (median of timeit repeats): ``op.apply`` (SBHE
+frame is timed during the run in a child process (median of timeit repeats): ``op.apply`` (SBHE
 Phi x), ``DAGSVM.predict``, one warm-started recovery step, the frame decoder, the simulator's
 precomputed-frame lookup, the viewer state's per-frame updates.
 
@@ -78,6 +78,11 @@ ENTRIES = {
     'serial_driver_node': 'tactile_driver.nodes.serial_driver_node:SerialDriverNode',
 }
 FAKE_OBJECTS = ('banana', 'cracker_box', 'racquetball', 'volleyball')
+
+
+def _child_preexec():
+    from tactile_tools.run_graph import _child_preexec as die_with_parent
+    die_with_parent()
 
 
 def log(text: str) -> None:
@@ -195,7 +200,7 @@ def science_costs(setup, repeats: int = 7) -> dict[str, float]:
     def step():
         k = state['k'] = (state['k'] + 1) % len(ys)
         state['prev'] = rec.recover(ys[k], x0=state['prev'])
-    out['recovery'] = us(step, 20)
+    out['recovery'] = us(step, 5)
     for kind, ptype, data in (('driver_images', fmt.IMAGE_F32, x),
                               ('driver_measurements', fmt.MEASUREMENTS_F32, y)):
         wire = fmt.encode_frame(ptype, 1, 10**9, data)
@@ -310,7 +315,7 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
             if scenario == 'driver_measurements':
                 cmd += ['--measurements', str(setup.m), '--phi-seed', str(setup.phi_seed)]
             procs['fake_device'] = subprocess.Popen(cmd, env=env, stdout=logf, stderr=logf,
-                                                    start_new_session=True)
+                                                    start_new_session=True, preexec_fn=_child_preexec)  # noqa: PLW1509
             deadline = time.monotonic() + 60
             while not os.path.exists(port):
                 if time.monotonic() > deadline or procs['fake_device'].poll() is not None:
@@ -322,12 +327,12 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
             procs[spec.name] = subprocess.Popen(
                 [sys.executable, '-m', 'tactile_tools.run_graph', '--node', spec.entry,
                  *spec.ros_args(params)], env=env, stdout=logf, stderr=logf,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=_child_preexec)  # noqa: PLW1509
         if scenario == 'chain':
             procs['viewer'] = subprocess.Popen(
                 [sys.executable, str(Path(__file__).resolve()), '--viewer-child',
                  '--ros-args', '-r', f'__ns:={NS}'], env=env, stdout=logf, stderr=logf,
-                start_new_session=True)
+                start_new_session=True, preexec_fn=_child_preexec)  # noqa: PLW1509
         extra = {'viewer': 'simulator_node'} if scenario == 'chain' else {}
         watch = Watch({n: p.pid for n, p in procs.items()}, extra)
         node.create_subscription(DiagnosticArray, '/diagnostics', watch.on_diagnostics,
@@ -352,14 +357,17 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
             executor.spin_once(timeout_sec=0.1)
         t0 = time.monotonic() + args.warmup
         t1 = t0 + args.seconds
-        science = None
-        while time.monotonic() < t1 + 1.5:
+        science, science_proc = None, None
+        while time.monotonic() < t1 + 1.5 or (science_proc and science_proc.poll() is None):
             executor.spin_once(timeout_sec=0.1)
-            if science is None and time.monotonic() > t0 + 1.0:
-                science = science_fn()          # timed while the graph streams, in this process
+            if science_proc is None and time.monotonic() > t0 + 1.0:
+                science_proc = science_fn()     # timed while the graph streams, in a child
             for name, p in procs.items():
                 if p.poll() is not None:
                     raise RuntimeError(f'{name} exited with {p.returncode} (log: {logf.name})')
+        if science_proc is not None:
+            out, _ = science_proc.communicate()
+            science = json.loads(out.strip().splitlines()[-1]) if science_proc.returncode == 0 else {}
         profile = {}
         if args.profile > 0:
             profile = profile_processes({k: procs[MEASURED[scenario][k][0]].pid
@@ -508,8 +516,15 @@ def summarise(runs: list[dict]) -> dict:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    import signal
+    signal.signal(signal.SIGTERM, signal.default_int_handler)   # SIGTERM cleans up like Ctrl-C
     if argv[:1] == ['--viewer-child']:
         return viewer_child(argv[1:])
+    if argv[:1] == ['--science-child']:   # model path, m, Phi seed -> one JSON line on stdout
+        from types import SimpleNamespace
+        setup = SimpleNamespace(model_path=Path(argv[1]), m=int(argv[2]), phi_seed=int(argv[3]))
+        print(json.dumps(science_costs(setup)), flush=True)
+        return 0
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--seconds', type=float, default=20.0, help='measuring window per scenario (20)')
@@ -538,7 +553,10 @@ def main(argv=None) -> int:
     variants = [Variant('current', None, env_of(args.current_env))]
     if args.baseline:
         variants.append(Variant('baseline', args.baseline, env_of(args.baseline_env)))
-    science_fn = lambda: science_costs(setup)
+    def science_fn():
+        return subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--science-child',
+                                 str(setup.model_path), str(setup.m), str(setup.phi_seed)],
+                                stdout=subprocess.PIPE, text=True)
     started = loadavg()
     runs = []
     try:

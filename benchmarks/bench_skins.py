@@ -10,16 +10,21 @@ the streaming window (100 % = one core), and bytes/s on the raw-image topics vs 
 topics (sustained rate x the CDR size of one message, measured with rclpy.serialization).
 
     .venv/bin/python benchmarks/bench_skins.py                       # k = 1 2 4, both modes, 60 s
-    .venv/bin/python benchmarks/bench_skins.py --skins 2 --modes processes --seconds 20
+    .venv/bin/python benchmarks/bench_skins.py --skins 4 --modes processes --seconds 20 \
+        --out benchmarks/results/skins.json
 
-The machine load (/proc/loadavg) is printed and stored with each run.
+The machine load (/proc/loadavg) is printed and stored with each run; the JSON also holds the
+commit, the date, the CPU model and, per mode, the most skins that met the goal (0 unlabelled
+frames, p99 latency < 20 ms).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -77,7 +82,7 @@ def message_sizes(m: int) -> dict[str, int]:
 
 def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     import rclpy
-    from tactile_common.ros.middleware.rclpy_events import make_executor
+    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_period
     from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
@@ -92,7 +97,7 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     monitors = [LabelMonitor(context=context, namespace=f'/skin{i}') for i in range(k)]
     for mon in monitors:
         executor.add_node(mon)
-    spin = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
+    spin = spin_period(executor, 0.05)
     workdir = tempfile.mkdtemp(prefix='bench_skins_')
     logfile = open(Path(workdir) / 'nodes.log', 'w')
     if mode == 'inprocess':
@@ -192,7 +197,8 @@ def main(argv=None):
     p.add_argument('--rate', type=float, default=1000.0, help='frames per second per skin (default 1000)')
     p.add_argument('--seconds', type=float, default=60.0, help='stream duration per run (default 60)')
     p.add_argument('--cache-dir', type=Path, default=demo.DEFAULT_CACHE)
-    p.add_argument('--json', default=None, help='also write the results as JSON')
+    p.add_argument('--out', '--json', dest='json', default=None,
+                   help='also write the results as JSON (e.g. benchmarks/results/skins.json)')
     args = p.parse_args(argv)
 
     def log(text):
@@ -217,10 +223,41 @@ def main(argv=None):
                   f"{r['bytes_per_s']['measurements'] / 1e6:.3f} MB/s "
                   f"({r['message_bytes']['image']} vs {r['message_bytes']['measurements']} B/msg); "
                   f"CPU {cpu}; load {r['loadavg_before']} -> {r['loadavg_after']}", flush=True)
+    fits = {}
+    for mode in args.modes:
+        ok = [r['k'] for r in results if r['mode'] == mode and r['unlabelled'] == 0
+              and r['missing_truth'] == 0 and r['latency_p99_ms'] < GOAL_P99_MS]
+        fits[mode] = max(ok) if ok else 0
+        print(f'{mode}: at most {fits[mode]} skin(s) met the goal (0 unlabelled, p99 < '
+              f'{GOAL_P99_MS:g} ms) of k = {args.skins}', flush=True)
     if args.json:
+        doc = {'benchmark': 'benchmarks/bench_skins.py', 'argv': sys.argv[1:] if argv is None else argv,
+               'commit': _git('rev-parse', '--short', 'HEAD'),
+               'dirty': bool(_git('status', '--porcelain', '--untracked-files=no')),
+               'date': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds'),
+               'cpu_model': _cpu_model(), 'cpus': os.cpu_count(),
+               'loadavg_before': results[0]['loadavg_before'] if results else loadavg(),
+               'loadavg_after': loadavg(), 'goal': {'unlabelled': 0, 'p99_ms_below': GOAL_P99_MS},
+               'skins_meeting_goal': fits, 'runs': results}
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
+            json.dump(doc, f, indent=2)
     return 0
+
+
+GOAL_P99_MS = 20.0
+
+
+def _git(*args) -> str:
+    return subprocess.run(['git', *args], cwd=Path(__file__).resolve().parents[1],
+                          capture_output=True, text=True, check=True).stdout.strip()
+
+
+def _cpu_model() -> str:
+    for line in Path('/proc/cpuinfo').read_text().splitlines():
+        if line.startswith('model name'):
+            return line.split(':', 1)[1].strip()
+    return 
 
 
 if __name__ == '__main__':
