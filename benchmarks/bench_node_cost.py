@@ -22,9 +22,10 @@ frame is timed during the run in a child process (median of timeit repeats): ``o
 Phi x), ``DAGSVM.predict``, one warm-started recovery step, the frame decoder, the simulator's
 precomputed-frame lookup, the viewer state's per-frame updates.
 
-    .venv/bin/python benchmarks/bench_node_cost.py --seconds 20 --out benchmarks/results/node_cost.json
+    .venv/bin/python benchmarks/bench_node_cost.py --seconds 20 \
+        --out benchmarks/results/node_cost.json
     .venv/bin/python benchmarks/bench_node_cost.py --baseline main --rounds 2   # A/B, interleaved
-    .venv/bin/python benchmarks/bench_node_cost.py --scenarios chain --profile 8  # + py-spy --native
+    .venv/bin/python benchmarks/bench_node_cost.py --scenarios chain --profile 8  # + py-spy
 
 ``--baseline REF`` runs the same scenarios with the nodes of another commit (its ``src/`` put first
 on PYTHONPATH of the node processes), alternating with this checkout round by round, and reports
@@ -37,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import datetime
 import json
 import os
 import platform
@@ -55,6 +55,7 @@ from tactile_common.ros.env import apply_ros_defaults
 apply_ros_defaults()
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))     # benchlib
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 NS = '/bench'
 SCENARIOS = ('chain', 'recovery', 'driver_images', 'driver_measurements')
@@ -171,6 +172,7 @@ class Variant:
 def science_costs(setup, repeats: int = 7) -> dict[str, float]:
     """Median microseconds of the per-frame science of each node kind, on real frames."""
     import numpy as np
+
     from tactile_bringup.fake_device import simulate
     from tactile_classify.core.model_io import load_model
     from tactile_common.core.cdr import ImageWriter, header_bytes
@@ -244,7 +246,7 @@ class Watch:
             if name not in self.pids:
                 continue
             counts = {v.key: v.value for v in status.values}
-            for proc, node in [(name, name)] + [(p, n) for p, n in self.extra.items() if n == name]:
+            for proc in [name] + [p for p, n in self.extra.items() if n == name]:
                 try:
                     sample = (now, proc_cpu(self.pids[proc]), thread_cpu(self.pids[proc]), counts)
                 except OSError:
@@ -291,6 +293,7 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile
+
     from tactile_tools.run_graph import write_params_file
 
     workdir = Path(tempfile.mkdtemp(prefix=f'bench_node_cost_{scenario}_'))
@@ -314,8 +317,9 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
                    '--rate', str(args.rate), '--objects', *FAKE_OBJECTS, '--poses-per-object', '5']
             if scenario == 'driver_measurements':
                 cmd += ['--measurements', str(setup.m), '--phi-seed', str(setup.phi_seed)]
-            procs['fake_device'] = subprocess.Popen(cmd, env=env, stdout=logf, stderr=logf,
-                                                    start_new_session=True, preexec_fn=_child_preexec)  # noqa: PLW1509
+            procs['fake_device'] = subprocess.Popen(
+                cmd, env=env, stdout=logf, stderr=logf,
+                start_new_session=True, preexec_fn=_child_preexec)  # noqa: PLW1509
             deadline = time.monotonic() + 60
             while not os.path.exists(port):
                 if time.monotonic() > deadline or procs['fake_device'].poll() is not None:
@@ -367,7 +371,8 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
                     raise RuntimeError(f'{name} exited with {p.returncode} (log: {logf.name})')
         if science_proc is not None:
             out, _ = science_proc.communicate()
-            science = json.loads(out.strip().splitlines()[-1]) if science_proc.returncode == 0 else {}
+            ok = science_proc.returncode == 0
+            science = json.loads(out.strip().splitlines()[-1]) if ok else {}
         profile = {}
         if args.profile > 0:
             profile = profile_processes({k: procs[MEASURED[scenario][k][0]].pid
@@ -391,13 +396,13 @@ def run_scenario(scenario: str, variant: Variant, setup, args, science_fn) -> di
             result['nodes'][kind] = c
         return result
     finally:
-        for name, p in procs.items():
+        for p in procs.values():
             if p.poll() is None:
                 try:
                     os.killpg(p.pid, 2)
                 except ProcessLookupError:
                     pass
-        for name, p in procs.items():
+        for p in procs.values():
             try:
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
@@ -507,9 +512,9 @@ def summarise(runs: list[dict]) -> dict:
                                                               if c['science_us']), 2)
                         if any(c['science_us'] for c in cs) else None}
         if 'current' in variants and 'baseline' in variants:
-            pairs = list(zip(variants['current'], variants['baseline']))
-            entry['ratio_current_to_baseline'] = [round(a['cpu_us_per_msg'] / b['cpu_us_per_msg'], 3)
-                                                  for a, b in pairs]
+            pairs = list(zip(variants['current'], variants['baseline'], strict=False))
+            entry['ratio_current_to_baseline'] = [
+                round(a['cpu_us_per_msg'] / b['cpu_us_per_msg'], 3) for a, b in pairs]
         out[kind] = entry
     return out
 
@@ -528,7 +533,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--seconds', type=float, default=20.0, help='measuring window per scenario (20)')
-    p.add_argument('--warmup', type=float, default=3.0, help='seconds of flow before the window (3)')
+    p.add_argument('--warmup', type=float, default=3.0,
+                   help='seconds of flow before the window (3)')
     p.add_argument('--rate', type=float, default=1000.0, help='frames per second (1000)')
     p.add_argument('--scenarios', nargs='+', default=list(SCENARIOS), choices=SCENARIOS)
     p.add_argument('--baseline', default=None, metavar='REF',
@@ -542,9 +548,13 @@ def main(argv=None) -> int:
     p.add_argument('--profile', type=float, default=0.0, metavar='S',
                    help='after each window, py-spy --native every measured node for S seconds')
     p.add_argument('--cache-dir', type=Path, default=None, help="the demo's dataset/model cache")
-    p.add_argument('--out', type=Path, default=None, help='write the results as JSON here')
+    p.add_argument('--out', default=None, metavar='JSON',
+                   help='append this run to a results file (the docs quote '
+                        'benchmarks/results/node_cost.json)')
     args = p.parse_args(argv)
 
+    from benchlib import Recorder
+    rec = Recorder('bench_node_cost', args)    # commit, date, CPU, load before/after, arguments
     from tactile_bringup import demo
     demo_argv = ['--quiet'] + (['--cache-dir', str(args.cache_dir)] if args.cache_dir else [])
     setup = demo.prepare(demo.parse_args(demo_argv), log)
@@ -590,19 +600,9 @@ def main(argv=None) -> int:
                                           if isinstance(e, dict))
               + (f"; current/baseline {entry['ratio_current_to_baseline']}"
                  if 'ratio_current_to_baseline' in entry else ''))
-    if args.out:
-        doc = {'benchmark': 'benchmarks/bench_node_cost.py', 'argv': argv,
-               'commit': git('rev-parse', '--short', 'HEAD'),
-               'dirty': bool(git('status', '--porcelain', '--untracked-files=no')),
-               'date': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds'),
-               'cpu_model': cpu_model(), 'cpus': os.cpu_count(),
-               'loadavg_before': started, 'loadavg_after': loadavg(),
-               'rate_hz': args.rate, 'seconds': args.seconds,
-               'variants': {v.name: {'commit': v.commit, 'env': v.extra_env} for v in variants},
-               'summary': summary, 'runs': runs}
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(doc, indent=1) + '\n')
-        log(f'wrote {args.out}')
+    rec.save({'rate_hz': args.rate, 'seconds': args.seconds, 'loadavg_at_start': started,
+              'variants': {v.name: {'commit': v.commit, 'env': v.extra_env} for v in variants},
+              'summary': summary, 'runs': runs})
     return 0
 
 

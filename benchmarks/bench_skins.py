@@ -21,10 +21,7 @@ frames, p99 latency < 20 ms).
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,6 +29,7 @@ from pathlib import Path
 
 from tactile_common.ros.env import apply_ros_defaults
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))     # benchlib
 apply_ros_defaults()
 
 from tactile_bringup import demo  # noqa: E402  (after the ROS defaults)
@@ -51,8 +49,9 @@ def loadavg() -> str:
 
 def skin_graph(k: int, setup, rate: float, frames: int):
     """k copies of the demo chain in /skin0 .. /skin{k-1}, each streaming ``frames`` frames."""
-    from tactile_tools.core.graph import Graph, find_graph, load_graph
     from dataclasses import replace
+
+    from tactile_tools.core.graph import Graph, find_graph, load_graph
     base = load_graph(find_graph('demo'))
     nodes = []
     for i in range(k):
@@ -73,6 +72,7 @@ def message_sizes(m: int) -> dict[str, int]:
     """CDR size (bytes) of one 64 x 64 image and one 1 x m measurement message."""
     import numpy as np
     from rclpy.serialization import serialize_message
+
     from tactile_common.ros.conversions import array_to_image, ns_to_stamp
     stamp = ns_to_stamp(time.time_ns())
     image = array_to_image(np.zeros((64, 64), np.float32), stamp, 'skin0/tactile_skin')
@@ -82,10 +82,10 @@ def message_sizes(m: int) -> dict[str, int]:
 
 def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     import rclpy
-    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_period
-    from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
+    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_period
+    from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     frames = int(rate * seconds)
     graph = skin_graph(k, setup, rate, frames)
@@ -197,9 +197,12 @@ def main(argv=None):
     p.add_argument('--rate', type=float, default=1000.0, help='frames per second per skin (default 1000)')
     p.add_argument('--seconds', type=float, default=60.0, help='stream duration per run (default 60)')
     p.add_argument('--cache-dir', type=Path, default=demo.DEFAULT_CACHE)
-    p.add_argument('--out', '--json', dest='json', default=None,
-                   help='also write the results as JSON (e.g. benchmarks/results/skins.json)')
+    p.add_argument('--out', '--json', dest='out', default=None, metavar='JSON',
+                   help='append this run to a results file (the docs quote '
+                        'benchmarks/results/skins.json)')
     args = p.parse_args(argv)
+    from benchlib import Recorder
+    rec = Recorder('bench_skins', args)        # commit, date, CPU, load before/after, arguments
 
     def log(text):
         print(f'[bench] {text}', file=sys.stderr, flush=True)
@@ -230,34 +233,12 @@ def main(argv=None):
         fits[mode] = max(ok) if ok else 0
         print(f'{mode}: at most {fits[mode]} skin(s) met the goal (0 unlabelled, p99 < '
               f'{GOAL_P99_MS:g} ms) of k = {args.skins}', flush=True)
-    if args.json:
-        doc = {'benchmark': 'benchmarks/bench_skins.py', 'argv': sys.argv[1:] if argv is None else argv,
-               'commit': _git('rev-parse', '--short', 'HEAD'),
-               'dirty': bool(_git('status', '--porcelain', '--untracked-files=no')),
-               'date': datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds'),
-               'cpu_model': _cpu_model(), 'cpus': os.cpu_count(),
-               'loadavg_before': results[0]['loadavg_before'] if results else loadavg(),
-               'loadavg_after': loadavg(), 'goal': {'unlabelled': 0, 'p99_ms_below': GOAL_P99_MS},
-               'skins_meeting_goal': fits, 'runs': results}
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.json, 'w') as f:
-            json.dump(doc, f, indent=2)
+    rec.save({'goal': {'unlabelled': 0, 'p99_ms_below': GOAL_P99_MS},
+              'skins_meeting_goal': fits, 'runs': results})
     return 0
 
 
 GOAL_P99_MS = 20.0
-
-
-def _git(*args) -> str:
-    return subprocess.run(['git', *args], cwd=Path(__file__).resolve().parents[1],
-                          capture_output=True, text=True, check=True).stdout.strip()
-
-
-def _cpu_model() -> str:
-    for line in Path('/proc/cpuinfo').read_text().splitlines():
-        if line.startswith('model name'):
-            return line.split(':', 1)[1].strip()
-    return 
 
 
 if __name__ == '__main__':

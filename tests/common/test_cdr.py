@@ -8,6 +8,7 @@ import struct
 
 import numpy as np
 import pytest
+
 from tactile_common.core import cdr
 
 pytestmark = pytest.mark.pure

@@ -11,6 +11,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+
 from tactile_common.core import cdr
 from tactile_common.ros.conversions import (
     MessageError,

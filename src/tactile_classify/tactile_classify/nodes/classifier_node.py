@@ -22,6 +22,8 @@ from dataclasses import replace
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
+
+from tactile_classify.core.model_io import load_model
 from tactile_common.core.images import block_average
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import (
@@ -49,8 +51,6 @@ from tactile_common.ros.params import (
 from tactile_common.ros.qos import LOSSLESS_QOS
 from tactile_common.ros.wire import HeaderOut
 from tactile_cs.core.spec import MeasurementSpec
-
-from tactile_classify.core.model_io import load_model
 
 #: Exit code when the compressor's measurement spec is missing or not the model's.
 EXIT_SPEC = 3

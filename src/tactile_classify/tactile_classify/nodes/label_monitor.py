@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from rclpy.node import Node
+
 from tactile_common.core.cdr import read_header
 from tactile_common.ros import topics
 from tactile_common.ros.diagnostics import DropCounter

@@ -38,7 +38,8 @@ _BE = {k: struct.Struct('>' + s.format[1:]) for k, s in _LE.items()}
 
 class CdrError(ValueError):
     """Bytes that are not the CDR of the expected message (truncated, bad lengths, bad header).
-    ``reason`` is the drop-counter key, like :class:`tactile_common.ros.conversions.MessageError`'s."""
+    ``reason`` is the drop-counter key, like the ``reason`` of
+    :class:`tactile_common.ros.conversions.MessageError`."""
 
     reason = 'cdr'
 

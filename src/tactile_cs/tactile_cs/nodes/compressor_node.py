@@ -15,6 +15,7 @@ import sys
 
 from rclpy.node import Node
 from std_msgs.msg import String
+
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import MessageError, image_cdr_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
@@ -31,7 +32,6 @@ from tactile_common.ros.params import (
 )
 from tactile_common.ros.qos import LOSSLESS_QOS
 from tactile_common.ros.wire import ImageOut
-
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import KINDS, validate_parameters
 

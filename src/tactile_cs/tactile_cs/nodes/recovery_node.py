@@ -14,6 +14,7 @@ import sys
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import String
+
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import MessageError, image_view, image_view_to_array
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter, warn_drop
@@ -21,7 +22,6 @@ from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import INPUT_HEALTH_PARAMS, Param, declare
 from tactile_common.ros.qos import SENSOR_SUBSCRIBER_QOS
 from tactile_common.ros.wire import ImageOut
-
 from tactile_cs.core.recovery import WaveletRecovery
 from tactile_cs.core.spec import MeasurementSpec
 

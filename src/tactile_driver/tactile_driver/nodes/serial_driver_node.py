@@ -31,13 +31,13 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+
 from tactile_common.ros import topics
 from tactile_common.ros.diagnostics import ERROR, DiagnosticsPublisher, DropCounter
 from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import Param, StartupError, declare, install_validator
 from tactile_common.ros.wire import HeaderOut, ImageOut
 from tactile_cs.core.spec import MeasurementSpec
-
 from tactile_driver.core import frame as fmt
 from tactile_driver.core.calibration import (
     Calibration,

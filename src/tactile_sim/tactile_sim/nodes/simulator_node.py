@@ -23,6 +23,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.time import Time
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
+
 from tactile_common.core.cdr import StampedTemplate
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import (
@@ -33,7 +34,6 @@ from tactile_common.ros.conversions import (
 from tactile_common.ros.diagnostics import DiagnosticsPublisher, DropCounter
 from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import Param, StartupError, declare, install_validator
-
 from tactile_sim.core.objects import CLASS_NAMES
 
 MODES = ('poses', 'press_sequence')

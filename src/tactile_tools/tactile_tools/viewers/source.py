@@ -17,9 +17,9 @@ import threading
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from tactile_common.core.cdr import CdrError, read_image
 from tactile_common.ros import topics
-
 from tactile_tools.viewers.core import NodeHealth, ViewerState
 
 #: Best effort, newest sample only: a viewer wants the newest frame, not every frame.
