@@ -10,15 +10,17 @@ the streaming window (100 % = one core), and bytes/s on the raw-image topics vs 
 topics (sustained rate x the CDR size of one message, measured with rclpy.serialization).
 
     .venv/bin/python benchmarks/bench_skins.py                       # k = 1 2 4, both modes, 60 s
-    .venv/bin/python benchmarks/bench_skins.py --skins 2 --modes processes --seconds 20
+    .venv/bin/python benchmarks/bench_skins.py --skins 4 --modes processes --seconds 20 \
+        --out benchmarks/results/skins.json
 
-The machine load (/proc/loadavg) is printed and stored with each run.
+The machine load (/proc/loadavg) is printed and stored with each run; the JSON also holds the
+commit, the date, the CPU model and, per mode, the most skins that met the goal (0 unlabelled
+frames, p99 latency < 20 ms).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -27,6 +29,7 @@ from pathlib import Path
 
 from tactile_common.ros.env import apply_ros_defaults
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))     # benchlib
 apply_ros_defaults()
 
 from tactile_bringup import demo  # noqa: E402  (after the ROS defaults)
@@ -46,8 +49,9 @@ def loadavg() -> str:
 
 def skin_graph(k: int, setup, rate: float, frames: int):
     """k copies of the demo chain in /skin0 .. /skin{k-1}, each streaming ``frames`` frames."""
-    from tactile_tools.core.graph import Graph, find_graph, load_graph
     from dataclasses import replace
+
+    from tactile_tools.core.graph import Graph, find_graph, load_graph
     base = load_graph(find_graph('demo'))
     nodes = []
     for i in range(k):
@@ -68,6 +72,7 @@ def message_sizes(m: int) -> dict[str, int]:
     """CDR size (bytes) of one 64 x 64 image and one 1 x m measurement message."""
     import numpy as np
     from rclpy.serialization import serialize_message
+
     from tactile_common.ros.conversions import array_to_image, ns_to_stamp
     stamp = ns_to_stamp(time.time_ns())
     image = array_to_image(np.zeros((64, 64), np.float32), stamp, 'skin0/tactile_skin')
@@ -77,10 +82,10 @@ def message_sizes(m: int) -> dict[str, int]:
 
 def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     import rclpy
-    from tactile_common.ros.middleware.rclpy_events import make_executor
-    from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
+    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_period
+    from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     frames = int(rate * seconds)
     graph = skin_graph(k, setup, rate, frames)
@@ -92,7 +97,7 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     monitors = [LabelMonitor(context=context, namespace=f'/skin{i}') for i in range(k)]
     for mon in monitors:
         executor.add_node(mon)
-    spin = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
+    spin = spin_period(executor, 0.05)
     workdir = tempfile.mkdtemp(prefix='bench_skins_')
     logfile = open(Path(workdir) / 'nodes.log', 'w')
     if mode == 'inprocess':
@@ -192,8 +197,12 @@ def main(argv=None):
     p.add_argument('--rate', type=float, default=1000.0, help='frames per second per skin (default 1000)')
     p.add_argument('--seconds', type=float, default=60.0, help='stream duration per run (default 60)')
     p.add_argument('--cache-dir', type=Path, default=demo.DEFAULT_CACHE)
-    p.add_argument('--json', default=None, help='also write the results as JSON')
+    p.add_argument('--out', '--json', dest='out', default=None, metavar='JSON',
+                   help='append this run to a results file (the docs quote '
+                        'benchmarks/results/skins.json)')
     args = p.parse_args(argv)
+    from benchlib import Recorder
+    rec = Recorder('bench_skins', args)        # commit, date, CPU, load before/after, arguments
 
     def log(text):
         print(f'[bench] {text}', file=sys.stderr, flush=True)
@@ -217,10 +226,19 @@ def main(argv=None):
                   f"{r['bytes_per_s']['measurements'] / 1e6:.3f} MB/s "
                   f"({r['message_bytes']['image']} vs {r['message_bytes']['measurements']} B/msg); "
                   f"CPU {cpu}; load {r['loadavg_before']} -> {r['loadavg_after']}", flush=True)
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
+    fits = {}
+    for mode in args.modes:
+        ok = [r['k'] for r in results if r['mode'] == mode and r['unlabelled'] == 0
+              and r['missing_truth'] == 0 and r['latency_p99_ms'] < GOAL_P99_MS]
+        fits[mode] = max(ok) if ok else 0
+        print(f'{mode}: at most {fits[mode]} skin(s) met the goal (0 unlabelled, p99 < '
+              f'{GOAL_P99_MS:g} ms) of k = {args.skins}', flush=True)
+    rec.save({'goal': {'unlabelled': 0, 'p99_ms_below': GOAL_P99_MS},
+              'skins_meeting_goal': fits, 'runs': results})
     return 0
+
+
+GOAL_P99_MS = 20.0
 
 
 if __name__ == '__main__':
