@@ -14,6 +14,12 @@ if [ "${1:-}" = "--floor" ]; then
 fi
 py="$("$root/scripts/bootstrap.sh")"
 cd "$root"
+# --fast (first): only the pure tier (no ROS, no processes), under a minute; docs/testing.md
+if [ "${1:-}" = "--fast" ]; then
+  shift
+  exec "$py" -m pytest -m "pure and not slow" "$@"
+fi
 # Debian chromium for the headless-browser test of the web viewer (quick no-op when present)
 bash "$root/scripts/install_browser.sh"
-exec "$py" -m pytest tests "$@"
+# two workers (pytest-xdist; tests/conftest.py gives each its own ROS_DOMAIN_ID)
+exec "$py" -m pytest -n 2 "$@"

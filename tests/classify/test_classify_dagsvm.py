@@ -11,6 +11,8 @@ from tactile_classify.core.dagsvm import (DAGSVM, dag_decide, default_C_grid, fi
 
 from helpers.sklearn_checks import parametrize_with_checks
 
+pytestmark = pytest.mark.pure
+
 
 def blobs(n_classes=4, n_per=40, d=5, spread=0.3, seed=0):
     rng = np.random.default_rng(seed)
@@ -167,6 +169,7 @@ def test_search_stops_at_a_perfect_score():
     assert best_C == 2.0 and len(seen) == 2 and np.isnan(scores[2:]).all()
 
 
+@pytest.mark.processes
 def test_tactile_classify_imports_nothing_heavy():
     code = ('import sys, tactile_classify.core.model_io, tactile_classify.core.training; '
             'print(sorted(m for m in ("numba", "sklearn", "scipy", "matplotlib") if m in sys.modules))')
@@ -235,7 +238,7 @@ def _scripted(values):
 
 def test_early_stopping_resets_on_an_equal_score():
     """The docstring's rule: stop after `patience` CONSECUTIVE scores below the best. An equal
-    score breaks the run (the old loop kept counting across it and stopped here at C = 2^3)."""
+    score breaks the run (counting across it would stop here at C = 2^3)."""
     grid, evaluate, seen = _scripted([0.5, 0.4, 0.5, 0.4, 0.6, 0.3, 0.3, 0.9])
     best_C, scores = search_C(grid, evaluate, patience=2)
     assert best_C == 2.0 ** 4 and len(seen) == 7          # stops after 0.3, 0.3; never sees 0.9

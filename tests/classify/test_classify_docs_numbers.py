@@ -11,6 +11,8 @@ from tactile_experiments.report import (ABLATION_BEGIN, ABLATION_END, README_BEG
                                                  README_END, SIMULATION_ABLATIONS, ablation_markdown,
                                                  summary_markdown)
 
+pytestmark = pytest.mark.pure
+
 ROOT = Path(__file__).resolve().parents[2]
 DATA = Path(__file__).resolve().parent / 'fixtures'
 

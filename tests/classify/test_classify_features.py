@@ -7,6 +7,8 @@ import pytest
 from tactile_classify.core.features import FeatureSpec, make_features
 from tactile_cs.core.sbhe import make_operator
 
+pytestmark = pytest.mark.pure
+
 
 @pytest.fixture(scope='module')
 def sbhe16():

@@ -14,6 +14,8 @@ from tactile_cs.core.sbhe import make_operator
 from tactile_common.core.errors import InvalidFileError
 from tactile_sim.core.objects import CLASS_NAMES
 
+pytestmark = pytest.mark.pure
+
 
 @pytest.fixture(scope='module')
 def trained(synth_small):

@@ -1,10 +1,13 @@
 """report.py's criteria: each verdict strict and printed beside its criterion; the paper's named
 confusions pair by pair; C on the grid edge reported."""
 import numpy as np
+import pytest
 
 from tactile_experiments.report import claims, grid_edge_rows, markdown, paper_rows
 from tactile_experiments.reproduce import Config
 from tactile_sim.core.objects import CLASS_NAMES
+
+pytestmark = pytest.mark.pure
 
 
 def fake_results(acc: dict, confusion: dict | None = None, edges=()):
@@ -39,7 +42,7 @@ def _row(rows, setting_start):
 
 
 def test_near_100_means_at_least_99():
-    """The old check passed "≈ 100" at >= 97 %."""
+    """"≈ 100" holds only at >= 99 % (98 % fails)."""
     rows = paper_rows(fake_results({('raw:64', 60): 98.0, ('sbhe:1024', 60): 99.0}))
     r = _row(rows, 'raw 64x64 (4096), 60%')
     assert r['holds'] is False and r['criterion'] == '≈ 100 %: ≥ 99 %'
@@ -47,7 +50,7 @@ def test_near_100_means_at_least_99():
 
 
 def test_volleyball_basketball_needs_each_direction_in_15_to_35():
-    """The old check passed "≈ 25 %" when either direction was >= 10 %."""
+    """"≈ 25 %" needs both directions in 15-35 % (one at 12 % fails)."""
     rows = paper_rows(fake_results({}, {('volleyball', 'basketball'): 12.0,
                                         ('basketball', 'volleyball'): 30.0}))
     r = _row(rows, 'confusion volleyball ↔ basketball')

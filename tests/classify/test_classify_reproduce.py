@@ -7,6 +7,8 @@ import pytest
 from tactile_experiments.report import write_outputs
 from tactile_experiments.reproduce import TRAIN_SETTINGS, plan, quick_config, run
 
+pytestmark = pytest.mark.pure
+
 PNG = b'\x89PNG\r\n\x1a\n'
 
 

@@ -4,6 +4,8 @@ import pytest
 
 from tactile_classify.core.splits import PAPER_SETTINGS, n_of, observation_masks, perturbation_splits
 
+pytestmark = pytest.mark.pure
+
 EXPECTED = {(40.0, 20.0): (144, 72), (20.0, 10.0): (72, 36), (10.0, 5.0): (36, 18),
             (6.0, 3.0): (22, 11), (2.0, 1.0): (7, 4), (0.67, 0.33): (2, 1)}
 

@@ -1,13 +1,16 @@
-"""``tactile train --namespace``: one skin of a recording of several skins (issue 9: recordings of
-several skins stay separable)."""
+"""``tactile train --namespace``: one skin of a recording of several skins (each skin's topics
+under its namespace stay separable)."""
 
 import json
 
 import numpy as np
+import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from tactile_classify.cli import train
+
+pytestmark = pytest.mark.pure
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 IMAGE, HEADER = 'sensor_msgs/msg/Image', 'std_msgs/msg/Header'

@@ -40,12 +40,14 @@ def test_every_package_is_in_exactly_one_layer():
     assert sorted(placed) == sorted(PACKAGES) == sorted(CONFIG['root_packages'])
 
 
+@pytest.mark.processes
 def test_the_import_contracts_hold():
     res = lint_imports(REPO)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert 'broken' in res.stdout and ' 0 broken' in res.stdout, res.stdout[-2000:]
 
 
+@pytest.mark.processes
 @pytest.mark.parametrize('plant', [
     ('tactile_common/tactile_common/core/errors.py', 'import tactile_tools.plugins  # planted\n'),
     ('tactile_cs/tactile_cs/core/spec.py', 'from tactile_classify.core import dagsvm  # planted\n'),

@@ -14,6 +14,8 @@ from tactile_tools.core.graph import (
     parse_graph,
 )
 
+pytestmark = pytest.mark.pure
+
 GRAPHS = Path(__file__).resolve().parents[2] / 'src/tactile_bringup/tactile_bringup/graphs'
 
 
@@ -113,6 +115,7 @@ def test_shipped_graphs_parse_and_are_found_by_name():
         find_graph('nope')
 
 
+@pytest.mark.processes
 def test_the_core_imports_no_ros():
     code = ('import sys, tactile_tools.core.graph; '
             'print([m for m in ("rclpy", "yaml") if m in sys.modules])')

@@ -14,6 +14,8 @@ import pytest
 
 from tactile_common import stop_signals
 
+pytestmark = pytest.mark.pure
+
 
 @pytest.fixture(autouse=True)
 def original_handlers():
@@ -130,6 +132,7 @@ def test_the_tactile_command_ends_with_0_if_signalled_while_loading_a_verb(monke
     assert ran == []
 
 
+@pytest.mark.processes
 def test_sigusr1_prints_the_stacks_even_while_the_main_thread_holds_the_gil_in_c():
     """Like a node stuck inside the middleware: the main thread never returns to Python, so no
     Python signal handler could run; faulthandler's C handler still prints the stack."""

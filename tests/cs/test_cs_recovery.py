@@ -8,6 +8,8 @@ from tactile_cs.core.recovery import WaveletRecovery
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.wavelets import Wavelet2D
 
+pytestmark = pytest.mark.pure
+
 
 def ball_press(depth, radius=0.105, n_side=64, center=(0.0, 0.0), size=0.256):
     """Analytic indentation of a ball pressed ``depth`` metres past first touch, newtons

@@ -8,6 +8,8 @@ from hypothesis import given, settings, strategies as st
 
 from tactile_cs.core.sbhe import KINDS, MeasurementOperator, make_operator
 
+pytestmark = pytest.mark.pure
+
 PAPER_M = (1024, 256, 64, 16, 4, 1)
 
 

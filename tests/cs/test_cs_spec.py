@@ -10,6 +10,8 @@ from tactile_cs.core.sbhe import KINDS, make_operator
 from tactile_cs.core.spec import MeasurementSpec, load_spec, save_spec
 from tactile_common.core.errors import InvalidFileError
 
+pytestmark = pytest.mark.pure
+
 
 def spec_dict(**changes):
     d = json.loads(make_operator('sbhe', m=64, seed=3).spec.to_json())

@@ -1,67 +1,13 @@
-"""A ROS graph on a per-test context, and a fake skin on a pseudo-terminal (os.openpty)."""
+"""A fake skin on a pseudo-terminal (os.openpty) for the driver tests (their ROS graph is the
+suite's ``graph`` fixture, tests/conftest.py)."""
 
 import os
 import threading
-import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from tactile_common.ros.qos import LATCHED_QOS
 from tactile_bringup.fake_device import FakeDevice, SkinFrames, open_pty, stream
-
-PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                       reliability=ReliabilityPolicy.RELIABLE)
-
-
-@pytest.fixture
-def graph():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-
-    class Graph:
-        nodes = []
-
-        def add(self, node):
-            executor.add_node(node)
-            self.nodes.append(node)
-            return node
-
-        def spin_until(self, cond, timeout, what):
-            deadline = time.monotonic() + timeout
-            while not cond():
-                assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-                executor.spin_once(timeout_sec=0.01)
-
-        def drain(self, seconds):
-            deadline = time.monotonic() + seconds
-            while time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.01)
-
-        def probe(self, topics):
-            """A node recording every message of ``topics`` ({name: type}) into ``.got[name]``."""
-            node = self.add(Node('probe', context=ctx))
-            node.got = {}
-            for topic, msg_type in topics.items():
-                node.got[topic] = []
-                qos = LATCHED_QOS if topic.endswith('measurement_spec') else PROBE_QOS
-                node.create_subscription(msg_type, topic, node.got[topic].append, qos)
-            return node
-
-    g = Graph()
-    g.ctx = ctx
-    g.executor = executor
-    yield g
-    for node in g.nodes:
-        executor.remove_node(node)
-        node.destroy_node()
-    executor.shutdown()
-    ctx.try_shutdown()
 
 
 def test_frames(n_frames=12, n_side=8, seed=0):

@@ -10,6 +10,8 @@ from hypothesis import strategies as st
 from tactile_driver.core import frame as fmt
 from tactile_driver.core.frame import FrameDecoder, encode_frame
 
+pytestmark = pytest.mark.pure
+
 
 def image(seed=0, n=8):
     return np.random.default_rng(seed).random((n, n), dtype=np.float32) * 0.02

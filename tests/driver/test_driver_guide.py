@@ -18,6 +18,8 @@ import pytest
 import rclpy
 from rclpy.node import Node
 
+pytestmark = pytest.mark.processes
+
 GUIDE = Path(__file__).resolve().parents[2] / 'docs' / 'bring_your_own_skin.md'
 OBJECTS = ('banana', 'cracker_box', 'racquetball')
 
@@ -53,6 +55,7 @@ MEASURE = ['tactile fake-device --pty --link skin0 '
            'tactile inspect echo /tactile/label --count 20 --timeout 60 --summary']
 
 
+@pytest.mark.pure
 def test_every_command_is_in_the_guide_verbatim():
     text = ' '.join(GUIDE.read_text().replace('\\\n', ' ').split())
     for cmd in CHECK + TARE + [RECORD] + TOUCH + [TRAIN] + RUN + MEASURE:
@@ -159,6 +162,7 @@ def echoed_classes(term):
     return [line.split('class=')[1].split()[0] for line in term.lines if 'class=' in line]
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_the_guide_end_to_end_with_the_fake_skin(shell, diagnostics_probe, tmp_path):
     wait_published = diagnostics_probe

@@ -22,6 +22,8 @@ from tactile_driver.core.calibration import load_calibration
 from tactile_driver.nodes.serial_driver_node import SerialDriverNode
 from tactile_bringup.fake_device import FakeDevice, FaultPlan
 
+pytestmark = pytest.mark.ros
+
 IMAGE, MEAS, SPEC, LABEL = ('/tactile/image', '/tactile/measurements', '/tactile/measurement_spec',
                             '/tactile/true_label')
 
@@ -71,7 +73,7 @@ def test_faults_never_publish_a_corrupt_frame_and_every_loss_is_counted(graph, p
     assert 60 < len(intact) < 110 and device.stats['bit_flip'] and device.stats['truncate']
     got = probe.got[IMAGE]
     graph.spin_until(lambda: len(got) >= len(intact), 15.0, f'{len(intact)} intact frames')
-    graph.drain(0.2)
+    graph.spin_for(0.2)
     assert len(got) == len(intact)
     by_time = {s.device_time_ns: s for s in intact}
     for msg, sent in zip(got, intact):
@@ -160,7 +162,7 @@ def test_wrong_size_and_non_finite_frames_are_dropped_and_counted(graph, pty_ski
                + fmt.encode_frame(fmt.IMAGE_F32, 1, 2, bad)
                + fmt.encode_frame(fmt.IMAGE_F32, 2, 3, np.ones((8, 8), np.float32)))
     graph.spin_until(lambda: len(probe.got[IMAGE]) >= 1, 10.0, 'the good frame')
-    graph.drain(0.2)
+    graph.spin_for(0.2)
     assert len(probe.got[IMAGE]) == 1
     assert drv.counter.dropped['shape'] == 1 and drv.counter.dropped['non_finite'] == 1
 
@@ -272,7 +274,7 @@ def test_label_only_on_touches_above_label_min_force(graph, pty_skins):
     graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
     skin.send(6, wait=True)
     graph.spin_until(lambda: len(probe.got[IMAGE]) >= 6, 10.0, '6 images')
-    graph.drain(0.2)
+    graph.spin_for(0.2)
     touched = [stamp_to_ns(m.header.stamp) for m in probe.got[IMAGE][1::2]]
     assert [stamp_to_ns(m.stamp) for m in probe.got[LABEL]] == touched
 

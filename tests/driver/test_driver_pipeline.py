@@ -18,6 +18,8 @@ from tactile_driver.nodes.serial_driver_node import SerialDriverNode
 from tactile_bringup.fake_device import FakeDevice, simulate
 from tactile_sim.core.dataset import generate_dataset
 
+pytestmark = pytest.mark.ros
+
 OBJECTS = ['banana', 'cracker_box', 'racquetball', 'tuna_can']
 
 
@@ -63,7 +65,7 @@ def test_fake_skin_is_classified_through_the_graph(graph, pty_skins, model_file,
     labels = probe.got['/tactile/label']
     graph.spin_until(lambda: len(labels) >= n, 30.0, f'{n} labels')
     skin.join()
-    graph.drain(0.2)
+    graph.spin_for(0.2)
     assert len(labels) == n
     sent_labels = [s.label for s in skin.sent if s.payload_type != 3]
     predicted = [m.frame_id for m in labels]

@@ -14,6 +14,8 @@ from tactile_driver.core.calibration import (
 )
 from tactile_driver.core.timesync import DeviceClockMapper
 
+pytestmark = pytest.mark.pure
+
 OFFSET = 5_000_000_000_000  # host - device, ns
 
 

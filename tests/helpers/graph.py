@@ -1,22 +1,26 @@
-"""The one in-process ROS graph fixture and ``spin_until`` of the test suite.
+"""In-process ROS graphs of the tests: ``RosGraph`` (a private context, one executor, the nodes
+added to it), ``spin_until``, probes of topics and of /diagnostics.
 
-``RosGraph`` owns a private ``rclpy.Context`` and one executor; nodes added with ``add`` are
-destroyed in ``close``. ``spin_until`` polls a condition with a deadline (never a fixed sleep) and
-fails early, with the process's output, when a process that must stay alive exits. The ``graph``
-fixture (tests/conftest.py) yields a ``RosGraph``.
+``RosGraph`` owns a private ``rclpy.Context`` and one executor (``single`` or ``events``); nodes
+added with ``add`` are destroyed in ``close``. ``spin_until`` polls a condition with a deadline
+(never a fixed sleep) and fails early, with the process's output, when a process that must stay
+alive exits; on a timeout it shows the stacks of the processes it watched. The ``graph`` fixture
+(tests/conftest.py) yields a ``RosGraph``.
 """
 
 from __future__ import annotations
 
-import signal
+import os
 import time
 
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from helpers.processes import process_output, stacks_of
+from tactile_common.ros.middleware.rclpy_events import make_executor
 from tactile_common.ros.qos import LATCHED_QOS
 
 #: A reliable deep probe: a test must see every message the graph publishes.
@@ -24,21 +28,10 @@ PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)
 
 
-def process_output(proc) -> str:
-    """The tail of what a finished process wrote (its log file, or its piped stderr/stdout)."""
-    log_path = getattr(proc, 'log_path', None)
-    if log_path is not None:
-        return log_path.read_text()[-3000:]
-    try:
-        out, err = proc.communicate(timeout=5)
-    except Exception:   # not piped, or still flushing
-        return ''
-    return (err or out or '')[-3000:]
-
-
 def spin_until(executor, cond, timeout: float, what: str, alive=(), period: float = 0.01) -> None:
-    """Spin ``executor`` until ``cond()`` is true; fail after ``timeout`` seconds naming ``what``,
-    or as soon as a process in ``alive`` has exited (with its output)."""
+    """Spin ``executor`` until ``cond()`` is true; fail after ``timeout`` seconds naming ``what``
+    (with the stacks of the processes of ``alive``), or as soon as one of them has exited (with
+    its output)."""
     deadline = time.monotonic() + timeout
     while not cond():
         for p in alive:
@@ -50,38 +43,14 @@ def spin_until(executor, cond, timeout: float, what: str, alive=(), period: floa
         executor.spin_once(timeout_sec=period)
 
 
-def ask_for_stacks(procs) -> list:
-    """Send SIGUSR1 to each live process of ``procs`` (every node and ``tactile`` verb then
-    prints its threads' stacks to stderr and goes on) and give them 1 s to write; return them."""
-    asked = [p for p in procs if p.poll() is None]
-    for p in asked:
-        p.send_signal(signal.SIGUSR1)
-    if asked:
-        time.sleep(1.0)
-    return asked
-
-
-def stacks_of(procs) -> str:
-    """Ask each live process of ``procs`` for its threads' stacks (SIGUSR1: every node and
-    ``tactile`` verb prints them to stderr and goes on) and return the tails of the logs of those
-    that log to a file (``log_path``), where the stacks land."""
-    asked = ask_for_stacks(procs)
-    logs = [f'\n--- {" ".join(map(str, p.args[:1]))} (pid {p.pid}), log tail:\n'
-            f'{p.log_path.read_text()[-4000:]}' for p in asked if getattr(p, 'log_path', None)]
-    return ''.join(logs)
-
-
 class RosGraph:
-    """A private context + executor for the nodes of one test."""
+    """A private context + executor (``'single'``: SingleThreadedExecutor, or any kind of
+    ``tactile_common.ros.middleware.rclpy_events.make_executor``) for the nodes of one test."""
 
     def __init__(self, executor_kind: str = 'single'):
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        if executor_kind == 'single':
-            self.executor = SingleThreadedExecutor(context=self.ctx)
-        else:
-            from tactile_common.ros.middleware.rclpy_events import make_executor
-            self.executor = make_executor(executor_kind, self.ctx)
+        rclpy.init(context=self.ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+        self.executor = make_executor(executor_kind, self.ctx)
         self.nodes = []
 
     @property
@@ -93,6 +62,12 @@ class RosGraph:
         self.nodes.append(node)
         return node
 
+    def remove(self, node):
+        """Take ``node`` out of the graph and destroy it (an upstream that stops)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        node.destroy_node()
+
     def spin_once(self, timeout_sec: float = 0.01):
         try:
             self.executor.spin_once(timeout_sec=timeout_sec)
@@ -100,16 +75,10 @@ class RosGraph:
             raise AssertionError(f'a node callback raised {type(exc).__name__}: {exc}') from exc
 
     def spin_until(self, cond, timeout: float, what: str, alive=()):
-        deadline = time.monotonic() + timeout
-        while not cond():
-            for p in alive:
-                if p.poll() is not None:
-                    pytest.fail(f'{p.args[0]} exited with {p.returncode} while waiting for '
-                                f'{what}:\n{process_output(p)}')
-            assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
-            self.spin_once()
+        """:func:`spin_until` on this graph's executor."""
+        spin_until(self, cond, timeout, what, alive)
 
-    def drain(self, seconds: float):
+    def spin_for(self, seconds: float):
         """Keep processing callbacks for ``seconds`` (to catch extra, unexpected messages)."""
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
@@ -127,9 +96,26 @@ class RosGraph:
         return node
 
     def close(self):
-        for node in self.nodes:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        self.nodes = []
+        for node in list(self.nodes):
+            self.remove(node)
         self.executor.shutdown()
         self.ctx.try_shutdown()
+
+
+class DiagnosticsProbe:
+    """Every /diagnostics status seen by ``node``, looked up by the status name's prefix."""
+
+    def __init__(self, node):
+        self.statuses = []
+        node.create_subscription(DiagnosticArray, '/diagnostics',
+                                 lambda m: self.statuses.extend(m.status), 1000)
+
+    def latest(self, prefix):
+        for s in reversed(self.statuses):
+            if s.name.startswith(prefix):
+                return s
+        return None
+
+    def values(self, prefix):
+        s = self.latest(prefix)
+        return {kv.key: kv.value for kv in s.values} if s is not None else {}

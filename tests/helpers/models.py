@@ -1,13 +1,13 @@
-"""Small trained models for node tests (a DAGSVM on simulated frames, saved with save_model)."""
+"""Small compressed (SBHE) models for node tests, saved by ``save_model`` as the nodes load them."""
 
 from __future__ import annotations
 
 import numpy as np
 
 
-def compressed_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: int = 0) -> str:
-    """Train a DAGSVM on sbhe-``m`` (Phi seed ``phi_seed``) measurements of ``objects`` at every
-    24th pose; labels are global class ids. Returns the .npz path."""
+def trained_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: int = 0) -> str:
+    """A DAGSVM trained on sbhe-``m`` (Phi seed ``phi_seed``) measurements of simulated presses
+    of ``objects`` at every 24th pose; labels are global class ids. Returns the .npz path."""
     from tactile_classify.core.dagsvm import DAGSVM
     from tactile_classify.core.features import FeatureSpec
     from tactile_classify.core.model_io import save_model
@@ -20,5 +20,24 @@ def compressed_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: 
     y = np.array([CLASS_NAMES.index(ds.class_names[k]) for k in ds.labels])
     model = DAGSVM(C=0.05).fit(op.apply(ds.raw[64].reshape(len(ds), -1)), y)
     npz, _ = save_model(model, FeatureSpec.compressed(op.spec), f'{directory}/sbhe{m}',
+                        class_names=CLASS_NAMES)
+    return str(npz)
+
+
+def tiny_model(path_stem) -> str:
+    """A DAGSVM on three classes of synthetic sbhe-64 (Phi seed 0) measurements, made in
+    milliseconds without simulation: it loads like a real compressed model and labels every
+    frame. Returns the .npz path."""
+    from tactile_classify.core.dagsvm import DAGSVM
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import save_model
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.objects import CLASS_NAMES
+    rng = np.random.default_rng(0)
+    y = np.repeat([0, 1, 2], 30)
+    X = rng.normal(0, 1e-3, (y.size, 64))
+    X[:, 0] += 0.01 * y
+    op = make_operator('sbhe', n=4096, m=64, block_size=32, seed=0)
+    npz, _ = save_model(DAGSVM(C=1.0).fit(X, y), FeatureSpec.compressed(op.spec), path_stem,
                         class_names=CLASS_NAMES)
     return str(npz)

@@ -1,7 +1,8 @@
-"""Run one entry point's ``main`` N times in this process, each ended by SIGINT or SIGTERM at a
-seeded random moment once its signal handler is installed (node construction, spec wait,
-spinning with data flowing). Prints ``run <i> <signal> -> <exit code>`` per run; any exception
-escapes with its traceback (the test fails on it).
+"""Run one entry point's ``main`` N times in this process, each ended by SIGINT or SIGTERM
+(alternately) at a seeded random moment within 1 s of its signal handler being installed (node
+construction, spec wait, spinning with data flowing).
+Prints ``run <i> <signal> -> <exit code>`` per run; any exception escapes with its traceback (the
+test fails on it).
 
     python shutdown_loop.py MODULE N SEED [ARG ...]     (ARG: the entry point's argv)
 """
@@ -40,7 +41,8 @@ def main():
     for i in range(n):
         sig = signal.SIGINT if i % 2 == 0 else signal.SIGTERM
         done = threading.Event()
-        t = threading.Thread(target=signal_when_ready, args=(sig, float(rng.uniform(0, 1.0)), done))
+        delay = float(rng.uniform(0, 1.0))
+        t = threading.Thread(target=signal_when_ready, args=(sig, delay, done))
         t.start()
         started = time.monotonic()
         if module.endswith('replay'):

@@ -1,10 +1,6 @@
-"""Issue 13.4: a node with a subscription backlog still stops within seconds of SIGINT.
-
-Before: rclpy's EventsExecutor hands a subscription's whole backlog to one ``spin_once`` (the
-messages that queued while the node was being built: 796 of a 1 kHz stream in 1 s, measured), and
-``run_node`` sees its stop flag only when that returns. A recovery_node signalled just after
-start-up computed its backlog for 30+ s before noticing (reproduced once in 130 start/stop cycles
-on a loaded machine). Now a subscription callback returns at once when a stop is requested.
+"""A node with a subscription backlog stops within seconds of SIGINT: while a stop is requested,
+every subscription of the topic contract returns at once instead of processing its backlog
+(rclpy's EventsExecutor hands a subscription's whole backlog to one ``spin_once``).
 
 The node here takes 50 ms per message and is built 1.5 s before it spins while a publisher sends
 at ~1 kHz: ~1,000 queued messages, 50 s of work, signalled once the first has been processed.
@@ -19,9 +15,13 @@ import sys
 import threading
 import time
 
+import pytest
 from std_msgs.msg import Header
 
-from issue13_helpers import Graph, read_until
+from helpers.graph import RosGraph
+from helpers.processes import read_until
+
+pytestmark = pytest.mark.processes
 
 SLOW_NODE = '''
 import sys, time
@@ -51,7 +51,7 @@ sys.exit(run_node(Slow, 'backlogged', before_spin=wait_for_backlog))
 
 
 def test_a_backlogged_node_stops_within_seconds_of_sigint():
-    g = Graph()
+    g = RosGraph()
     from rclpy.node import Node
 
     from tactile_common.ros.topics import TRUE_LABEL

@@ -36,6 +36,8 @@ from tactile_sim.core.objects import CLASS_NAMES
 from tactile_common.ros.conversions import array_to_image, image_to_array, stamp_to_ns
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
+pytestmark = pytest.mark.ros
+
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)
 M = 64
@@ -111,7 +113,7 @@ def bad_images(shape, frame_id='tactile_skin'):
     m.encoding = '64FC1'
     add('encoding_64FC1', m, {'encoding'})
     m = image_msg(good, BAD_SEC, frame_id)
-    m.is_bigendian = 1   # big endian is valid now: a big-endian NaN is dropped for its value
+    m.is_bigendian = 1   # big endian is valid: a big-endian NaN is dropped for its value
     m.data = array.array('B', np.full(shape, np.nan, '<f4').astype('>f4').tobytes())
     add('big_endian_nan', m, {'non_finite'})
     m = image_msg(good, BAD_SEC, frame_id)

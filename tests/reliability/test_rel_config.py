@@ -4,11 +4,14 @@ turns into a silently different run)."""
 
 from __future__ import annotations
 
+import pytest
 
 from tactile_bringup import demo
 from tactile_classify.nodes import classifier_node
 from tactile_cs.nodes import compressor_node, recovery_node
 from tactile_sim.nodes import simulator_node
+
+pytestmark = pytest.mark.pure
 
 DECLARED = {
     'simulator_node': {p.name for p in simulator_node.PARAMS},

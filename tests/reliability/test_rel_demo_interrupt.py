@@ -1,11 +1,6 @@
 """Ctrl-C stops `tactile demo` at once, in every phase: exit 130, a one-line note, no traceback.
-
-Before: the demo had no handler of its own. SIGINT either raised KeyboardInterrupt wherever the
-demo was (a traceback, exit -2: all four cases below), or had no effect at all (sent from a shell
-4 s and 12 s into a 2,304-touch demo: every touch streamed, 26 s, exit 0; not investigated
-further). Now the demo keeps its own handler: while preparing (simulation, training) Ctrl-C
-interrupts as usual; before or while streaming it ends the spin loop, closes the graph and prints
-the partial result.
+While preparing (simulation, training) Ctrl-C interrupts as usual; before or while streaming it
+ends the spin loop, closes the graph and prints the partial result.
 
 The demo runs through the real ``tactile`` entry point with ``prepare`` replaced (as in
 test_rel_network.py): a tiny model instead of the dataset and training, or a slow preparation.
@@ -22,7 +17,9 @@ import time
 
 import pytest
 
-from issue13_helpers import compressed_model
+from helpers.models import tiny_model
+
+pytestmark = [pytest.mark.processes, pytest.mark.timeout(300)]
 
 WRAPPER = textwrap.dedent('''
     import sys, time
@@ -45,7 +42,7 @@ WRAPPER = textwrap.dedent('''
 
 @pytest.fixture(scope='module')
 def model(tmp_path_factory):
-    return compressed_model(tmp_path_factory.mktemp('demo_interrupt') / 'model')
+    return tiny_model(tmp_path_factory.mktemp('demo_interrupt') / 'model')
 
 
 def interrupt_demo(tmp_path, model, wait_for: str, after_s: float, *extra):

@@ -21,6 +21,8 @@ from tactile_cs.core.spec import save_spec
 from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.io.dataset_bag import write_dataset_bag
 
+pytestmark = pytest.mark.pure
+
 OBJECTS = ('banana', 'cup', 'tuna_can')
 PERTS = np.arange(0, 360, 20)   # 18 poses per object
 

@@ -33,6 +33,8 @@ from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import load_spec, save_spec
 from tactile_common.core.errors import InvalidFileError
 
+pytestmark = pytest.mark.pure
+
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 AS_LIMIT = 3 * 2 ** 30  # bytes of address space for the "no huge allocation" subprocesses
@@ -169,6 +171,7 @@ def _npz_declaring(shape) -> bytes:
     return buf.getvalue()
 
 
+@pytest.mark.processes
 def test_npz_member_declaring_an_absurd_shape(model_copy):
     npz, js = model_copy
     data = _npz_declaring((10 ** 7, 10 ** 7))
@@ -311,6 +314,7 @@ def test_dataset_bag_of_a_future_format_version(dataset_bag, tmp_path):
     expect_invalid(read_dataset_bag, dst, 'format_version')
 
 
+@pytest.mark.processes
 def test_dataset_bag_declaring_absurd_observation_count(dataset_bag, tmp_path):
     dst = tmp_path / 'huge'
     k = 10 ** 9

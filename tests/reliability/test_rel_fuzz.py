@@ -30,6 +30,8 @@ from tactile_cs.core.spec import MeasurementSpec
 from tactile_common.core.errors import InvalidFileError
 from tactile_common.ros.conversions import MessageError, image_to_array
 
+pytestmark = pytest.mark.pure
+
 settings.register_profile('rel-ci', max_examples=200, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 settings.register_profile('rel-dev', max_examples=5000, deadline=None,

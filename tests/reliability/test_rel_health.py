@@ -1,10 +1,7 @@
-"""Issue 13.3 and 13.6: stale input and frozen sim time raise an alarm on /diagnostics.
-
-Before: with its upstream stopped, a node's /diagnostics stayed OK with ``received`` frozen and
-nothing was logged; with use_sim_time and no /clock the simulator stopped without a word.
-Now: WARN when an input is silent for longer than ``stale_timeout_s`` or slower than
-``min_rate_hz``, OK again when data returns, one log line at each change; a throttled warning
-(and WARN) when use_sim_time is on and the ROS clock does not advance.
+"""Stale input and frozen sim time raise an alarm on /diagnostics: WARN when an input is silent for
+longer than ``stale_timeout_s`` or slower than ``min_rate_hz``, OK again when data returns, one log
+line at each change; a throttled warning (and WARN) when use_sim_time is on and the ROS clock does
+not advance.
 """
 
 from __future__ import annotations
@@ -19,7 +16,10 @@ from rclpy.parameter import Parameter
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
-from issue13_helpers import DiagnosticsProbe, Graph, start
+from helpers.graph import DiagnosticsProbe, RosGraph
+from helpers.processes import start
+
+pytestmark = pytest.mark.ros
 
 OK, WARN = DiagnosticStatus.OK, DiagnosticStatus.WARN
 SIM = dict(objects=['banana'], poses_per_object=2, rate_hz=50.0)
@@ -53,7 +53,7 @@ def level_is(probe, prefix, level, text=''):
 
 @pytest.fixture
 def graph():
-    g = Graph()
+    g = RosGraph()
     yield g
     g.close()
 
@@ -106,12 +106,13 @@ def test_use_sim_time_without_clock_warns_that_time_stands_still(graph, capfd):
                      and level_is(probe, '/simulator_node', OK), 10.0, 'publishing again, OK')
 
 
+@pytest.mark.processes
 def test_stale_input_across_processes(tmp_path):
     """compressor_node and simulator_node as processes; the simulator is stopped and restarted."""
     sim_args = ('objects:=[banana]', 'poses_per_object:=2', 'rate_hz:=50.0')
     comp = start('compressor_node', 'stale_timeout_s:=0.5')
     sims = [start('simulator_node', *sim_args)]
-    g = Graph()
+    g = RosGraph()
     try:
         probe = DiagnosticsProbe(g.add(Node('diag_probe', context=g.ctx)))
 

@@ -1,7 +1,8 @@
-"""Issue 13.5: every valid 32FC1 image is accepted, only malformed ones are dropped.
+"""Every valid 32FC1 image is accepted, only malformed ones are dropped.
 
 ``sensor_msgs/Image`` allows padded rows (``step >= width * 4``) and big-endian data
-(``is_bigendian = 1``). Both used to be dropped (``dropped.layout`` / ``dropped.encoding``).
+(``is_bigendian = 1``): both give the same array as the plain layout; a layout whose sizes do not
+add up is ``dropped.layout``.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ from tactile_common.ros import topics
 from tactile_common.ros.conversions import MessageError, array_to_image, image_to_array, ns_to_stamp
 from tactile_cs.nodes.compressor_node import CompressorNode
 
-from issue13_helpers import Graph
+from helpers.graph import RosGraph
+
+pytestmark = pytest.mark.pure
 
 FRAME = np.random.default_rng(3).uniform(0.0, 0.01, (64, 64)).astype(np.float32)
 
@@ -42,7 +45,7 @@ def test_valid_layouts_give_the_same_array(step, big_endian):
 
 @pytest.mark.parametrize('case', ['step_shorter_than_row', 'padded_data_too_short',
                                   'padded_data_too_long', 'unpadded_data_for_padded_step'])
-def test_malformed_layouts_are_still_rejected(case):
+def test_malformed_layouts_are_rejected(case):
     msg = padded(FRAME, 260)
     if case == 'step_shorter_than_row':
         msg = padded(FRAME, 252 + 4)
@@ -59,8 +62,9 @@ def test_malformed_layouts_are_still_rejected(case):
     assert err.value.reason == 'layout'
 
 
+@pytest.mark.ros
 def test_compressor_measures_padded_and_big_endian_images_like_plain_ones():
-    g = Graph()
+    g = RosGraph()
     try:
         comp = g.add(CompressorNode(context=g.ctx))
         src = g.add(Node('image_source', context=g.ctx))
@@ -70,7 +74,7 @@ def test_compressor_measures_padded_and_big_endian_images_like_plain_ones():
         g.spin_until(lambda: pub.get_subscription_count() and comp._meas_pub.get_subscription_count(),
                      10.0, 'matching')
         pub.publish(array_to_image(FRAME, ns_to_stamp(10 ** 9), 'skin'))          # the reference
-        pub.publish(padded(FRAME, 260, stamp_s=2))                             # the issue's case
+        pub.publish(padded(FRAME, 260, stamp_s=2))                             # padded rows
         pub.publish(padded(FRAME, 256, big_endian=True, stamp_s=3))
         pub.publish(padded(FRAME, 320, big_endian=True, stamp_s=4))
         g.spin_until(lambda: len(got) == 4, 10.0, 'four measurements')

@@ -1,4 +1,4 @@
-"""Issue 13.1: every loss is counted.
+"""Every loss is counted.
 
 A subscriber that cannot keep up loses messages in its own KEEP_LAST queue; the middleware's
 ``message_lost`` event does not fire for that (measured here: Fast DDS counts nothing). Every
@@ -24,7 +24,9 @@ from tactile_common.ros.qos import PUBLISHER_QOS
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.nodes.recovery_node import RecoveryNode
 
-from issue13_helpers import DiagnosticsProbe, Graph
+from helpers.graph import DiagnosticsProbe, RosGraph
+
+pytestmark = pytest.mark.ros
 
 SHALLOW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                      reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -32,7 +34,7 @@ SHALLOW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
 
 @pytest.fixture(params=['single', 'events'])
 def graph(request):
-    g = Graph(request.param)
+    g = RosGraph(request.param)
     yield g
     g.close()
 

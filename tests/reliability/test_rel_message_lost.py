@@ -1,16 +1,8 @@
 """A lossy stream must not wedge a node: the middleware's ``message_lost`` event is not
-registered on Fast DDS.
-
-Found by the CI run of the last stop (the suite's stream fixture: a node that did not exit on
-SIGINT) and reproduced 1 in 37 runs of test_rel_shutdown.py: a Fast DDS receive thread holds the
-DataReader's mutex while it reports a lost sample and waits for the rmw event mutex; the
-executor holds that one in ``take_event`` and waits for the DataReader's mutex (AB-BA, fixed
-upstream in ros2/rmw_fastrtps#890, after the pinned 8.4.3). The node then hangs for good in
-``EventHandler.take_data``, holding the GIL: deaf to SIGINT, no callback, no /diagnostics.
-
-Before: every subscriber made with ``Topic.subscription`` under a flood wedged (6 of 6 in 15 s,
-benchmarks/message_lost_deadlock.py). After: 0 of 18 (and 0 in this test's 4); loss is still counted, from the
-publishers' sequence numbers.
+registered on Fast DDS, where it deadlocks the subscribing process (ros2/rmw_fastrtps#890, after
+the pinned 8.4.3; docs/reliability.md): the setting that decides it, the subscriptions it gives,
+and contract subscribers under a lossy flood (benchmarks/message_lost_deadlock.py) that keep
+running, count their loss from the publishers' sequence numbers and stop on SIGINT.
 """
 
 from __future__ import annotations
@@ -26,7 +18,9 @@ from tactile_common.ros import topics
 from tactile_common.ros.middleware import fastdds
 from tactile_common.ros.diagnostics import DropCounter
 
-from issue13_helpers import Graph
+from helpers.graph import RosGraph
+
+pytestmark = pytest.mark.pure
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'benchmarks'))
 import message_lost_deadlock  # noqa: E402
@@ -52,10 +46,11 @@ def message_lost_handlers(sub):
             if h.event_type == QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST]
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize('setting', ['auto', 'on'])
 def test_subscriptions_follow_the_setting(monkeypatch, setting):
     monkeypatch.setenv(fastdds.QOS_EVENTS_ENV, setting)
-    g = Graph('events')
+    g = RosGraph('events')
     try:
         node = g.add(Node('lost_event_probe', context=g.ctx))
         node.counter = DropCounter()
@@ -73,6 +68,8 @@ def test_subscriptions_follow_the_setting(monkeypatch, setting):
         g.close()
 
 
+@pytest.mark.processes
+@pytest.mark.slow
 def test_contract_subscribers_under_a_lossy_flood_keep_running_and_stop_on_sigint():
     pub = message_lost_deadlock.start_publisher()
     try:

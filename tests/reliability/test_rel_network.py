@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 from helpers.repo import PACKAGES
 
+pytestmark = pytest.mark.processes
+
 PY = sys.executable
 WRAPPER = textwrap.dedent('''
     import os, sys
@@ -89,6 +91,7 @@ RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifi
                  'replay', 'inspect', 'demo', 'view', 'run', 'tare']
 
 
+@pytest.mark.pure
 def test_the_checked_list_covers_every_rclpy_console_script_and_verb():
     from tactile_tools.plugins import verbs
     scripts = _console_scripts()
@@ -139,6 +142,7 @@ def effective(tmp_path_factory, tiny_bag):
     return out
 
 
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize('name', RCLPY_SCRIPTS)
 def test_entry_point_defaults_to_localhost_and_keeps_a_user_value(name, effective):
     value, log = effective[(name, None)]
@@ -148,6 +152,7 @@ def test_entry_point_defaults_to_localhost_and_keeps_a_user_value(name, effectiv
     assert value == 'SUBNET', f'{name} with SUBNET set reached rclpy.init with {value}: {log}'
 
 
+@pytest.mark.pure
 def test_apply_ros_defaults_unit():
     from tactile_common.ros.env import apply_ros_defaults
     env = {}

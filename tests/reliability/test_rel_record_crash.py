@@ -22,8 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -35,22 +34,17 @@ from tactile_common.ros.conversions import array_to_image, ns_to_stamp, stamp_to
 
 from helpers.graph import spin_until
 
+pytestmark = pytest.mark.processes
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 IMG, LAB = '/relrec/image', '/relrec/label'
 
 
 @pytest.fixture
-def ros():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node('rel_record_pub', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+def ros(graph):
+    """One node on the test's graph (helpers.graph.RosGraph) and the graph's executor."""
+    return graph.add(Node('rel_record_pub', context=graph.ctx)), graph.executor
 
 
 @pytest.fixture

@@ -1,11 +1,8 @@
-"""Issue 13.2: replay never loses silently.
-
-Before: ``replay --rate 0`` of 5,760 frames printed ``published 5760`` while the compressor got
-1,001 to 2,653 of them and counted no drop; replay ignored ``wait_for_all_acked`` and exited 0.
-Now: with ``reliable_input`` the compressor and the classifier are reliable keep-all
-subscribers and every frame gives one measurement and one label (here 1,200 frames; the full
-5,760-frame dataset: benchmarks/bench_replay_loss.py); without it replay prints what each
-best-effort subscriber received and lost; an acknowledgement wait that times out exits 3.
+"""Replay never loses silently: with ``reliable_input`` the compressor and the classifier are
+reliable keep-all subscribers and every frame of ``replay --rate 0`` gives one measurement and one
+label (here 1,200 frames; the full 5,760-frame dataset: benchmarks/bench_replay_loss.py); without
+it replay prints what each best-effort subscriber received and lost; an acknowledgement wait that
+times out exits 3.
 """
 
 from __future__ import annotations
@@ -28,7 +25,11 @@ from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.io.dataset_bag import write_dataset_bag
 
-from issue13_helpers import BIN, Graph, compressed_model, read_until
+from helpers.graph import RosGraph
+from helpers.models import tiny_model
+from helpers.processes import BIN, read_until
+
+pytestmark = pytest.mark.processes
 
 FRAMES = 1200   # 4 objects x 300 perturbations
 
@@ -43,12 +44,12 @@ def dataset_bag(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def model(tmp_path_factory):
-    return compressed_model(tmp_path_factory.mktemp('replay_model') / 'model')
+    return tiny_model(tmp_path_factory.mktemp('replay_model') / 'model')
 
 
 @pytest.fixture
 def graph():
-    g = Graph('events')
+    g = RosGraph('events')
     yield g
     g.close()
 
@@ -61,6 +62,7 @@ def replay(*args):
 IMAGES = ('--topics', '/dataset/r64/image', '--remap', '/dataset/r64/image:=/tactile/image')
 
 
+@pytest.mark.timeout(300)
 def test_lossless_replay_gives_every_measurement_and_label(graph, dataset_bag, model):
     reliable = [Parameter('reliable_input', value=True)]
     comp = graph.add(CompressorNode(context=graph.ctx, parameter_overrides=reliable))
@@ -80,6 +82,7 @@ def test_lossless_replay_gives_every_measurement_and_label(graph, dataset_bag, m
     assert comp.counter.total_lost == clf.counter.total_lost == 0
 
 
+@pytest.mark.timeout(300)
 def test_replay_reports_what_a_best_effort_subscriber_received(graph, dataset_bag):
     # default: best effort, depth 1000; in its own namespace so that no other subscriber on the
     # domain enters the report
@@ -143,10 +146,11 @@ def test_replay_exits_3_when_reliable_subscribers_do_not_acknowledge(tmp_path):
         sub.wait(timeout=10)
 
 
+@pytest.mark.pure
 def test_loss_report_waits_until_rmw_names_each_subscriber():
-    """The cause of a flaky failure (1 run in 10): rmw discovers a subscription before the node
-    that owns it, and names it '_NODE_NAME_UNKNOWN_' meanwhile; the report then could not match
-    the subscriber's /diagnostics and said what it lost was unknown."""
+    """rmw can discover a subscription before the node that owns it and name it
+    '_NODE_NAME_UNKNOWN_' meanwhile: the report waits (up to a deadline) for the real name, which
+    it needs to match the subscriber's /diagnostics."""
     from types import SimpleNamespace
 
     from rclpy.qos import ReliabilityPolicy
@@ -167,7 +171,7 @@ def test_loss_report_waits_until_rmw_names_each_subscriber():
     assert best_effort_subscribers(GraphNamingLate(3), '/tactile/image', resolve_timeout_s=5.0) == \
         ['/compressor_node']
     assert best_effort_subscribers(GraphNamingLate(3), '/tactile/image') == \
-        [f'_NODE_NAMESPACE_UNKNOWN_/{UNKNOWN_NODE_NAME}']            # no wait: as before
+        [f'_NODE_NAMESPACE_UNKNOWN_/{UNKNOWN_NODE_NAME}']            # no wait: the first answer
     late = GraphNamingLate(10**9)
     t0 = time.monotonic()
     assert best_effort_subscribers(late, '/tactile/image', resolve_timeout_s=0.3)[0].endswith(

@@ -19,31 +19,23 @@ segments are identified from /proc/<pid>/maps before the kill); a later run stil
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
-import sys
 import time
-from pathlib import Path
 
-import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header, String
 
-from tactile_classify.core.dagsvm import DAGSVM
-from tactile_classify.core.features import FeatureSpec
-from tactile_classify.core.model_io import save_model
-from tactile_cs.core.sbhe import make_operator
-from tactile_sim.core.objects import CLASS_NAMES
+from helpers.graph import RosGraph
+from helpers.models import tiny_model
+from helpers.processes import BIN, Processes
 from tactile_common.ros.conversions import stamp_to_ns
 from tactile_common.ros.qos import LATCHED_QOS
 
-from helpers.graph import spin_until
+pytestmark = [pytest.mark.processes, pytest.mark.slow]
 
-BIN = Path(sys.executable).parent
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.BEST_EFFORT)
 DISCOVERY_S = 30.0  # cross-process discovery can stall ~3 s per peer; generous deadlines
@@ -51,77 +43,25 @@ DISCOVERY_S = 30.0  # cross-process discovery can stall ~3 s per peer; generous 
 
 @pytest.fixture(scope='module')
 def model_path(tmp_path_factory):
-    rng = np.random.default_rng(0)
-    y = np.repeat([0, 1, 2], 30)
-    X = rng.normal(0, 1e-3, (y.size, 64))
-    X[:, 0] += 0.01 * y
-    op = make_operator('sbhe', n=4096, m=64, block_size=32, seed=0)
-    npz, _ = save_model(DAGSVM(C=1.0).fit(X, y), FeatureSpec.compressed(op.spec),
-                        tmp_path_factory.mktemp('rm') / 'model', class_names=CLASS_NAMES)
-    return str(npz)
-
-
-class Procs:
-    def __init__(self, tmp_path):
-        self.tmp = tmp_path
-        self.all = []
-        self.env = dict(os.environ)   # conftest: LOCALHOST, this test's ROS_DOMAIN_ID, ROS_LOG_DIR
-        assert self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
-
-    def start(self, name, **params):
-        args = [str(BIN / name), '--ros-args']
-        for k, v in params.items():
-            if isinstance(v, list):
-                v = '[' + ','.join(map(str, v)) + ']'
-            args += ['-p', f'{k}:={v}']
-        log = open(self.tmp / f'{name}_{len(self.all)}.log', 'w')
-        p = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=self.env)
-        p.log_path = Path(log.name)
-        log.close()
-        self.all.append(p)
-        return p
-
-    def kill(self, p):
-        p.send_signal(signal.SIGKILL)
-        p.wait(timeout=10)
-
-    def close(self):
-        for p in self.all:
-            if p.poll() is None:
-                p.terminate()
-        for p in self.all:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
+    return tiny_model(tmp_path_factory.mktemp('rm') / 'model')
 
 
 @pytest.fixture
 def procs(tmp_path):
-    ps = Procs(tmp_path)
+    ps = Processes(tmp_path)
     yield ps
     ps.close()
 
 
 @pytest.fixture
-def listener():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node('rel_restart_listener', context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+def listener(graph):
+    node = graph.add(Node('rel_restart_listener', context=graph.ctx))
     node.labels, node.diags, node.specs = [], [], []
     node.create_subscription(Header, '/tactile/label', node.labels.append, PROBE_QOS)
     node.create_subscription(DiagnosticArray, '/diagnostics', node.diags.append, PROBE_QOS)
     node.create_subscription(String, '/tactile/measurement_spec', node.specs.append, LATCHED_QOS)
-
-    node.spin_until = lambda cond, timeout, what, alive=(): spin_until(ex, cond, timeout, what, alive,
-                                                                       period=0.02)
-    yield node
-    ex.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+    node.spin_until = graph.spin_until
+    return node
 
 
 def labels_after(node, t_ns):
@@ -136,27 +76,27 @@ def classifier_status(node):
     return {}, None
 
 
-SIM = dict(objects=['banana', 'cracker_box'], poses_per_object=2, rate_hz=50.0, seed=1)
+SIM = ('objects:=[banana,cracker_box]', 'poses_per_object:=2', 'rate_hz:=50.0', 'seed:=1')
 
 
-@pytest.mark.slow
+@pytest.mark.timeout(300)
 def test_restart_compressor_and_classifier_mid_stream(procs, listener, model_path):
     node = listener
-    comp = procs.start('compressor_node', m=64, seed=0)
-    clf = procs.start('classifier_node', model_path=model_path, spec_timeout_s=60.0)
-    sim = procs.start('simulator_node', **SIM)
+    comp = procs.start('compressor_node', 'm:=64', 'seed:=0')
+    clf = procs.start('classifier_node', f'model_path:={model_path}', 'spec_timeout_s:=60.0')
+    sim = procs.start('simulator_node', *SIM)
     node.spin_until(lambda: len(node.labels) >= 5, 60.0, 'labels from the fresh graph', (comp, clf, sim))
 
     # 1. compressor SIGKILLed and restarted with the same seed: labels resume
     procs.kill(comp)
     t_restart = time.time_ns()
-    comp = procs.start('compressor_node', m=64, seed=0)
+    comp = procs.start('compressor_node', 'm:=64', 'seed:=0')
     node.spin_until(lambda: len(labels_after(node, t_restart)) >= 5, DISCOVERY_S,
                     'labels after restarting the compressor', (comp, clf, sim))
 
     # 2. restarted with another seed: refused with a clear message, drops counted, still alive
     procs.kill(comp)
-    comp = procs.start('compressor_node', m=64, seed=1)
+    comp = procs.start('compressor_node', 'm:=64', 'seed:=1')
     node.spin_until(lambda: 'measurement spec mismatch' in clf.log_path.read_text(), DISCOVERY_S,
                     'the classifier to report the foreign spec', (comp, clf, sim))
     # (the foreign measurements may arrive before the foreign latched spec: discovery of the
@@ -178,13 +118,13 @@ def test_restart_compressor_and_classifier_mid_stream(procs, listener, model_pat
 
     # 3. back to the model's Phi, then the classifier is SIGKILLed and restarted
     procs.kill(comp)
-    comp = procs.start('compressor_node', m=64, seed=0)
+    comp = procs.start('compressor_node', 'm:=64', 'seed:=0')
     t_back = time.time_ns()
     node.spin_until(lambda: len(labels_after(node, t_back)) >= 5, DISCOVERY_S,
                     'labels once the compressor is back on the model\'s Phi', (comp, clf, sim))
     procs.kill(clf)
     t_clf = time.time_ns()
-    clf = procs.start('classifier_node', model_path=model_path, spec_timeout_s=60.0)
+    clf = procs.start('classifier_node', f'model_path:={model_path}', 'spec_timeout_s:=60.0')
     node.spin_until(lambda: len(labels_after(node, t_clf)) >= 5, DISCOVERY_S,
                     'labels from the restarted classifier (latched spec)', (comp, clf, sim))
     assert 'matches the model' in clf.log_path.read_text()
@@ -205,30 +145,18 @@ def shm_segments_of(pid: int) -> set[str]:
 
 def _wait_spec(m, timeout=DISCOVERY_S, alive=()):
     """In a short-lived context of its own: wait for a latched spec with measurement count m."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node('rel_shm_listener', context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    got = []
-    node.create_subscription(String, '/tactile/measurement_spec', got.append, LATCHED_QOS)
+    g = RosGraph()
     try:
-        deadline = time.monotonic() + timeout
-        while not any(f'"m": {m},' in g.data for g in got):
-            for p in alive:
-                assert p.poll() is None, f'{p.args[0]} died: {p.log_path.read_text()[-3000:]}'
-            assert time.monotonic() < deadline, f'no spec with m = {m} within {timeout} s'
-            ex.spin_once(timeout_sec=0.02)
+        got = g.probe({'/tactile/measurement_spec': String}, name='rel_shm_listener').got
+        g.spin_until(lambda: any(f'"m": {m},' in s.data for s in got['/tactile/measurement_spec']),
+                     timeout, f'a spec with m = {m}', alive)
     finally:
-        ex.shutdown()
-        node.destroy_node()
-        ctx.try_shutdown()
+        g.close()
 
 
-@pytest.mark.slow
 def test_sigkill_leaves_shm_segments_and_later_runs_still_work(procs, tmp_path):
     existing = set(os.listdir('/dev/shm'))
-    comp = procs.start('compressor_node', m=32, seed=3)
+    comp = procs.start('compressor_node', 'm:=32', 'seed:=3')
     _wait_spec(32, alive=(comp,))
     own = {s for s in shm_segments_of(comp.pid) if os.path.basename(s) not in existing}
     assert own, 'the compressor created no Fast DDS /dev/shm segment (SHM transport off?)'
@@ -237,7 +165,7 @@ def test_sigkill_leaves_shm_segments_and_later_runs_still_work(procs, tmp_path):
     assert leftovers == own, f'expected every segment of the SIGKILLed process to remain: {own}'
 
     # a later run still works despite the leftovers
-    comp2 = procs.start('compressor_node', m=16, seed=4)
+    comp2 = procs.start('compressor_node', 'm:=16', 'seed:=4')
     _wait_spec(16, alive=(comp2,))
 
     # fastdds shm clean (shipped in .venv/bin) removes zombie segments, not live ones
@@ -245,7 +173,7 @@ def test_sigkill_leaves_shm_segments_and_later_runs_still_work(procs, tmp_path):
     if not fastdds.exists():
         pytest.skip('fastdds tool not installed in the venv')
     res = subprocess.run([str(fastdds), 'shm', 'clean'], capture_output=True, text=True,
-                         timeout=60, env=procs.env)
+                         timeout=60)
     assert res.returncode == 0, res.stdout + res.stderr
     still = {s for s in leftovers if os.path.exists(s)}
     assert not still, f'fastdds shm clean left the dead process\'s {still}: {res.stdout}'

@@ -1,11 +1,8 @@
-"""An empty Fast DDS port file, left by a process killed while creating it, must not hang a node.
-
-Found in a 10-run repeat of the suite: run 2 had a classifier and, minutes later, a compressor
-stuck for good in rclpy's ``Node()`` (py-spy: ``SharedMemGlobal::open_port_internal`` ->
-Boost's ``priv_open_or_create`` spinning on ``/dev/shm/fastrtps_port18163``, 0 bytes since a
-SIGKILL test), deaf to SIGINT; the leaked stream then failed two later tests. Every entry point
-now removes such files of its domain before rclpy starts (tactile_common.ros.middleware.fastdds, called by
-``apply_ros_defaults``), and the suite does so before each test.
+"""An empty Fast DDS port file, left by a process killed while creating it, must not hang a node:
+plain rclpy hangs for good on one (in ``Node()``, deaf to SIGINT; docs/reliability.md), so every
+entry point removes the stale empty port files of its domain before rclpy starts
+(tactile_common.ros.middleware.fastdds, called by ``apply_ros_defaults``), and the suite does
+so before each test.
 """
 
 from __future__ import annotations
@@ -18,7 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers.graph import stacks_of
+from helpers.processes import BIN, stacks_of
 from tactile_common.ros.middleware.fastdds import (
     DOMAIN_GAIN,
     PORT_BASE,
@@ -26,10 +23,12 @@ from tactile_common.ros.middleware.fastdds import (
     remove_stale_empty_ports,
 )
 
-BIN = Path(sys.executable).parent
+pytestmark = pytest.mark.processes
+
 RAW_NODE = "import rclpy; rclpy.init(); from rclpy.node import Node; Node('raw'); print('created')"
 
 
+@pytest.mark.pure
 def test_only_stale_empty_port_segments_of_the_domain_are_removed(tmp_path):
     now = time.time()
     files = {'fastrtps_port7411': b'',            # domain 0, empty, old: left by a dead creator

@@ -1,15 +1,11 @@
-"""Issue 13.4: SIGINT and SIGTERM at any moment, with a 1 kHz stream flowing, end every node
-and the replay tool with exit code 0 and no traceback.
-
-Before: recovery_node under SIGTERM exited 1 with ``Failed to publish: publisher's context is
-invalid`` and a traceback (rclpy's handler shut the context down under a running callback);
-compressor_node did the same on SIGINT now and then.
+"""SIGINT and SIGTERM at any moment, with a 1 kHz stream flowing, end every node and the replay
+tool with exit code 0 and no traceback.
 
 While a simulator streams 1 kHz images and a compressor its measurements (two processes):
-- each node kind and replay runs its ``main`` 10 times in a row in one process
-  (``shutdown_loop.py``: five SIGINT, five SIGTERM, each at a seeded random moment within ~1 s of
-  its handler being installed: node construction, the classifier's spec wait, spinning with
-  data flowing); the four kinds run concurrently;
+- each node kind and replay runs its ``main`` REPEATS times in a row in one process
+  (``shutdown_loop.py``: SIGINT and SIGTERM alternately, each at a seeded random moment within
+  ~1 s of its handler being installed: node construction, the classifier's spec wait, spinning
+  with data flowing); the four kinds run concurrently;
 - each kind also runs as its real console script, once per signal, for the process exit code.
 benchmarks/stress_shutdown.py runs many more real processes.
 """
@@ -26,7 +22,11 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 
-from issue13_helpers import Graph, abort, compressed_model, finish, start
+from helpers.graph import RosGraph
+from helpers.models import tiny_model
+from helpers.processes import abort, finish, start
+
+pytestmark = pytest.mark.processes
 
 REPEATS = 10
 BAD_OUTPUT = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
@@ -35,10 +35,10 @@ BAD_OUTPUT = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
 @pytest.fixture(scope='module')
 def stream(tmp_path_factory):
     """A 1 kHz simulator and a compressor (images -> measurements + spec), as processes."""
-    model = compressed_model(tmp_path_factory.mktemp('shutdown') / 'model')
+    model = tiny_model(tmp_path_factory.mktemp('shutdown') / 'model')
     sim = start('simulator_node', 'objects:=[banana]', 'poses_per_object:=4', 'rate_hz:=1000.0')
     comp = start('compressor_node')
-    g = Graph()
+    g = RosGraph()
     probe = g.add(Node('shutdown_probe', context=g.ctx))
     try:
         g.spin_until(lambda: probe.count_publishers('/tactile/image') >= 1
@@ -119,7 +119,8 @@ def loop(module, n, seed, argv):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def test_every_node_main_ends_cleanly_ten_times_in_a_row(stream):
+@pytest.mark.timeout(300)
+def test_every_node_main_ends_cleanly_on_repeated_signals(stream):
     _, _, model = stream
     procs = {}
     for seed, kind in enumerate(KINDS):
@@ -131,7 +132,7 @@ def test_every_node_main_ends_cleanly_ten_times_in_a_row(stream):
     failures = []
     try:
         for kind, p in procs.items():
-            out, err = finish(p, 300, f'the {kind} loop')
+            out, err = finish(p, 150, f'the {kind} loop')
             runs = [line for line in out.splitlines() if line.startswith('run ')]
             ok = [line for line in runs if ' -> 0 (' in line]
             if p.returncode != 0 or len(ok) != REPEATS or any(b in out + err for b in BAD_OUTPUT):
@@ -172,12 +173,13 @@ def replay_bag(tmp_path):
     return bag
 
 
-def test_replay_ends_cleanly_ten_times_in_a_row_and_as_a_process(stream, tmp_path):
+@pytest.mark.timeout(300)
+def test_replay_ends_cleanly_on_repeated_signals_and_as_a_process(stream, tmp_path):
     graph, probe, _ = stream
     bag = replay_bag(tmp_path)
     looped = loop('tactile_tools.replay', REPEATS, 5, [str(bag), '--rate', '1'])
     try:
-        out, err = finish(looped, 300, 'the replay loop')
+        out, err = finish(looped, 150, 'the replay loop')
     finally:
         if looped.poll() is None:
             looped.kill()

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.ros
+
 SOAK = Path(__file__).resolve().parents[2] / 'benchmarks' / 'soak.py'
 OBJECTS = ['banana', 'cracker_box', 'tuna_can']
 
@@ -26,6 +28,7 @@ def _load_soak():
     return module
 
 
+@pytest.mark.timeout(300)
 @pytest.mark.slow
 def test_short_soak_has_no_drops_and_bounded_memory(tmp_path):
     soak = _load_soak()
@@ -42,6 +45,7 @@ def test_short_soak_has_no_drops_and_bounded_memory(tmp_path):
     assert len(r['rss_samples']) >= 4   # start, every 500 frames, end
 
 
+@pytest.mark.pure
 def test_soak_tally_counts_drops_duplicates_and_orphans():
     """The benchmark's own bookkeeping, on hand-made records (so a broken tally cannot hide drops)."""
     soak = _load_soak()

@@ -1,18 +1,12 @@
-"""Issue 13.4, the start-up window: SIGINT or SIGTERM while a node or tool is still importing and
-building ends it with exit code 0, no traceback, within seconds.
+"""The start-up window: SIGINT or SIGTERM while a node or tool is still importing and building
+ends it with exit code 0, no traceback, within seconds (``tactile_common.stop_signals`` holds the
+signals from the console script's first line; docs/reliability.md).
 
-Before: the console scripts imported numpy, scipy, trimesh and rclpy (0.5-1.5 s) before any
-handler existed. A Ctrl-C there raised KeyboardInterrupt inside some import: a traceback and exit
-code -2 (7 of 20 SIGINTs at 0.1-2.0 s after ``recovery_node`` started). Worse, trimesh imports
-its optional parts under ``except BaseException``: a signal landing there was swallowed and the
-node ran on, deaf to that signal (the rare 30 s "shutdown hang" of the 1 kHz simulator; 2 of 8
-reproduced with the signal 1.2-1.4 s after start on a loaded machine).
-Now ``tactile_common.stop_signals`` holds the signals from the console script's first line.
-
-Each program is signalled 10 times (SIGINT and SIGTERM alternately) at a seeded random moment in
-its first 2 s, counted from when it has used CPU_START_S of CPU time: the interpreter and the
-console script's entry-point lookup (~0.1 s, before any project code can run) are not ours to
-guard, and CPU time, unlike wall time, does not stretch with the machine's load.
+Each program is signalled RUNS times (SIGINT and SIGTERM alternately) at a seeded random moment in
+its first 2 s, counted from when it has used CPU_START_S of CPU time:
+the interpreter and the console script's entry-point lookup (~0.1 s, before any project code can
+run) are not ours to guard, and CPU time, unlike wall time, does not stretch with the machine's
+load.
 """
 
 from __future__ import annotations
@@ -25,9 +19,13 @@ import time
 import numpy as np
 import pytest
 
-from issue13_helpers import BIN, compressed_model
+from helpers.models import tiny_model
+from helpers.processes import BIN
+
+pytestmark = [pytest.mark.processes, pytest.mark.slow]
 
 RUNS = 10
+WINDOW_S = 2.0
 CPU_START_S = 0.2
 BAD_OUTPUT = ('Traceback', 'KeyboardInterrupt', 'FATAL', 'context is invalid')
 
@@ -45,7 +43,7 @@ def programs(tmp_path_factory):
     from test_rel_shutdown import replay_bag
 
     tmp = tmp_path_factory.mktemp('startup')
-    model = compressed_model(tmp / 'model')
+    model = tiny_model(tmp / 'model')
     bag = replay_bag(tmp)
 
     def node(exe, *params):
@@ -95,12 +93,14 @@ def signal_during_startup(argv, sig, delay_s, tmp_run):
             p.wait(timeout=10)
 
 
+@pytest.mark.timeout(300)
 def test_a_signal_while_starting_ends_every_program_with_0(programs, tmp_path):
     from concurrent.futures import ThreadPoolExecutor
 
     rng = np.random.default_rng(13)
     plan = [(name, run, signal.SIGINT if run % 2 == 0 else signal.SIGTERM,
-             float(rng.uniform(0.0, 2.0))) for run in range(RUNS) for name in programs]
+             float(rng.uniform(0.0, WINDOW_S)))
+            for run in range(RUNS) for name in programs]
     failures = []
 
     def one(item):

@@ -1,7 +1,7 @@
-"""A node whose clean-up hangs says where: after TACTILE_TEARDOWN_DUMP_S seconds of teardown,
-run_node dumps every thread's Python stack to stderr (faulthandler), once, and still exits 0
-when the clean-up finishes. (Evidence for a rare hang: one simulator_node in ~40 suite runs did not
-end within 30 s of SIGINT at 1 kHz.)"""
+"""A process that hangs says where: after TACTILE_TEARDOWN_DUMP_S seconds of teardown, run_node
+dumps every thread's Python stack to stderr (faulthandler), once, and still exits 0 when the
+clean-up finishes; the tests' own waits (helpers.graph.spin_until, helpers.processes.abort) show
+the stacks of the processes they gave up on."""
 import os
 import signal
 import subprocess
@@ -10,7 +10,9 @@ import textwrap
 import time
 
 import pytest
-from issue13_helpers import abort, read_until
+from helpers.processes import abort, read_until
+
+pytestmark = pytest.mark.processes
 
 SLOW_TEARDOWN_NODE = '''
 import sys, time
@@ -96,9 +98,9 @@ def test_a_timed_out_wait_shows_the_stacks_of_the_processes_it_waited_on(tmp_pat
 
 
 def test_a_fixture_whose_setup_failed_stops_its_processes_and_shows_their_stacks():
-    """issue13_helpers.abort: a fixture that fails before its ``yield`` gets no teardown, so it
-    kills the processes it started (a leaked 1 kHz stream once fed a later test's classifier
-    911 frames) and fails with their stacks (SIGUSR1) and output."""
+    """helpers.processes.abort: a fixture that fails before its ``yield`` gets no teardown, so it
+    kills the processes it started (else a 1 kHz stream outlives it and feeds a later test's
+    classifier) and fails with their stacks (SIGUSR1) and output."""
     procs = [subprocess.Popen([sys.executable, '-c', IDLE_NODE.format(ready=f'ready {i}')],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for i in range(2)]

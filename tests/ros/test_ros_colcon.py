@@ -26,6 +26,8 @@ from tactile_common.ros.conversions import array_to_image
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 from helpers.repo import PACKAGES
 
+pytestmark = [pytest.mark.colcon, pytest.mark.timeout(400)]   # the build: up to 300 s
+
 REPO = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / 'colcon'
 

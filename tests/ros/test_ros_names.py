@@ -1,4 +1,4 @@
-"""Names, params files and start order, as on a robot (issue 9).
+"""Names, params files and start order, as on a robot.
 
 Relative topic names follow ``-r __ns:=/left``, ``-r tactile/image:=...`` and ``-r __node:=...``;
 logs, /diagnostics status names and key/values show the resolved names; the skin frame follows the
@@ -20,7 +20,7 @@ from rcl_interfaces.msg import Log
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
-from helpers.models import compressed_model
+from helpers.models import trained_model
 from tactile_classify.nodes import classifier_node
 from tactile_classify.nodes.classifier_node import ClassifierNode
 from tactile_common.ros import topics
@@ -33,6 +33,8 @@ from tactile_sim.nodes import simulator_node
 from tactile_driver.nodes import serial_driver_node
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
+pytestmark = pytest.mark.ros
+
 SRC = Path(__file__).resolve().parents[2] / 'src'
 OBJECTS = ['banana', 'drill', 'tuna_can']
 FAST_SIM = ['-p', 'objects:=[banana,drill,tuna_can]', '-p', 'poses_per_object:=2']
@@ -40,7 +42,7 @@ FAST_SIM = ['-p', 'objects:=[banana,drill,tuna_can]', '-p', 'poses_per_object:=2
 
 @pytest.fixture(scope='module')
 def model_file(tmp_path_factory):
-    return compressed_model(tmp_path_factory.mktemp('model'), OBJECTS)
+    return trained_model(tmp_path_factory.mktemp('model'), OBJECTS)
 
 
 def rosout(graph):
@@ -61,9 +63,10 @@ def status(probe, name):
     return None
 
 
+@pytest.mark.pure
 def test_no_absolute_topic_literals_left_in_the_nodes():
     """Every node (and the shared glue) takes names from the topic contract; only /diagnostics is
-    absolute. A string literal starting with '/tactile' in a node module is a regression."""
+    absolute: no string literal starting with '/tactile' in a node module."""
     modules = [SRC / 'tactile_sim/tactile_sim/nodes', SRC / 'tactile_cs/tactile_cs/nodes',
                SRC / 'tactile_classify/tactile_classify/nodes', SRC / 'tactile_common/tactile_common/ros',
                SRC / 'tactile_driver/tactile_driver/nodes']
@@ -106,7 +109,7 @@ def test_namespace_moves_every_topic_log_line_and_diagnostics_name(graph):
 
 @pytest.mark.parametrize('rule', ['tactile/image:=/left/image', '/tactile/image:=/left/image'])
 def test_remap_and_node_rename_follow_into_logs_and_diagnostics(graph, model_file, rule):
-    """The issue's command line: a remap (relative or fully qualified) and a node rename."""
+    """A remap (relative or fully qualified) and a node rename on one command line."""
     probe = rosout(graph)
     comp = graph.add(CompressorNode(context=graph.ctx, cli_args=[
         '--ros-args', '-r', rule, '-r', '__node:=left_compressor']))
@@ -163,6 +166,7 @@ CONFIGS = [
 ]
 
 
+@pytest.mark.pure
 @pytest.mark.parametrize('module, config', CONFIGS, ids=[c for _, c in CONFIGS])
 def test_params_files_apply_anywhere_and_match_the_parameter_table(module, config):
     data = yaml.safe_load((SRC / config).read_text())
@@ -199,9 +203,9 @@ def test_a_params_file_applies_under_a_namespace_and_a_renamed_node(graph, tmp_p
 
 # --------------------------------------------------------------------------- start order
 
-def test_classifier_started_first_waits_past_the_old_timeout_then_classifies(graph, model_file):
+def test_classifier_started_first_waits_indefinitely_then_classifies(graph, model_file):
     """The default spec_timeout_s (0) waits forever and says what it waits for, every 5 s, on the
-    resolved topic; the compressor comes up 11 s later (the old default gave up after 10 s)."""
+    resolved topic; the compressor comes up only after two such reports (> 10 s)."""
     probe = rosout(graph)
     labels = probe.got['/right/tactile/label'] = []
     probe.create_subscription(Header, '/right/tactile/label', labels.append, 100)
@@ -231,7 +235,7 @@ def test_any_start_order_gives_labels_for_the_simulators_frames(graph, model_fil
     }
     for name in order:
         graph.add(make[name]())
-        graph.drain(0.5)
+        graph.spin_for(0.5)
     graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 5, 15.0, 'labels')
     truth = {stamp_to_ns(m.stamp) for m in probe.got['/tactile/true_label']}
     assert {stamp_to_ns(m.stamp) for m in probe.got['/tactile/label']} <= truth
@@ -246,6 +250,7 @@ def test_a_positive_spec_timeout_still_gives_up_with_exit_code_3(graph, model_fi
     assert 'no /nowhere/tactile/measurement_spec within spec_timeout_s = 1 s' in str(clf.startup_error)
 
 
+@pytest.mark.processes
 def test_importing_the_classifier_node_loads_no_simulator_mesh_progress_bar_or_jit():
     heavy = ('tactile_sim', 'trimesh', 'tqdm', 'numba', 'sklearn', 'matplotlib')
     code = ('import sys, tactile_classify.nodes.classifier_node; '

@@ -26,6 +26,8 @@ from tactile_sim.nodes.simulator_node import SimulatorNode
 from tactile_common.ros.conversions import array_to_image, image_to_array, pose_yaw, stamp_to_ns
 from tactile_common.ros.qos import PUBLISHER_QOS
 
+pytestmark = pytest.mark.ros
+
 OBJECTS = ['banana', 'mustard_up', 'cracker_box', 'jello_box', 'racquetball', 'tuna_can']
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE)
@@ -67,7 +69,7 @@ def test_pipeline_labels_every_frame_once_and_matches_offline_model(graph, model
     got = probe.got
     graph.spin_until(lambda: len(got['/tactile/label']) >= frames and len(got['/tactile/true_label']) >= frames
                      and len(got['/tactile/image']) >= frames, 30.0, f'{frames} labels')
-    graph.drain(0.3)
+    graph.spin_for(0.3)
 
     labels = {stamp_to_ns(m.stamp): m.frame_id for m in got['/tactile/label']}
     truth = {stamp_to_ns(m.stamp): m.frame_id for m in got['/tactile/true_label']}
@@ -153,7 +155,7 @@ def test_bad_messages_are_dropped_counted_and_the_next_one_processed(graph, mode
 
 def test_latched_spec_reaches_a_subscriber_created_later(graph):
     comp = graph.add(CompressorNode(context=graph.ctx, parameter_overrides=params(m=32, seed=7)))
-    graph.drain(0.2)  # the compressor has published (in its constructor) before anyone listens
+    graph.spin_for(0.2)  # the compressor has published (in its constructor) before anyone listens
     late = probe_node(graph, {'/tactile/measurement_spec': String})
     graph.spin_until(lambda: late.got['/tactile/measurement_spec'], 10.0, 'the latched spec')
     spec = MeasurementSpec.from_json(late.got['/tactile/measurement_spec'][-1].data)

@@ -23,6 +23,8 @@ from tactile_common.ros.conversions import array_to_image
 from tactile_common.ros.params import StartupError
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
+pytestmark = pytest.mark.ros
+
 SRC = Path(__file__).resolve().parents[2] / 'src'
 BIN = Path(sys.executable).parent
 
@@ -112,6 +114,7 @@ def test_bad_values_are_rejected_at_startup_with_a_reason(ros, node_cls, args, r
         node_cls(context=ros.context, cli_args=cli)
 
 
+@pytest.mark.processes
 @pytest.mark.parametrize('exe, arg, reason', [
     ('compressor_node', 'm:=0', 'm out of range'),
     ('simulator_node', 'rate_hz:=-1.0', 'rate_hz out of range'),

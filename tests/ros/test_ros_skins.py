@@ -1,4 +1,4 @@
-"""Several skins side by side and the graph runner (issue 9).
+"""Several skins side by side and the graph runner.
 
 Two full chains (simulator + compressor + classifier) from the shipped ``two_skins`` graph run in
 /left and /right, composed in this process on one executor and as one process per node: every
@@ -18,10 +18,12 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
 from helpers.graph import spin_until
-from helpers.models import compressed_model
+from helpers.models import trained_model
 from tactile_tools.core.graph import find_graph, load_graph
 from tactile_common.ros.conversions import stamp_to_ns
 from tactile_tools.run_graph import ComposedGraph, ProcessGraph
+
+pytestmark = pytest.mark.processes
 
 SKINS = ('/left', '/right')
 LEFT, RIGHT = ['banana', 'drill', 'cup'], ['tuna_can', 'basketball', 'cereal_box']
@@ -31,7 +33,7 @@ RUN_GRAPH = [sys.executable, '-m', 'tactile_tools.run_graph']
 
 @pytest.fixture(scope='module')
 def model_file(tmp_path_factory):
-    return compressed_model(tmp_path_factory.mktemp('model'), LEFT + RIGHT)
+    return trained_model(tmp_path_factory.mktemp('model'), LEFT + RIGHT)
 
 
 def two_skins(model_file):
@@ -72,6 +74,7 @@ def assert_one_label_per_frame_in_its_own_namespace(got):
     assert not stamps['/left'] & stamps['/right']
 
 
+@pytest.mark.ros
 def test_two_skins_composed_in_one_process_do_not_cross_talk(graph, model_file, tmp_path):
     probe = graph.probe({})
     listen(probe)
@@ -86,7 +89,7 @@ def test_two_skins_composed_in_one_process_do_not_cross_talk(graph, model_file, 
         composed.start(sims)
         graph.spin_until(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES for ns in SKINS),
                          30.0, f'{FRAMES} labels per skin')
-        graph.drain(0.5)
+        graph.spin_for(0.5)
         composed.check()
     finally:
         composed.close()
@@ -112,7 +115,7 @@ def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, 
         procs.start(sims)
         graph.spin_until(ok(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES for ns in SKINS)),
                          40.0, f'{FRAMES} labels per skin')
-        graph.drain(0.5)
+        graph.spin_for(0.5)
     finally:
         codes = procs.stop()
     # a failing node says why (its log, and a stack dump when its stop hung)
@@ -177,6 +180,7 @@ def test_runner_names_the_node_that_fails_to_start(tmp_path, mode):
     assert 'Traceback' not in err
 
 
+@pytest.mark.pure
 def test_params_file_writes_shared_values_without_yaml_aliases(tmp_path):
     """Two nodes given one list object: rcl refuses YAML aliases, so the file spells it twice."""
     import yaml

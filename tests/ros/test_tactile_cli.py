@@ -1,4 +1,4 @@
-"""The one user command ``tactile <verb>`` and ``<node> --help`` (issue 11, item 1)."""
+"""The one user command ``tactile <verb>`` and ``<node> --help``."""
 
 from __future__ import annotations
 
@@ -12,10 +12,13 @@ import pytest
 from tactile_tools.plugins import verbs
 from helpers.repo import PACKAGES
 
+pytestmark = pytest.mark.pure
+
 VERBS = verbs()
 
 BIN = Path(sys.executable).parent
-OLD_NAMES = ('generate', 'train', 'reproduce', 'demo', 'record', 'replay', 'inspect')
+#: verbs of the tactile command, never executables of their own
+BARE_VERB_NAMES = ('generate', 'train', 'reproduce', 'demo', 'record', 'replay', 'inspect')
 NODES = {'simulator_node': 'tactile_sim.nodes.simulator_node',
          'compressor_node': 'tactile_cs.nodes.compressor_node',
          'recovery_node': 'tactile_cs.nodes.recovery_node',
@@ -27,6 +30,7 @@ def run(*cmd, timeout=60):
     return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.processes
 def test_tactile_help_lists_every_verb_and_imports_nothing_heavy():
     res = run(BIN / 'tactile', '--help')
     assert res.returncode == 0, res.stderr
@@ -48,6 +52,8 @@ def test_tactile_help_lists_every_verb_and_imports_nothing_heavy():
     assert loaded <= allowed, (sorted(loaded - allowed), res.stderr)
 
 
+@pytest.mark.timeout(300)
+@pytest.mark.processes
 def test_every_verb_has_help_and_bad_verbs_are_refused():
     procs = {verb: subprocess.Popen([str(BIN / 'tactile'), verb, '--help'], stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True) for verb in VERBS}
@@ -62,12 +68,12 @@ def test_every_verb_has_help_and_bad_verbs_are_refused():
     assert res.returncode == 2 and 'choose --web and/or --foxglove' in res.stderr
 
 
-def test_the_generic_console_script_names_are_gone():
+def test_the_console_scripts_are_the_tactile_command_and_the_nodes():
     scripts = set()
     for dist in PACKAGES:
         scripts |= {ep.name for ep in distribution(dist).entry_points if ep.group == 'console_scripts'}
     assert scripts == {'tactile', *NODES}
-    assert not [n for n in OLD_NAMES if (BIN / n).exists()]
+    assert not [n for n in BARE_VERB_NAMES if (BIN / n).exists()]
 
 
 def test_a_missing_package_is_named(monkeypatch, capsys):
@@ -77,13 +83,14 @@ def test_a_missing_package_is_named(monkeypatch, capsys):
     assert 'package tactile_ghost is not installed' in capsys.readouterr().err
 
 
+@pytest.mark.processes
 def test_node_help_prints_the_parameter_table_without_starting_a_node():
     import importlib
     procs = {n: subprocess.Popen([str(BIN / n), '--help'], stdout=subprocess.PIPE,
                                  stderr=subprocess.PIPE, text=True) for n in NODES}
     for name, p in procs.items():
-        out, err = p.communicate(timeout=60)        # simulator_node used to publish forever
-        assert p.returncode == 0, f'{name}: {err}'  # classifier_node used to exit 2
+        out, err = p.communicate(timeout=60)        # --help exits, starting no node
+        assert p.returncode == 0, f'{name}: {err}'  # (also without the classifier's model_path)
         assert out.startswith(f'usage: {name} [--help] [--ros-args'), out
         params = importlib.import_module(NODES[name]).PARAMS
         for prm in params:

@@ -8,6 +8,8 @@ import pytest
 from tactile_tools.io.heatmap import (CHARS, HALF_BLOCK, PALETTE, RESET, block_mean,
                                     downsample_factor, render_heatmap)
 
+pytestmark = pytest.mark.pure
+
 CELL = re.compile(r'\x1b\[38;5;(\d+)m\x1b\[(?:48;5;(\d+)|49)m' + HALF_BLOCK)
 
 

@@ -21,6 +21,8 @@ from tactile_tools.inspect_graph import RateMeter, summarize
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import PUBLISHER_QOS
 
+pytestmark = pytest.mark.processes
+
 RATE_HZ = 50.0
 
 
@@ -78,8 +80,7 @@ def test_commands_against_a_live_publisher(graph):
         deadline = time.monotonic() + 40.0
         while any(p.poll() is None for p in procs.values()):
             if time.monotonic() >= deadline:
-                # say which ones and what they printed (one run in ~30 suite runs timed out here,
-                # and the bare message did not say which command was stuck)
+                # say which ones are stuck and what they printed
                 stuck = {k: p for k, p in procs.items() if p.poll() is None}
                 for p in stuck.values():
                     p.send_signal(signal.SIGINT)
@@ -119,7 +120,7 @@ def test_commands_against_a_live_publisher(graph):
     assert any('correct' in ln for ln in view)
     assert sum('@' in ln for ln in view) == 4       # the 4 x 4 pressed patch at full scale
     assert '\x1b[38;5;231m' in out['view_colour']   # brightest palette colour present
-    # stdout is a pipe here: no ANSI escapes unless asked for (the issue: colour in pipes)
+    # stdout is a pipe here: no ANSI escapes unless asked for
     assert '\x1b' not in out['view_auto'] and sum('@' in ln for ln in out['view_auto'].splitlines()) == 4
 
 
@@ -134,6 +135,7 @@ def test_topic_errors_are_reported_without_traceback():
     assert res.returncode == 2 and 'must be absolute' in res.stderr
 
 
+@pytest.mark.pure
 def test_summaries_of_tactile_message_types():
     stamp = Time(sec=3, nanosec=5)
     pose = pose_stamped(stamp, 'tactile_skin', 0.002, -0.001, math.radians(45))
@@ -150,6 +152,7 @@ def test_summaries_of_tactile_message_types():
     assert summarize(diag) == 'stamp=0.000000000 sim [1] slow dropped=3 rate=990 | clf [0] ok'
 
 
+@pytest.mark.pure
 def test_rate_meter_window():
     meter = RateMeter(window_s=1.0)
     assert meter.report() == 'no message yet'
@@ -159,6 +162,7 @@ def test_rate_meter_window():
     assert meter.report().startswith('average rate: 100.000 Hz')
 
 
+@pytest.mark.pure
 def test_rate_meter_reports_silence_not_the_stale_average():
     meter = RateMeter(window_s=2.0, silence_s=1.0)
     assert meter.report(0) == 'no message yet'

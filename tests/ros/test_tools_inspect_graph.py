@@ -25,6 +25,8 @@ from std_msgs.msg import String
 from tactile_common.ros.conversions import array_to_image, ns_to_stamp
 from tactile_common.ros.qos import PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
 
+pytestmark = pytest.mark.processes
+
 BIN = Path(sys.executable).parent
 NS = '/tig'
 
@@ -132,7 +134,7 @@ def _block(out: str, topic: str) -> str:
 
 
 def test_list_is_complete_on_every_run_and_waits_for_late_endpoints(graph):
-    # a publisher that appears 1.5 s after inspect starts (after an old-style 0.5 s "stable")
+    # a publisher that appears 1.5 s after inspect starts (after a first 0.5 s without changes)
     late = {}
 
     def make_late():

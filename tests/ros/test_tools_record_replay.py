@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.duration import Duration
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader
@@ -30,6 +29,8 @@ from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 from helpers.graph import spin_until
 
+pytestmark = pytest.mark.processes
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_SUB = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -38,17 +39,9 @@ CLASSES = ('banana', 'cup', 'drill')
 
 
 @pytest.fixture
-def ros():
-    """A private context, one node, one executor; torn down after the test."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
-    node = rclpy.create_node('tools_test', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    ctx.try_shutdown()
+def ros(graph):
+    """One node on the test's graph (helpers.graph.RosGraph) and the graph's executor."""
+    return graph.add(Node('tools_test', context=graph.ctx)), graph.executor
 
 
 @pytest.fixture
@@ -305,6 +298,7 @@ def test_cli_rejects_bad_input(tmp_path):
         assert 'Traceback' not in res.stderr
 
 
+@pytest.mark.pure
 def test_bag_recorder_validates_and_keeps_qos(tmp_path):
     with BagRecorder(tmp_path / 'b') as bag:
         with pytest.raises(ValueError, match='not a ROS 2 Jazzy type'):
@@ -319,6 +313,7 @@ def test_bag_recorder_validates_and_keeps_qos(tmp_path):
         assert conn.ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
 
 
+@pytest.mark.pure
 def test_read_recorded_bag_names_the_bag_on_bad_input(tmp_path):
     with pytest.raises(InvalidFileError, match=r'nothing_here: no such bag'):
         read_recorded_bag(tmp_path / 'nothing_here', class_names=CLASSES)
@@ -333,6 +328,8 @@ def test_read_recorded_bag_names_the_bag_on_bad_input(tmp_path):
     assert len(ds) == 12 and np.isnan(ds.poses).all()
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(300)
 def test_replay_rate_zero_waits_for_a_stalled_subscriber(ros, procs, tmp_path):
     """A stalled subscriber lets the bounded keep-all histories fill up (Fast DDS then refuses
     the sample after blocking 100 ms); publishing must wait and retry, not fail or drop."""
@@ -352,9 +349,8 @@ def test_replay_rate_zero_waits_for_a_stalled_subscriber(ros, procs, tmp_path):
         got.append(msg.data)
     node.create_subscription(String, '/rr/many', slow_consumer, LOSSLESS)
     play = start(procs, 'replay', bag, '--rate', '0')
-    # replay now waits (up to --ack-timeout, 60 s) until this slow subscriber has acknowledged
-    # the tail of its keep-all history, and exits 3 if not; it used to give up after 5 s and
-    # exit 0, and the tail was lost (the flakiness): wait longer than replay can
+    # replay waits (up to --ack-timeout, 60 s) until this slow subscriber has acknowledged the
+    # tail of its keep-all history, and exits 3 if not: wait longer than replay can
     spin_until(executor, lambda: len(got) >= n or play.poll() not in (None, 0), 90.0,
                f'{n} messages')
     _, err = play.communicate(timeout=20)

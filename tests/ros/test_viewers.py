@@ -34,6 +34,8 @@ from tactile_common.ros.conversions import array_to_image, label_header, ns_to_s
 from tactile_common.ros.qos import PUBLISHER_QOS
 from tactile_tools.viewers.core import heatmap_rgb
 
+pytestmark = pytest.mark.processes
+
 BIN = Path(sys.executable).parent
 NS = '/tv'
 VMAX = 0.02
@@ -264,6 +266,7 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
         assert nodes and nodes[0]['name'] == '/tv/compressor_node: messages' and nodes[0]['dropped'] == 3
 
 
+@pytest.mark.pure
 def test_foxglove_layout_names_existing_channels():
     from importlib.resources import files
     layout = json.loads((files('tactile_tools.viewers') / 'layouts' / 'tactile.json').read_text())
@@ -281,6 +284,7 @@ def test_foxglove_layout_names_existing_channels():
 CHROMIUM = shutil.which('chromium')
 
 
+@pytest.mark.browser
 @pytest.mark.skipif(CHROMIUM is None, reason='chromium not installed (scripts/install_browser.sh)')
 def test_web_page_heat_map_and_label_follow_the_graph(viewer, tmp_path):
     from playwright.sync_api import sync_playwright

@@ -7,6 +7,8 @@ from tactile_sim.core.contact import press_batch
 from tactile_sim.core.dataset import generate_dataset, scaled_press_depths
 from tactile_sim.core.objects import load_object
 
+pytestmark = pytest.mark.pure
+
 
 def test_default_is_half_pitch_and_fixed_radius_changes_only_coarse_arrays():
     ball = load_object('volleyball')

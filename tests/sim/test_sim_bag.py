@@ -17,6 +17,8 @@ from tactile_sim.core.spheres import SphereObject
 from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
 from tactile_sim.io.figures import object_figure
 
+pytestmark = pytest.mark.pure
+
 RES = (64, 8, 1)
 
 

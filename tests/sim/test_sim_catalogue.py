@@ -10,6 +10,8 @@ from tactile_sim.core.catalogue import PAPER_CATALOGUE, CatalogueError, load_cat
 from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES, DISPLAY_NAMES, load_object
 
+pytestmark = pytest.mark.pure
+
 YCB = Path('/work/shared/ycb')
 PERT = np.arange(0, 360, 45)
 

@@ -10,6 +10,8 @@ from rclpy.parameter import Parameter
 
 from tactile_common.ros.params import StartupError
 
+pytestmark = pytest.mark.pure
+
 CATALOGUE = '''format: tactile_sim.catalogue
 version: 1
 classes:
@@ -67,6 +69,7 @@ def ctx():
     c.try_shutdown()
 
 
+@pytest.mark.ros
 def test_classifier_refuses_a_model_of_other_classes_naming_both(made, ctx):
     from tactile_classify.nodes.classifier_node import ClassifierNode
     with pytest.raises(StartupError) as info:
@@ -82,6 +85,7 @@ def test_classifier_refuses_a_model_of_other_classes_naming_both(made, ctx):
     node.destroy_node()
 
 
+@pytest.mark.ros
 def test_simulator_node_presses_the_catalogue_objects(made, ctx):
     from tactile_sim.nodes.simulator_node import SimulatorNode
     node = SimulatorNode(context=ctx, parameter_overrides=[

@@ -6,6 +6,8 @@ import pytest
 from tactile_sim.core.contact import press, press_batch, press_sequence
 from tactile_sim.core.spheres import SphereObject
 
+pytestmark = pytest.mark.pure
+
 SIZE = 0.256
 
 

@@ -8,6 +8,8 @@ from tactile_sim.core.dataset import (ICRA17_DEPTHS, RESOLUTIONS, TactileDataset
                                       generate_dataset, perturbation_grid, press_sequence)
 from tactile_sim.core.spheres import SphereObject
 
+pytestmark = pytest.mark.pure
+
 PERTURBATIONS = [0, 1, 11, 359]
 
 

@@ -12,6 +12,8 @@ from tactile_sim.core import objects, shapes
 from tactile_common.core.errors import InvalidFileError
 from tactile_sim.core.meshes import mesh_spheres
 
+pytestmark = pytest.mark.pure
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 YCB_DIR = Path(os.environ.get('TACTILE_YCB_DIR', REPO_ROOT.parent / 'shared' / 'ycb'))
 needs_ycb = pytest.mark.skipif(not (YCB_DIR / 'banana.ply').is_file(),

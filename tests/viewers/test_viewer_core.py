@@ -15,6 +15,8 @@ from tactile_tools.viewers.core import (
     stats,
 )
 
+pytestmark = pytest.mark.pure
+
 
 def test_heatmap_is_the_lut_on_a_fixed_scale_and_clips():
     img = np.array([[0.0, 0.01, 0.02], [-1.0, 5.0, np.nan]], dtype=np.float32)
@@ -68,8 +70,7 @@ def test_latency_percentiles_and_rate():
 
 def test_rate_is_timed_by_stamps_when_the_viewer_drains_a_burst():
     """A 50 Hz stream received by a viewer that stalls for 0.4 s twice a second and then drains
-    the queue: arrival times alone report ~70 Hz (the flaky Foxglove test saw 70.9), the
-    stamps 50 Hz."""
+    the queue: arrival times alone report ~70 Hz, the stamps 50 Hz."""
     by_arrival, by_stamp = ArrivalRate(), ArrivalRate()
     for i in range(150):                       # 3 s at 50 Hz
         stamp = i * 0.02
