@@ -1,6 +1,6 @@
 """Run one entry point's ``main`` N times in this process, each ended by SIGINT or SIGTERM
-(alternately) at a seeded random moment within 1 s of its signal handler being installed (node
-construction, spec wait, spinning with data flowing).
+(alternately) at a seeded random moment once its signal handler is installed: run i in the i-th of
+N equal slices of the first second (node construction, spec wait, spinning with data flowing).
 Prints ``run <i> <signal> -> <exit code>`` per run; any exception escapes with its traceback (the
 test fails on it).
 
@@ -41,7 +41,7 @@ def main():
     for i in range(n):
         sig = signal.SIGINT if i % 2 == 0 else signal.SIGTERM
         done = threading.Event()
-        delay = float(rng.uniform(0, 1.0))
+        delay = (i + float(rng.uniform())) / n     # stratified: N runs cover the whole second
         t = threading.Thread(target=signal_when_ready, args=(sig, delay, done))
         t.start()
         started = time.monotonic()

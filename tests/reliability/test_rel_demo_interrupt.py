@@ -9,6 +9,7 @@ test_rel_network.py): a tiny model instead of the dataset and training, or a slo
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -46,25 +47,25 @@ def model(tmp_path_factory):
 
 
 def interrupt_demo(tmp_path, model, wait_for: str, after_s: float, *extra):
-    """Run the demo, send SIGINT ``after_s`` after ``wait_for`` appears on its stderr; ->
-    (exit code, seconds from SIGINT to exit, stderr)."""
+    """Run the demo, send SIGINT ``after_s`` after a line containing ``wait_for`` appears on its
+    output (stdout and stderr); -> (exit code, seconds from SIGINT to exit, output)."""
     script = tmp_path / 'demo_wrapper.py'
     script.write_text(WRAPPER)
-    proc = subprocess.Popen([sys.executable, str(script), model, '--quiet', *extra],
+    proc = subprocess.Popen([sys.executable, str(script), model, *extra],
                             cwd=tmp_path, env=dict(os.environ), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.STDOUT, text=True)
     try:
         lines = []
         deadline = time.monotonic() + 120
         while not any(wait_for in line for line in lines):
-            line = proc.stderr.readline()
+            line = proc.stdout.readline()
             assert line and time.monotonic() < deadline, ''.join(lines)
             lines.append(line)
         time.sleep(after_s)
         proc.send_signal(signal.SIGINT)
         sent = time.monotonic()
-        _, err = proc.communicate(timeout=60)
-        return proc.returncode, time.monotonic() - sent, ''.join(lines) + err
+        out, _ = proc.communicate(timeout=60)
+        return proc.returncode, time.monotonic() - sent, ''.join(lines) + out
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -73,23 +74,24 @@ def interrupt_demo(tmp_path, model, wait_for: str, after_s: float, *extra):
 
 @pytest.mark.parametrize('extra', [(), ('--processes',)], ids=['one_process', 'processes'])
 def test_ctrl_c_while_streaming_prints_the_partial_result_and_exits_130(tmp_path, model, extra):
-    # 640 touches at 50 Hz stream for 13 s; the label path is up within ~5 s of 'streaming'
-    code, took, err = interrupt_demo(tmp_path, model, 'streaming', 8.0, *extra)
-    assert code == 130, err
-    assert 'Traceback' not in err, err
-    assert 'interrupted after' in err and 'of 640 touches' in err, err
+    # 640 touches at 50 Hz stream for 13 s: interrupted once the first prediction is printed
+    code, took, out = interrupt_demo(tmp_path, model, ' predicted ', 0.0, *extra)
+    assert code == 130, out
+    assert 'Traceback' not in out, out
+    partial = re.search(r'interrupted after (\d+) of 640 touches', out)
+    assert partial and int(partial.group(1)) >= 1, out
     assert took < 15.0, f'{took:.1f} s from SIGINT to exit'
 
 
 def test_ctrl_c_before_the_graph_is_up_exits_130(tmp_path, model):
-    code, took, err = interrupt_demo(tmp_path, model, 'streaming', 0.0)
-    assert code == 130 and 'Traceback' not in err, err
-    assert 'interrupted' in err, err
+    code, took, out = interrupt_demo(tmp_path, model, 'streaming', 0.0, '--quiet')
+    assert code == 130 and 'Traceback' not in out, out
+    assert 'interrupted' in out, out
     assert took < 15.0, f'{took:.1f} s from SIGINT to exit'
 
 
 def test_ctrl_c_while_preparing_exits_130(tmp_path):
-    code, took, err = interrupt_demo(tmp_path, 'slow', 'preparing', 0.2)
-    assert code == 130 and 'Traceback' not in err, err
-    assert err.rstrip().endswith('tactile demo: interrupted'), err
+    code, took, out = interrupt_demo(tmp_path, 'slow', 'preparing', 0.2, '--quiet')
+    assert code == 130 and 'Traceback' not in out, out
+    assert out.rstrip().endswith('tactile demo: interrupted'), out
     assert took < 5.0, f'{took:.1f} s from SIGINT to exit'

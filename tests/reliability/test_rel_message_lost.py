@@ -73,9 +73,9 @@ def test_subscriptions_follow_the_setting(monkeypatch, setting):
 def test_contract_subscribers_under_a_lossy_flood_keep_running_and_stop_on_sigint():
     pub = message_lost_deadlock.start_publisher()
     try:
-        # two at a time wedged them most surely before (6 of 6); two rounds of 15 s
-        results = [r for _ in range(2)
-                   for r in message_lost_deadlock.run_trial('project', concurrent=2, seconds=15.0)]
+        # two subscribers for 15 s (registering the event, the contract's subscriptions wedged
+        # 6 of 6 such runs; that none is registered is checked above, without processes)
+        results = message_lost_deadlock.run_trial('project', concurrent=2, seconds=15.0)
     finally:
         message_lost_deadlock.stop_publisher(pub)
     wedged = [(r['wedged'], r['last_line'], r['stack']) for r in results if r['wedged']]

@@ -3,9 +3,10 @@ tool with exit code 0 and no traceback.
 
 While a simulator streams 1 kHz images and a compressor its measurements (two processes):
 - each node kind and replay runs its ``main`` REPEATS times in a row in one process
-  (``shutdown_loop.py``: SIGINT and SIGTERM alternately, each at a seeded random moment within
-  ~1 s of its handler being installed: node construction, the classifier's spec wait, spinning
-  with data flowing); the four kinds run concurrently;
+  (``shutdown_loop.py``: SIGINT and SIGTERM alternately, the i-th at a seeded random moment in the
+  i-th equal slice of the ~1 s after its handler is installed, so the runs cover node
+  construction, the classifier's spec wait and spinning with data flowing); the four kinds run
+  concurrently;
 - each kind also runs as its real console script, once per signal, for the process exit code.
 benchmarks/stress_shutdown.py runs many more real processes.
 """
@@ -28,7 +29,8 @@ from helpers.processes import abort, finish, start
 
 pytestmark = pytest.mark.processes
 
-REPEATS = 10
+#: runs of each ``main`` in one process: two of each signal, spread over the first second
+REPEATS = 4
 BAD_OUTPUT = ('Traceback', 'FATAL', 'context is invalid', 'never retrieved')
 
 

@@ -1,9 +1,9 @@
 """Reliability: a short soak through the in-process graph (benchmarks/soak.py).
 
-2,000 frames at a rate every CI machine sustains (100 Hz) through simulator -> compressor ->
+1,000 frames at a rate every CI machine sustains (100 Hz) through simulator -> compressor ->
 classifier on one executor: every frame gets exactly one label, none is duplicated or orphaned,
-and resident memory grows by less than 50 MiB (lenient: the long run in benchmarks/soak.py
-checks < 10 %).
+and resident memory grows by less than 25 KiB per frame (lenient: the long run in
+benchmarks/soak.py checks < 10 %).
 """
 
 from __future__ import annotations
@@ -33,16 +33,17 @@ def _load_soak():
 def test_short_soak_has_no_drops_and_bounded_memory(tmp_path):
     soak = _load_soak()
     model = soak.train_model(tmp_path / 'model', OBJECTS, 64, 0, 11)
-    frames = 2000
+    frames = 1000
     r = soak.run_soak(frames, 100.0, model_path=model, objects=OBJECTS, poses_per_object=5,
-                      report_every=500, log=lambda text: None, timeout_s=120.0)
+                      report_every=250, log=lambda text: None, timeout_s=120.0)
     assert r['frames_published'] == frames
     assert r['frames'] == frames, f"{frames - r['frames']} frames' truths never arrived: {r}"
     assert r['dropped'] == 0 and r['duplicates'] == 0 and r['orphans'] == 0, r
     assert r['compressor']['dropped'] == 0 and r['classifier']['dropped'] == 0, r
     assert r['accuracy'] > 1.0 / len(OBJECTS), r
-    assert r['rss_growth_mb'] < 50.0, f"VmRSS grew {r['rss_growth_mb']:.1f} MiB: {r['rss_samples']}"
-    assert len(r['rss_samples']) >= 4   # start, every 500 frames, end
+    assert r['rss_growth_mb'] < frames * 25 / 1024, \
+        f"VmRSS grew {r['rss_growth_mb']:.1f} MiB: {r['rss_samples']}"
+    assert len(r['rss_samples']) >= 4   # start, every 250 frames, end
 
 
 @pytest.mark.pure

@@ -2,8 +2,9 @@
 ends it with exit code 0, no traceback, within seconds (``tactile_common.stop_signals`` holds the
 signals from the console script's first line; docs/reliability.md).
 
-Each program is signalled RUNS times (SIGINT and SIGTERM alternately) at a seeded random moment in
-its first 2 s, counted from when it has used CPU_START_S of CPU time:
+Each program is signalled RUNS times, SIGINT and SIGTERM alternately, run i at a seeded random
+moment in the i-th of RUNS equal slices of its first 2 s, so every program is signalled across
+its whole import and construction. The 2 s count from when it has used CPU_START_S of CPU time:
 the interpreter and the console script's entry-point lookup (~0.1 s, before any project code can
 run) are not ours to guard, and CPU time, unlike wall time, does not stretch with the machine's
 load.
@@ -24,7 +25,7 @@ from helpers.processes import BIN
 
 pytestmark = [pytest.mark.processes, pytest.mark.slow]
 
-RUNS = 10
+RUNS = 4
 WINDOW_S = 2.0
 CPU_START_S = 0.2
 BAD_OUTPUT = ('Traceback', 'KeyboardInterrupt', 'FATAL', 'context is invalid')
@@ -99,7 +100,7 @@ def test_a_signal_while_starting_ends_every_program_with_0(programs, tmp_path):
 
     rng = np.random.default_rng(13)
     plan = [(name, run, signal.SIGINT if run % 2 == 0 else signal.SIGTERM,
-             float(rng.uniform(0.0, WINDOW_S)))
+             (run + float(rng.uniform())) * WINDOW_S / RUNS)
             for run in range(RUNS) for name in programs]
     failures = []
 

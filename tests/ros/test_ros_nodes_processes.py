@@ -5,8 +5,6 @@ ROS_LOG_DIR, logs to a file of the test's directory and is stopped in teardown. 
 discovery can stall ~3 s, so every wait is a deadline of at least 10 s.
 """
 
-import time
-
 import numpy as np
 import pytest
 from sensor_msgs.msg import Image
@@ -14,7 +12,7 @@ from std_msgs.msg import Header
 
 from helpers.graph import PROBE_QOS
 from helpers.models import trained_model
-from helpers.processes import Processes
+from helpers.processes import Processes, wait_for_output
 from tactile_classify.core.model_io import load_model
 from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 from tactile_cs.core.sbhe import make_operator
@@ -111,18 +109,15 @@ def test_classifier_startup_failures_exit_nonzero_naming_the_problem(procs, tmp_
     assert no_spec.returncode == 3 and 'no /tactile/measurement_spec within spec_timeout_s = 1 s' in err, err
 
 
-def test_classifier_process_started_first_outlives_a_10_s_wait_and_classifies(procs, probe, model_file):
+def test_classifier_process_started_first_waits_for_the_spec_then_classifies(procs, probe, model_file):
     """Start order: the classifier executable starts alone (default spec_timeout_s = 0: it waits
-    indefinitely) and is still running 11 s later; then the compressor and the simulator start and
-    labels flow."""
+    indefinitely, saying so every 5 s; that it is still waiting after two such reports, > 10 s, is
+    test_ros_names); then the compressor and the simulator start and labels flow."""
     probe.record('/tactile/label', Header)
     clf = procs('classifier_node', model_path=model_file)
-    # the node is up (its label publisher is in the graph); from then on it waits alone for 11 s
-    probe.spin_until(lambda: probe.count_publishers('/tactile/label') >= 1, 60.0, 'the classifier', (clf,))
-    alone_until = time.monotonic() + 11.0
-    probe.spin_until(lambda: time.monotonic() > alone_until, 20.0, '11 s alone', (clf,))
+    line = 'still waiting for the latched measurement spec'
+    rest = wait_for_output(clf, line, 60.0).split(line, 1)[1].split('\n', 1)[0]
+    assert 'on /tactile/measurement_spec' in rest and 'waiting indefinitely' in rest, rest
     comp = procs('compressor_node')
     sim = procs('simulator_node', objects=f'[{",".join(OBJECTS)}]', poses_per_object=2, rate_hz=50.0)
     probe.spin_until(lambda: len(probe.got['/tactile/label']) >= 5, 40.0, 'labels', (clf, comp, sim))
-    err = clf.log_path.read_text()
-    assert 'still waiting for the latched measurement spec' in err and 'on /tactile/measurement_spec' in err

@@ -203,26 +203,35 @@ def test_node_list_node_info_and_topic_info_with_qos(graph):
 
 def test_param_list_describe_get_set_through_the_parameter_services(graph):
     node = f'{NS}/compressor_node'
-    code, out, err = tactile('param', 'list', node)
+    # the commands that change nothing run together, then set, then get what was set
+    listed, described, got, no_param, no_node = tactile_all(
+        ('param', 'list', node), ('param', 'describe', node, 'm'), ('param', 'get', node, 'm'),
+        ('param', 'get', node, 'nope'), ('param', 'get', f'{NS}/nobody', 'm', '--timeout', '2'))
+    code, out, err = listed
     assert code == 0, err
     assert {'m', 'kind', 'block_size', 'seed', 'resolution', 'min_force', 'max_force'} <= set(out.split())
-    code, out, err = tactile('param', 'describe', node, 'm')
+    code, out, err = described
     assert code == 0, err
     assert out.startswith('m (integer, settable, range [1, 1048576]): Number of measurements'), out
-    code, out, err = tactile('param', 'get', node, 'm')
+    code, out, err = got
     assert (code, out) == (0, '64\n'), err
-    code, out, err = tactile('param', 'set', node, 'm', '32')
+    code, out, err = no_param
+    assert code == 2 and 'has no parameter nope' in err
+    code, out, err = no_node
+    assert code == 2 and 'no list_parameters service' in err and 'Traceback' not in err
+
+    # out of range and not a choice are refused (the node says why) whatever m is
+    accepted, out_of_range, no_choice = tactile_all(
+        ('param', 'set', node, 'm', '32'), ('param', 'set', node, 'm', '0'),
+        ('param', 'set', node, 'kind', 'nope'))
+    code, out, err = accepted
     assert code == 0 and out == 'set m = 32\n', err
+    code, out, err = out_of_range
+    assert code == 1 and 'setting m failed' in err, (out, err)
+    code, out, err = no_choice
+    assert code == 1 and "'nope' not allowed" in err, err
     code, out, err = tactile('param', 'get', node, 'm')
     assert (code, out) == (0, '32\n'), err
-    code, out, err = tactile('param', 'set', node, 'm', '0')       # out of range: refused
-    assert code == 1 and 'setting m failed' in err, (out, err)
-    code, out, err = tactile('param', 'set', node, 'kind', 'nope')  # not a choice: the node says why
-    assert code == 1 and "'nope' not allowed" in err, err
-    code, out, err = tactile('param', 'get', node, 'nope')
-    assert code == 2 and 'has no parameter nope' in err
-    code, out, err = tactile('param', 'get', f'{NS}/nobody', 'm', '--timeout', '2')
-    assert code == 2 and 'no list_parameters service' in err and 'Traceback' not in err
     assert tactile('param', 'set', node, 'm', '64')[0] == 0
 
 
@@ -250,7 +259,7 @@ def test_echo_prints_every_field_with_long_arrays_cut(graph):
 
 def test_hz_says_when_a_topic_goes_silent(graph):
     pub = graph.call(lambda n: n.create_publisher(String, 'burst', PUBLISHER_QOS))
-    hz = start_inspect('hz', f'{NS}/burst', '--window', '2', '--duration', '10', '--timeout', '20')
+    hz = start_inspect('hz', f'{NS}/burst', '--window', '2', '--duration', '8', '--timeout', '20')
     # hz waits for a publisher: make one that publishes at 50 Hz only once hz is subscribed
     wait_for(lambda: pub.get_subscription_count() > 0, 20, 'hz to subscribe')
     t_end = time.monotonic() + 3.0
