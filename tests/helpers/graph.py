@@ -19,9 +19,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from helpers.processes import process_output, stacks_of
 from tactile_common.ros.middleware.rclpy_events import make_executor
 from tactile_common.ros.qos import LATCHED_QOS
+
+from helpers.processes import process_output, stacks_of
 
 #: A reliable deep probe: a test must see every message the graph publishes.
 PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,

@@ -122,7 +122,8 @@ def finish(proc, timeout: float, what: str = '') -> tuple[str, str]:
     try:
         return proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        abort([proc], f'{what or proc.args[0]} was still running {timeout:g} s later and was killed')
+        abort([proc], f'{what or proc.args[0]} was still running {timeout:g} s later and was '
+                      'killed')
 
 
 def abort(procs, why: str):

@@ -15,8 +15,8 @@ from rclpy.event_handler import QoSSubscriptionEventType
 from rclpy.node import Node
 
 from tactile_common.ros import topics
-from tactile_common.ros.middleware import fastdds
 from tactile_common.ros.diagnostics import DropCounter
+from tactile_common.ros.middleware import fastdds
 
 from helpers.graph import RosGraph
 

@@ -29,8 +29,8 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from tactile_tools.io.bag_record import recover_bag
 from tactile_common.ros.conversions import array_to_image, ns_to_stamp, stamp_to_ns
+from tactile_tools.io.bag_record import recover_bag
 
 from helpers.graph import spin_until
 

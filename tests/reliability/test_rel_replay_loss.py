@@ -19,11 +19,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from tactile_classify.nodes.classifier_node import ClassifierNode
-from tactile_tools.io.bag_record import BagRecorder
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_sim.core.dataset import generate_dataset
 from tactile_sim.core.objects import CLASS_NAMES
 from tactile_sim.io.dataset_bag import write_dataset_bag
+from tactile_tools.io.bag_record import BagRecorder
 
 from helpers.graph import RosGraph
 from helpers.models import tiny_model

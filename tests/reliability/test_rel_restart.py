@@ -28,11 +28,12 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header, String
 
+from tactile_common.ros.conversions import stamp_to_ns
+from tactile_common.ros.qos import LATCHED_QOS
+
 from helpers.graph import RosGraph
 from helpers.models import tiny_model
 from helpers.processes import BIN, Processes
-from tactile_common.ros.conversions import stamp_to_ns
-from tactile_common.ros.qos import LATCHED_QOS
 
 pytestmark = [pytest.mark.processes, pytest.mark.slow]
 

@@ -15,13 +15,15 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers.processes import BIN, stacks_of
+
 from tactile_common.ros.middleware.fastdds import (
     DOMAIN_GAIN,
     PORT_BASE,
     port_domain,
     remove_stale_empty_ports,
 )
+
+from helpers.processes import BIN, stacks_of
 
 pytestmark = pytest.mark.processes
 

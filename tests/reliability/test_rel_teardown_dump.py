@@ -10,6 +10,7 @@ import textwrap
 import time
 
 import pytest
+
 from helpers.processes import abort, read_until
 
 pytestmark = pytest.mark.processes

@@ -20,7 +20,6 @@ from rcl_interfaces.msg import Log
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
-from helpers.models import trained_model
 from tactile_classify.nodes import classifier_node
 from tactile_classify.nodes.classifier_node import ClassifierNode
 from tactile_common.ros import topics
@@ -29,9 +28,11 @@ from tactile_common.ros.qos import PUBLISHER_QOS
 from tactile_cs.nodes import compressor_node, recovery_node
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_cs.nodes.recovery_node import RecoveryNode
-from tactile_sim.nodes import simulator_node
 from tactile_driver.nodes import serial_driver_node
+from tactile_sim.nodes import simulator_node
 from tactile_sim.nodes.simulator_node import SimulatorNode
+
+from helpers.models import trained_model
 
 pytestmark = pytest.mark.ros
 

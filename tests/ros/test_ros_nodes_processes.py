@@ -10,12 +10,13 @@ import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
-from helpers.graph import PROBE_QOS
-from helpers.models import trained_model
-from helpers.processes import Processes, wait_for_output
 from tactile_classify.core.model_io import load_model
 from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 from tactile_cs.core.sbhe import make_operator
+
+from helpers.graph import PROBE_QOS
+from helpers.models import trained_model
+from helpers.processes import Processes, wait_for_output
 
 pytestmark = pytest.mark.processes
 

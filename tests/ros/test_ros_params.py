@@ -170,6 +170,7 @@ def test_descriptors_document_ranges(ros):
     assert 'press_sequence' in sim.describe_parameter('mode').description
 
 
+@pytest.mark.processes
 def test_the_parameter_tables_in_the_docs_are_the_nodes_declarations():
     """docs/ros_graph.md's tables are generated from every node's Param table; a parameter added
     or changed without `scripts/update_param_docs.py` fails here."""

@@ -17,11 +17,12 @@ import pytest
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
+from tactile_common.ros.conversions import stamp_to_ns
+from tactile_tools.core.graph import find_graph, load_graph
+from tactile_tools.run_graph import ComposedGraph, ProcessGraph
+
 from helpers.graph import spin_until
 from helpers.models import trained_model
-from tactile_tools.core.graph import find_graph, load_graph
-from tactile_common.ros.conversions import stamp_to_ns
-from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
 pytestmark = pytest.mark.processes
 
@@ -184,6 +185,7 @@ def test_runner_names_the_node_that_fails_to_start(tmp_path, mode):
 def test_params_file_writes_shared_values_without_yaml_aliases(tmp_path):
     """Two nodes given one list object: rcl refuses YAML aliases, so the file spells it twice."""
     import yaml
+
     from tactile_tools.run_graph import write_params_file
     shared = [1, 2, 3]
     graph = load_graph(find_graph('two_skins')).with_parameters({'perturbations': shared})

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rclpy.duration import Duration
 from geometry_msgs.msg import PoseStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
@@ -22,10 +22,10 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
 from tactile_common.core.errors import InvalidFileError
-from tactile_tools.io.bag_record import BagRecorder, make_qos, recover_bag
-from tactile_sim.io.recorded_bag import read_recorded_bag
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_sim.io.recorded_bag import read_recorded_bag
+from tactile_tools.io.bag_record import BagRecorder, make_qos, recover_bag
 
 from helpers.graph import spin_until
 
