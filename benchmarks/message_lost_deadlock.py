@@ -6,9 +6,11 @@
 A publisher floods ``tactile/image`` (bursts of 50 64x64 images every ~1 ms, the contract's
 reliable publisher QoS); subscriber processes with the contract's best-effort QoS, a ~0.1 ms
 callback and rclpy's EventsExecutor lose most of it. Per mode, each trial runs ``--concurrent``
-subscriber processes for ``--seconds`` and then sends SIGINT. A subscriber is *wedged* when it
-prints no heartbeat for 5 s, or has not exited 10 s after SIGINT; it is then asked for its stacks
-(SIGUSR1) and killed. Modes:
+subscriber processes for ``--seconds`` (counted once every subscriber has printed its first
+heartbeat: start-up on a loaded machine is neither flood nor wedge) and then sends SIGINT. A
+subscriber is *wedged* when it prints no heartbeat for 5 s after its first, prints none within
+60 s of its start, or has not exited 10 s after SIGINT; it is then asked for its stacks (SIGUSR1)
+and killed. Modes:
 
 - ``raw-event``: ``create_subscription(..., event_callbacks=SubscriptionEventCallbacks(
   message_lost=...))``, what ``Topic.subscription`` did before;
@@ -37,6 +39,7 @@ apply_ros_defaults()
 
 HEARTBEAT_S = 0.5
 SILENT_WEDGED_S = 5.0
+STARTUP_S = 60.0
 STOP_WEDGED_S = 10.0
 
 
@@ -131,7 +134,8 @@ def run_trial(mode: str, concurrent: int, seconds: float) -> list[dict]:
     procs = [subprocess.Popen([sys.executable, __file__, '--role', 'sub', '--mode', mode],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(concurrent)]
-    state = {p.pid: {'last': time.monotonic(), 'line': '', 'wedged': None} for p in procs}
+    started = time.monotonic()
+    state = {p.pid: {'last': None, 'line': '', 'wedged': None} for p in procs}
     for p in procs:
         os.set_blocking(p.stdout.fileno(), False)
 
@@ -140,9 +144,10 @@ def run_trial(mode: str, concurrent: int, seconds: float) -> list[dict]:
             chunk = os.read(p.stdout.fileno(), 1 << 16).decode(errors='replace')
         except BlockingIOError:
             return
-        if chunk.strip():
+        beats = [line for line in chunk.splitlines() if line.startswith('alive')]
+        if beats:       # (Fast DDS prints its own errors on stdout too)
             state[p.pid]['last'] = time.monotonic()
-            state[p.pid]['line'] = chunk.strip().splitlines()[-1]
+            state[p.pid]['line'] = beats[-1]
 
     def wedge(p, why):
         state[p.pid]['wedged'] = why
@@ -150,16 +155,21 @@ def run_trial(mode: str, concurrent: int, seconds: float) -> list[dict]:
         time.sleep(1.0)
         p.kill()
 
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    end = None      # set once every subscriber is up
+    while end is None or time.monotonic() < end:
         live = [p for p in procs if p.poll() is None and state[p.pid]['wedged'] is None]
         if not live:
             break
         select.select([p.stdout for p in live], [], [], 0.5)
         for p in live:
             read(p)
-            if time.monotonic() - state[p.pid]['last'] > SILENT_WEDGED_S:
+            last = state[p.pid]['last']
+            if last is None and time.monotonic() - started > STARTUP_S:
+                wedge(p, f'no first heartbeat within {STARTUP_S:g} s')
+            elif last is not None and time.monotonic() - last > SILENT_WEDGED_S:
                 wedge(p, f'no heartbeat for {SILENT_WEDGED_S:g} s')
+        if end is None and all(s['last'] is not None or s['wedged'] for s in state.values()):
+            end = time.monotonic() + seconds
     for p in procs:
         if p.poll() is None and state[p.pid]['wedged'] is None:
             p.send_signal(signal.SIGINT)
