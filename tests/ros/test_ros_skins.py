@@ -97,6 +97,7 @@ def test_two_skins_composed_in_one_process_do_not_cross_talk(graph, model_file, 
     assert_one_label_per_frame_in_its_own_namespace(probe.got)
 
 
+@pytest.mark.slow
 def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, tmp_path):
     probe = graph.probe({})
     listen(probe)
