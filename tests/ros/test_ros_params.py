@@ -23,6 +23,8 @@ from tactile_common.ros.conversions import array_to_image
 from tactile_common.ros.params import StartupError
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
+pytestmark = pytest.mark.ros
+
 SRC = Path(__file__).resolve().parents[2] / 'src'
 BIN = Path(sys.executable).parent
 
@@ -112,6 +114,7 @@ def test_bad_values_are_rejected_at_startup_with_a_reason(ros, node_cls, args, r
         node_cls(context=ros.context, cli_args=cli)
 
 
+@pytest.mark.processes
 @pytest.mark.parametrize('exe, arg, reason', [
     ('compressor_node', 'm:=0', 'm out of range'),
     ('simulator_node', 'rate_hz:=-1.0', 'rate_hz out of range'),
@@ -167,6 +170,7 @@ def test_descriptors_document_ranges(ros):
     assert 'press_sequence' in sim.describe_parameter('mode').description
 
 
+@pytest.mark.processes
 def test_the_parameter_tables_in_the_docs_are_the_nodes_declarations():
     """docs/ros_graph.md's tables are generated from every node's Param table; a parameter added
     or changed without `scripts/update_param_docs.py` fails here."""
