@@ -27,6 +27,8 @@ setup(
     entry_points={
         'tactile.verbs': [
             'reproduce = tactile_experiments.verbs:REPRODUCE',
+            'chain-study = tactile_experiments.verbs:CHAIN_STUDY',
+            'design = tactile_experiments.verbs:DESIGN',
         ],
     },
 )
