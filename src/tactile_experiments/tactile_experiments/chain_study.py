@@ -203,6 +203,7 @@ class StudyConfig:
     m_values: tuple = (16, 64, 256)
     bits: tuple = tuple(range(1, 17))
     full_scales: tuple = ('worst', 'fit')
+    fit_bits: tuple | None = (2, 4, 6, 8, 12)   # bits of the 'fit' policy (None: ``bits``)
     sigma_y: tuple = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1)
     kind: str = 'sbhe'
     n_splits: int = 10
@@ -218,6 +219,8 @@ class StudyConfig:
     def __post_init__(self):
         for name in ('m_values', 'bits', 'full_scales', 'sigma_y'):
             object.__setattr__(self, name, tuple(getattr(self, name)))
+        if self.fit_bits is not None:
+            object.__setattr__(self, 'fit_bits', tuple(self.fit_bits))
         if self.n_splits < 1:
             raise ValueError(f'n_splits must be >= 1, got {self.n_splits}')
         unknown = set(self.extra) - {'sigma_x', 'gain_sigma'}
@@ -228,7 +231,8 @@ class StudyConfig:
 
 def quick_study_config(**overrides) -> StudyConfig:
     """A few tasks on a coarse C grid (seconds on a small dataset; for tests)."""
-    base = dict(m_values=(16,), bits=(2, 8), full_scales=('worst',), sigma_y=(0.03,), n_splits=2,
+    base = dict(m_values=(16,), bits=(2, 8), full_scales=('worst',), fit_bits=None,
+                sigma_y=(0.03,), n_splits=2,
                 C_step_log2=5, patience=1)
     base.update(overrides)
     return StudyConfig(**base)
@@ -247,7 +251,8 @@ def study_tasks(cfg: StudyConfig) -> list[dict]:
     tasks = []
     for m in cfg.m_values:
         settings = [dict()]
-        settings += [dict(bits=b, full_scale=fs) for fs in cfg.full_scales for b in cfg.bits]
+        settings += [dict(bits=b, full_scale=fs) for fs in cfg.full_scales
+                     for b in (cfg.fit_bits if fs == 'fit' and cfg.fit_bits else cfg.bits)]
         settings += [dict(sigma_y=s) for s in cfg.sigma_y if s > 0]
         for st in settings:
             for split in range(cfg.n_splits):

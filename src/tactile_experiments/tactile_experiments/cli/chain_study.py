@@ -51,11 +51,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--out', default='results/chain_study', help='output directory')
     p.add_argument('--m', type=parse_int_list, default=None, help='measurements (16,64,256)')
     p.add_argument('--bits', type=parse_int_list, default=None, help='ADC bits (1-16)')
+    p.add_argument('--fit-bits', type=parse_int_list, default=None,
+                   help="ADC bits of the 'fit' full scale policy (default 2,4,6,8,12)")
     p.add_argument('--full-scale', default=None,
                    help="full scale policies, comma separated: worst, fit or a number in N "
                         "(default worst,fit)")
     p.add_argument('--sigma-y', type=parse_float_list, default=None,
-                   help='measurement noise values, N of the analog sum (default 1e-4 .. 5e-2)')
+                   help='measurement noise values, N of the analog sum (default 1e-4 .. 2e-2)')
     p.add_argument('--splits', type=int, default=None, help='number of splits (default 10)')
     p.add_argument('--quick', action='store_true', help='a few tasks on a coarse C grid (tests)')
     p.add_argument('--report-only', metavar='DIR', default=None,
@@ -65,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-DEFAULT_SIGMA_Y = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2)
+DEFAULT_SIGMA_Y = (1e-4, 5e-4, 2e-3, 5e-3, 1e-2, 2e-2)
 
 
 def _full_scales(p, text):
@@ -97,7 +99,8 @@ def main(argv=None) -> int:
     if args.report_only:
         return _report_only(Path(args.report_only))
     over = {}
-    for name, value in (('m_values', args.m), ('bits', args.bits), ('sigma_y', args.sigma_y),
+    for name, value in (('m_values', args.m), ('bits', args.bits), ('fit_bits', args.fit_bits),
+                        ('sigma_y', args.sigma_y),
                         ('full_scales', full_scales), ('n_splits', args.splits)):
         if value is not None:
             over[name] = value
