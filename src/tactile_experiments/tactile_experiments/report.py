@@ -307,8 +307,14 @@ def markdown(results: dict) -> str:
              f"to the smaller C). Accuracy = test accuracy in %, mean ± std over splits. Dataset: "
              f"{results['dataset']['n_observations']} observations, "
              f"{results['dataset']['n_perturbations']} perturbations. Experiments: "
-             f"{results['wall_time_s']:.0f} s wall ({results['wall_time_note']}).", '',
-             '## Paper vs ours', '',
+             f"{results['wall_time_s']:.0f} s wall ({results['wall_time_note']}).", '']
+    if s.get('chain'):
+        from tactile_cs.core.chain import ChainSpec
+        chain = ChainSpec.from_dict(s['chain'])
+        lines += [f'Compressed features measured through the skin measurement chain '
+                  f'{chain.describe()} ({chain.fingerprint}; chain seed = {chain.seed} + split); '
+                  'raw and block-averaged features read the taxels directly.', '']
+    lines += ['## Paper vs ours', '',
              'Each verdict is judged by the criterion beside it (a number the paper prints exactly: '
              f'ours within ±{POINTS:.0f} points).', '',
              '| setting | paper (%) | criterion | ours (%) | verdict |', '|---|---|---|---|---|']

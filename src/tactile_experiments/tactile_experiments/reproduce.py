@@ -66,6 +66,9 @@ class Config:
         tuple((k, 60) for k in ('raw:8', 'sbhe:64', 'sbhe:16', 'raw:4'))
     workers: int = 2
     quick: bool = False
+    # a tactile_cs ChainSpec as a dict (ChainSpec.to_dict): the compressed features are measured
+    # through that skin measurement chain, chain seed + split for split s; None: y = Phi x
+    chain: dict | None = None
 
 
 def quick_config(**overrides) -> Config:
@@ -211,7 +214,11 @@ def _run_job(dataset, key, trains, cfg, C_grid, perts):
                     operator = spec.measurement.build()
                     extra['taxels_used'] = int(operator.taxels_used().size)
                     extra['fingerprint'] = spec.measurement.fingerprint
-                X = make_features(dataset, spec, operator=operator)
+                if spec.kind == 'compressed' and cfg.chain is not None:
+                    X, extra['chain_clipped'] = _chain_features(dataset, spec, operator, cfg,
+                                                                split_index)
+                else:
+                    X = make_features(dataset, spec, operator=operator)
         sets = _train_sets(dataset, trains, (cfg.n_splits, cfg.seed), split_index, perts)
         needs_gram = any(m in ('dagsvm',) for ms in trains.values() for m in ms) and \
             not cfg.standardize
@@ -287,6 +294,16 @@ def _run_job(dataset, key, trains, cfg, C_grid, perts):
         if not _is_split_free(spec):
             K = None
     return out, totals
+
+
+def _chain_features(dataset, spec, operator, cfg: Config, split_index: int):
+    """(X, saturated fraction) of the compressed features of split ``split_index`` measured
+    through ``cfg.chain`` with its seed + split."""
+    from tactile_classify.core.training import chain_features
+    from tactile_cs.core.chain import ChainSpec
+
+    chain = ChainSpec.from_dict(cfg.chain)
+    return chain_features(dataset, spec, chain.replace(seed=chain.seed + split_index), operator)
 
 
 def _summary(values) -> dict:
@@ -373,6 +390,8 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
                    for r in conf_rs], axis=0) * 100 if conf_rs else np.zeros((M, M))
     wall, cpu = time.perf_counter() - t_start, time.process_time() - cpu_start
     settings = asdict(cfg)
+    if settings['chain'] is None:   # the ideal chain: the settings of a run without one
+        del settings['chain']
     settings['C_grid'] = C_grid.tolist()
     settings['baseline_C_grid'] = default_C_grid(cfg.baseline_C_step_log2, BASELINE_C_LOG2_RANGE).tolist()
     settings['train_settings'] = {str(k): v for k, v in TRAIN_SETTINGS.items()}

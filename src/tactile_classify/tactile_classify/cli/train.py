@@ -5,6 +5,9 @@
 BAG is either a dataset bag (``tactile_sim generate``; has ``/dataset/info``; split by
 perturbation as in the paper) or a bag recorded from the live graph (``/tactile/image`` +
 ``/tactile/true_label``; no perturbation indices, so observations are split at random).
+With ``--chain`` the compressed features are measured through a skin's measurement chain
+(``bits=8,full_scale=0.64,sigma_y=0.001,...`` or a JSON / YAML file; see tactile_cs.core.chain),
+recorded in the model's training summary; the default is the ideal chain ``y = Phi x``.
 C is chosen on the validation split (grid C = 2^k / mean ||x||^2, k = -15..15; features are not
 standardised unless --standardize), the model retrained on dev + val, and the
 accuracy on the held-out rest is printed and stored in the model's training summary.
@@ -15,6 +18,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+
+
+def chain_arg(text: str):
+    """argparse type of ``--chain``: a tactile_cs ChainSpec, or a clear usage error."""
+    from tactile_cs.core.chain import parse_chain
+    try:
+        return parse_chain(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -37,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--standardize', action='store_true',
                    help='standardise each feature with training statistics (an ablation; the '
                         'paper, and the default, train on the measured values)')
+    p.add_argument('--chain', type=chain_arg, default=None, metavar='SPEC',
+                   help='measure the compressed features through a skin measurement chain: '
+                        'comma-separated fields bits, full_scale (N of the analog sum), sigma_x, '
+                        'sigma_y (N), gain_sigma, seed, channels, rate_hz, e.g. '
+                        '"bits=8,full_scale=0.64,sigma_y=0.001"; or a JSON / YAML file of them '
+                        '(default: the ideal chain y = Phi x)')
     p.add_argument('--namespace', default='/', metavar='NS',
                    help="recorded bags: the skin's namespace (e.g. /left reads /left/tactile/image "
                         "and /left/tactile/true_label of a multi-skin recording; default /)")
@@ -83,7 +101,10 @@ def read_any_bag(path, class_names=None, namespace: str = '/'):
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.chain is not None and not args.chain.is_ideal and args.features != 'compressed':
+        parser.error(f'--chain applies to compressed features, not --features {args.features}')
     from tactile_classify.core.features import FeatureSpec
     from tactile_classify.core.model_io import save_model
     from tactile_classify.core.training import train_on_split
@@ -102,7 +123,7 @@ def main(argv=None) -> int:
             spec = FeatureSpec(args.features, args.n_side)
         trained = train_on_split(ds, spec, split_seed=args.split_seed, dev_frac=args.dev_frac,
                                  val_frac=args.val_frac, c_step=args.c_step,
-                                 standardize=args.standardize)
+                                 standardize=args.standardize, chain=args.chain)
         summary = dict(trained.summary, dataset=str(args.dataset), bag_kind=bag_kind)
         npz, js = save_model(trained.model, spec, args.out, class_names=ds.class_names,
                              training=summary)
@@ -110,6 +131,10 @@ def main(argv=None) -> int:
         print(f'train: error: {exc}', file=sys.stderr)
         return 2
     acc = 'n/a' if trained.test_accuracy is None else f'{100 * trained.test_accuracy:.1f}%'
+    if 'chain' in summary:
+        print(f"train: measured through the chain {args.chain.describe()} "
+              f"({summary['chain_fingerprint']}; "
+              f"{100 * summary['chain_clipped_fraction']:.2f}% of measurements saturated)")
     print(f'train: {spec.name}, C={trained.best_C:g}, held-out accuracy {acc} on '
           f'{summary["n_test"]} observations -> {npz}, {js}')
     if summary['best_C_on_grid_edge']:

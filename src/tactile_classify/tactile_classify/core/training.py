@@ -21,9 +21,37 @@ class TrainedModel:
     summary: dict              # JSON-ready training summary stored beside the model
 
 
+def chain_features(dataset, spec: FeatureSpec, chain, operator=None) -> tuple[np.ndarray, float]:
+    """Compressed features measured through a skin's measurement chain.
+
+    Args:
+        dataset: TactileDataset-like (``raw[64]`` (K, 64, 64) float32 newtons).
+        spec: a 'compressed' FeatureSpec.
+        chain: a tactile_cs ChainSpec; observation k is frame k of the chain (its noise draw).
+        operator: optional prebuilt measurement operator for ``spec`` (same checksum).
+    Returns:
+        (X (K, m) float64 in the software's y units, fraction of measurements that saturated)
+    """
+    from tactile_cs.core.chain import MeasurementChain
+
+    if spec.kind != 'compressed':
+        raise ValueError(f'a measurement chain applies to compressed features, not {spec.name}')
+    if operator is None:
+        operator = spec.measurement.build()
+    elif operator.spec.checksum != spec.measurement.checksum:
+        raise ValueError(f"operator {operator.spec.fingerprint} does not match the feature "
+                         f"spec's {spec.measurement.fingerprint}")
+    if 64 not in dataset.raw:
+        raise ValueError(f'{spec.name} features need the 64x64 raw images; the dataset has '
+                         f'resolutions {sorted(dataset.raw)}')
+    images = dataset.raw[64]
+    out = MeasurementChain(chain, operator).measure(images.reshape(images.shape[0], -1))
+    return np.asarray(out.y, dtype=np.float64), float(out.clipped.mean())
+
+
 def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac: float = 0.40,
                    val_frac: float = 0.20, c_step: int = 2, operator=None,
-                   standardize: bool = False) -> TrainedModel:
+                   standardize: bool = False, chain=None) -> TrainedModel:
     """Fit a DAGSVM with C chosen on the validation set, retrained on development + validation.
 
     Observations are split by perturbation (as the paper does) when every observation has a
@@ -35,8 +63,14 @@ def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac:
         operator: optional prebuilt measurement operator for ``spec`` (see ``make_features``).
         standardize: per-feature standardisation before the SVMs (default False: the paper's
             protocol; True is the ablation).
+        chain: optional tactile_cs ChainSpec: measure the compressed features through this
+            skin measurement chain (noise, gains, ADC); None or the ideal chain: ``Phi x``.
     """
-    X = make_features(dataset, spec, operator)
+    chained = chain is not None and not chain.is_ideal
+    if chained:
+        X, clipped = chain_features(dataset, spec, chain, operator)
+    else:
+        X = make_features(dataset, spec, operator)
     y = np.asarray(dataset.labels)
     pert = np.asarray(dataset.perturbation)
     by_perturbation = bool(np.all(pert >= 0))
@@ -55,4 +89,7 @@ def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac:
                'best_C_on_grid_edge': bool(best_C in (C_grid.min(), C_grid.max())),
                'val_scores': [None if np.isnan(v) else float(v) for v in val_scores],
                'test_accuracy': test_acc, 'dataset_meta': getattr(dataset, 'meta', {})}
+    if chained:
+        summary.update(chain=chain.to_dict(), chain_fingerprint=chain.fingerprint,
+                       chain_clipped_fraction=clipped)
     return TrainedModel(model, spec, split, best_C, test_acc, summary)

@@ -52,9 +52,24 @@ def _parser() -> argparse.ArgumentParser:
                    help='ablation: standardise every feature for every DAGSVM (the paper, and the '
                         'default, train on the measured values; the default run already reports '
                         'standardisation for a set of cells as the "std" method)')
+    p.add_argument('--chain', type=chain_arg, default=None, metavar='SPEC',
+                   help='measure every compressed feature through a skin measurement chain '
+                        '(chain seed + split for split s): comma-separated fields bits, '
+                        'full_scale (N of the analog sum), sigma_x, sigma_y (N), gain_sigma, '
+                        'seed, e.g. "bits=8,full_scale=0.64"; or a JSON / YAML file of them '
+                        '(default: the ideal chain y = Phi x, the paper)')
     p.add_argument('--report-only', metavar='RESULTS_JSON', default=None,
                    help='rewrite results.md and the figures from an existing results.json')
     return p
+
+
+def chain_arg(text: str):
+    """argparse type of ``--chain``: a tactile_cs ChainSpec, or a clear usage error."""
+    from tactile_cs.core.chain import parse_chain
+    try:
+        return parse_chain(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _loadavg() -> str:
@@ -144,6 +159,8 @@ def main(argv=None) -> int:
             over['comparisons'] = args.comparisons
         if args.splits is not None:
             over['n_splits'] = args.splits
+        if args.chain is not None and not args.chain.is_ideal:
+            over['chain'] = args.chain.to_dict()
         cfg = quick_config(**over) if args.quick else Config(**over)
         results = run(ds, cfg, progress=not args.quiet)
         results['dataset']['source'] = source
