@@ -56,6 +56,7 @@ class SweepRun:
         wall_seconds: wall time of the whole sweep (cluster start-up and scatter included).
         executor: ``'serial'``, ``'LocalCluster(N)'`` or the scheduler address.
         n_workers: worker processes that ran tasks (1 for serial).
+        info: Dask runs: 'scheduler_address' and 'dashboard_link' (None: no dashboard).
     """
     results: list
     task_seconds: list
@@ -134,11 +135,11 @@ def run_sweep(fn, tasks, context=None, *, workers: int = 0, scheduler: str | Non
             bar.close()
         return SweepRun(results, seconds, time.perf_counter() - t_start, 'serial', 1)
     try:
-        results, seconds, executor, n_workers = _run_dask(fn, tasks, context, workers, scheduler,
-                                                          blas_threads, bar, desc)
+        results, seconds, executor, n_workers, info = _run_dask(
+            fn, tasks, context, workers, scheduler, blas_threads, bar, desc)
     finally:
         bar.close()
-    return SweepRun(results, seconds, time.perf_counter() - t_start, executor, n_workers)
+    return SweepRun(results, seconds, time.perf_counter() - t_start, executor, n_workers, info)
 
 
 def _run_dask(fn, tasks, context, workers, scheduler, blas_threads, bar, desc):
@@ -156,6 +157,9 @@ def _run_dask(fn, tasks, context, workers, scheduler, blas_threads, bar, desc):
     else:
         client = Client(scheduler, timeout=30)
         executor = scheduler
+    info = {'scheduler_address': client.scheduler.address,
+            'dashboard_link': None if cluster is None or cluster.dashboard_link is None
+            else str(cluster.dashboard_link)}
     try:
         n_workers = len(client.scheduler_info(n_workers=-1)['workers'])
         ctx = client.scatter(context, broadcast=True) if context is not None else None
@@ -182,4 +186,4 @@ def _run_dask(fn, tasks, context, workers, scheduler, blas_threads, bar, desc):
         client.close()
         if cluster is not None:
             cluster.close()
-    return [r for r, _ in out], [s for _, s in out], executor, n_workers
+    return [r for r, _ in out], [s for _, s in out], executor, n_workers, info
