@@ -17,8 +17,9 @@ engine's contract, which makes a sweep's JSON byte-identical whichever executor 
   (:attr:`SweepRun.task_seconds`), not in them.
 
 Executors (:func:`run_sweep`): ``workers=0`` runs in this process; ``workers=N`` starts a
-``LocalCluster`` of N worker processes (one thread each) whose scheduler binds 127.0.0.1 with no
-dashboard, and stops it afterwards; ``scheduler='tcp://host:port'`` uses a running cluster (its
+``LocalCluster`` of N worker processes (one thread each) whose scheduler and workers bind
+127.0.0.1 with no dashboard (the scheduler's small HTTP endpoint for health and metrics listens on
+the loopback interface too), and stops it afterwards; ``scheduler='tcp://host:port'`` uses a running cluster (its
 workers need this package installed). The context is sent to the workers once
 (``Client.scatter(..., broadcast=True)``), then every task is submitted with a key derived from
 its parameters.
@@ -30,6 +31,7 @@ import hashlib
 import json
 import logging
 import time
+import warnings
 from dataclasses import dataclass, field
 
 __all__ = ['SweepRun', 'canonical_json', 'run_sweep', 'task_key']
@@ -56,7 +58,8 @@ class SweepRun:
         wall_seconds: wall time of the whole sweep (cluster start-up and scatter included).
         executor: ``'serial'``, ``'LocalCluster(N)'`` or the scheduler address.
         n_workers: worker processes that ran tasks (1 for serial).
-        info: Dask runs: 'scheduler_address' and 'dashboard_link' (None: no dashboard).
+        info: Dask runs: 'scheduler_address' and 'http_link' (the LocalCluster scheduler's HTTP
+            endpoint, on 127.0.0.1).
     """
     results: list
     task_seconds: list
@@ -149,17 +152,22 @@ def _run_dask(fn, tasks, context, workers, scheduler, blas_threads, bar, desc):
     if scheduler is None:
         # one thread per worker process: tasks are BLAS / libsvm bound and seeded, and the
         # scheduler and workers listen on the loopback interface only, with no dashboard
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        with warnings.catch_warnings():
+            # the scheduler's HTTP endpoint (health, metrics; no dashboard) takes another
+            # loopback port when 8787 is taken, and warns
+            warnings.filterwarnings('ignore', message='Port 8787 is already in use')
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   host='127.0.0.1', dashboard_address=None,
+                                   worker_dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster)
         executor = f'LocalCluster({workers})'
     else:
         client = Client(scheduler, timeout=30)
         executor = scheduler
     info = {'scheduler_address': client.scheduler.address,
-            'dashboard_link': None if cluster is None or cluster.dashboard_link is None
-            else str(cluster.dashboard_link)}
+            # distributed always serves the scheduler's HTTP routes (health, metrics); with
+            # dashboard_address=None no dashboard is attached, and it listens on 127.0.0.1
+            'http_link': (cluster.dashboard_link or None) if cluster is not None else None}
     try:
         n_workers = len(client.scheduler_info(n_workers=-1)['workers'])
         ctx = client.scatter(context, broadcast=True) if context is not None else None

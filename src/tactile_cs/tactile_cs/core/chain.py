@@ -323,8 +323,11 @@ def parse_chain(text: str) -> ChainSpec:
     t = text.strip()
     if t.lower() in ('', 'ideal'):
         return ChainSpec()
-    if '=' not in t or t.endswith(('.json', '.yaml', '.yml')) or os.path.isfile(t):
+    if t.endswith(('.json', '.yaml', '.yml')) or os.path.isfile(t):
         return load_chain(t)
+    if '=' not in t:
+        raise ValueError(f'chain {t!r} is neither key=value fields (e.g. '
+                         "'bits=8,full_scale=0.64,sigma_y=0.001') nor a chain file (.json, .yaml)")
     fields = {}
     for item in t.split(','):
         key, sep, value = item.partition('=')
