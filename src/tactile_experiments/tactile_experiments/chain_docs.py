@@ -53,3 +53,41 @@ def design_block(results: dict, meta: dict, answer: str) -> str:
         f"{meta['wall_s']:.0f} s on {meta['executor']}, load average {meta['loadavg']}); "
         f"{s['n_splits']} splits per setting, full scale {s['full_scale']}.", '',
         answer.replace('\n  ', '\n- '), '', DESIGN_END])
+
+
+def _load(path):
+    import json
+    from pathlib import Path
+    return json.loads(Path(path).read_text(encoding='utf-8'))
+
+
+def blocks(study_dir, design_dir) -> dict:
+    """{(begin, end): block} for the committed runs in ``study_dir`` and ``design_dir``."""
+    from pathlib import Path
+
+    from tactile_experiments.design import answer_text
+    study, design = Path(study_dir), Path(design_dir)
+    d = _load(design / 'design.json')
+    return {(STUDY_BEGIN, STUDY_END): study_block(_load(study / 'chain_study.json'),
+                                                  _load(study / 'chain_study_run.json')),
+            (DESIGN_BEGIN, DESIGN_END): design_block(d, _load(design / 'design_run.json'),
+                                                     answer_text(d))}
+
+
+def update_page(page, study_dir, design_dir) -> None:
+    """Rewrite the generated blocks of ``page`` (docs/compressed_sensing.md) from the runs."""
+    from pathlib import Path
+
+    from tactile_experiments.report import replace_block
+    page = Path(page)
+    text = page.read_text(encoding='utf-8')
+    for (begin, end), block in blocks(study_dir, design_dir).items():
+        text = replace_block(text, block, begin, end)
+    page.write_text(text, encoding='utf-8')
+
+
+if __name__ == '__main__':
+    import sys
+    if len(sys.argv) != 4:
+        sys.exit('usage: python -m tactile_experiments.chain_docs PAGE STUDY_DIR DESIGN_DIR')
+    update_page(*sys.argv[1:])

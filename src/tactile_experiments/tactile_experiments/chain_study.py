@@ -502,8 +502,8 @@ def study_markdown(results: dict, run_meta: dict | None = None) -> str:
                           and c['full_scale'] == fs), None)
                 row.append('–' if c is None else
                            f"{100 * c['accuracy']['mean']:.1f} ± {100 * c['accuracy']['std']:.1f}"
-                           + (f" ({100 * c['clipped_test']:.1f} % clip)" if c['clipped_test']
-                              else ''))
+                           + (f" ({100 * c['clipped_test']:.2g} % saturated)"
+                              if c['clipped_test'] else ''))
         lines.append('| ' + ' | '.join(row) + ' |')
     ideal_row = ['float (ideal)']
     for m in ms:

@@ -19,8 +19,8 @@ engine's contract, which makes a sweep's JSON byte-identical whichever executor 
 Executors (:func:`run_sweep`): ``workers=0`` runs in this process; ``workers=N`` starts a
 ``LocalCluster`` of N worker processes (one thread each) whose scheduler and workers bind
 127.0.0.1 with no dashboard (the scheduler's small HTTP endpoint for health and metrics listens on
-the loopback interface too), and stops it afterwards; ``scheduler='tcp://host:port'`` uses a running cluster (its
-workers need this package installed). The context is sent to the workers once
+the loopback interface too), and stops it afterwards; ``scheduler='tcp://host:port'`` uses a
+running cluster (its workers need this package installed). The context is sent to the workers once
 (``Client.scatter(..., broadcast=True)``), then every task is submitted with a key derived from
 its parameters.
 """
