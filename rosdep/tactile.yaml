@@ -44,3 +44,12 @@ python3-pydantic-pip:
   ubuntu:
     pip:
       packages: [pydantic]
+# dask.distributed (tactile chain-study / tactile design on a LocalCluster or a running cluster):
+# pip, at the dev venv's tested version (noble's python3-distributed was not checked).
+python3-distributed-pip:
+  debian:
+    pip:
+      packages: [distributed]
+  ubuntu:
+    pip:
+      packages: [distributed]

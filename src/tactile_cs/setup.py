@@ -12,7 +12,7 @@ setup(
     ],
     # third-party pip names, unpinned (the pins: requirements/); ROS and tactile packages are
     # package.xml's (rosdep / colcon), not pip's
-    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'PyWavelets'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'PyWavelets', 'PyYAML'],
     extras_require={
         'test': ['pytest', 'hypothesis'],
         'bench': ['pylops', 'spgl1'],

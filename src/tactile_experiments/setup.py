@@ -14,6 +14,7 @@ setup(
     # package.xml's (rosdep / colcon), not pip's
     install_requires=[
         'setuptools', 'numpy', 'scipy', 'scikit-learn', 'threadpoolctl', 'matplotlib', 'tqdm',
+        'distributed',
     ],
     extras_require={
         'test': ['pytest'],

@@ -37,6 +37,7 @@ THIRD_PARTY = {
     'mcap': ('python3-mcap-pip', 'mcap'),
     'foxglove': ('python3-foxglove-sdk-pip', 'foxglove-sdk'),
     'pydantic': ('python3-pydantic-pip', 'pydantic'),
+    'distributed': ('python3-distributed-pip', 'distributed'),
 }
 # ROS client library and message packages: import name = ROS package name.
 ROS_PACKAGES = {'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',

@@ -5,10 +5,15 @@ import math
 
 import numpy as np
 import pytest
-from tactile_common.core.errors import InvalidFileError
 
-from tactile_cs.core.chain import (ChainSpec, MeasurementChain, load_chain, parse_chain,
-                                   worst_case_full_scale)
+from tactile_common.core.errors import InvalidFileError
+from tactile_cs.core.chain import (
+    ChainSpec,
+    MeasurementChain,
+    load_chain,
+    parse_chain,
+    worst_case_full_scale,
+)
 from tactile_cs.core.sbhe import make_operator
 
 pytestmark = pytest.mark.pure

@@ -38,6 +38,7 @@ import numpy as np
 
 from tactile_experiments.reproduce import TRAIN_SETTINGS
 from tactile_experiments.sweep import canonical_json
+
 #: "reaches the ideal": mean paired accuracy difference to the ideal chain >= -0.5 points
 REACH_TOLERANCE = 0.005
 #: the paper's printed accuracies for compressed SBHE features at 60 % training (Sec. results)
@@ -292,8 +293,8 @@ def _is_ideal(c) -> bool:
 
 def _paired(c, ideal) -> float:
     """Mean over shared splits of (accuracy - ideal accuracy)."""
-    a = dict(zip(c['splits'], c['accuracy_per_split']))
-    b = dict(zip(ideal['splits'], ideal['accuracy_per_split']))
+    a = dict(zip(c['splits'], c['accuracy_per_split'], strict=True))
+    b = dict(zip(ideal['splits'], ideal['accuracy_per_split'], strict=True))
     common = sorted(set(a) & set(b))
     return float(np.mean([a[s] - b[s] for s in common]))
 
@@ -390,7 +391,7 @@ def plot_study(results: dict, out) -> list:
     out = Path(out)
     cl = results['cells']
     ms = sorted({c['m'] for c in cl})
-    colours = dict(zip(ms, plt.rcParams['axes.prop_cycle'].by_key()['color']))
+    colours = dict(zip(ms, plt.rcParams['axes.prop_cycle'].by_key()['color'], strict=False))
     n_classes = len(results['dataset']['class_names'])
     n_splits = results['settings']['n_splits']
     paths = []

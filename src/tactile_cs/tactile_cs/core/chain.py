@@ -62,8 +62,8 @@ import os
 from pathlib import Path
 
 import numpy as np
-from tactile_common.core.errors import InvalidFileError, parse_json
 
+from tactile_common.core.errors import InvalidFileError, parse_json
 from tactile_cs.core.sbhe import MeasurementOperator, as_signal_batch
 
 __all__ = ['CHAIN_FIELDS', 'ChainOutput', 'ChainSpec', 'MeasurementChain', 'load_chain',
