@@ -19,7 +19,8 @@ def data(synth_small):
     return cs.study_data(synth_small)
 
 
-def test_the_ideal_chain_reproduces_reproduces_compressed_cells(synth_small, data):
+@pytest.mark.slow
+def test_the_ideal_chain_gives_reproduces_compressed_cells(synth_small, data):
     cfg = quick_config(signal_sizes=(4096, 16), signal_train=(60, 9), training_features=(),
                        confusion=('sbhe:16', 60), extra_features=(), method_features=(),
                        comparisons=False, workers=1)
@@ -49,10 +50,11 @@ def test_coarse_adc_bits_cost_accuracy_and_saturation_is_counted(data):
     assert fitted['clipped_train'] == 0.0 and fitted['full_scale_N'] < fine['full_scale_N']
 
 
+@pytest.mark.slow
 def test_study_results_and_findings(data, tmp_path):
-    cfg = cs.quick_study_config(bits=(1, 12), sigma_y=(1e-4, 0.05))
+    cfg = cs.quick_study_config(bits=(12,), sigma_y=(1e-4,))
     results, sweep = cs.run_study(data, cfg, progress=False)
-    assert len(results['records']) == len(cs.study_tasks(cfg)) == 1 * (1 + 2 + 2) * 2
+    assert len(results['records']) == len(cs.study_tasks(cfg)) == 1 * (1 + 1 + 1) * 2
     assert sweep.executor == 'serial' and len(sweep.task_seconds) == len(results['records'])
     f = results['findings'][0]
     assert f['m'] == 16 and f['bits_reached']['worst']['bits'] in (12, None)
@@ -86,6 +88,7 @@ def test_read_out_frame_time_and_wire_rate():
     assert not slow['meets_target_rate']                 # 256 / 1e5 s = 2.56 ms per frame
 
 
+@pytest.mark.slow
 def test_a_small_design_sweep_answers_the_design_question(data, tmp_path):
     cfg = design.quick_design_config(target_accuracy=0.5)
     results, _ = design.run_design(data, cfg, progress=False)

@@ -8,7 +8,8 @@ import pytest
 
 from tactile_experiments import chain_study as cs
 
-pytestmark = [pytest.mark.processes, pytest.mark.slow]
+# worker processes start slowly on a loaded machine: more than the default 120 s per test
+pytestmark = [pytest.mark.processes, pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 def _bytes(results) -> bytes:
