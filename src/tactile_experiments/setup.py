@@ -14,6 +14,7 @@ setup(
     # package.xml's (rosdep / colcon), not pip's
     install_requires=[
         'setuptools', 'numpy', 'scipy', 'scikit-learn', 'threadpoolctl', 'matplotlib', 'tqdm',
+        'distributed',
     ],
     extras_require={
         'test': ['pytest'],
@@ -27,6 +28,8 @@ setup(
     entry_points={
         'tactile.verbs': [
             'reproduce = tactile_experiments.verbs:REPRODUCE',
+            'chain-study = tactile_experiments.verbs:CHAIN_STUDY',
+            'design = tactile_experiments.verbs:DESIGN',
         ],
     },
 )
