@@ -34,6 +34,7 @@ from tactile_common.ros.conversions import (
 )
 from tactile_common.ros.diagnostics import (
     ERROR,
+    WARN,
     DiagnosticsPublisher,
     DropCounter,
     warn_drop,
@@ -184,6 +185,11 @@ class ClassifierNode(Node):
     def _status(self):
         if self.spec_state == 'mismatch':
             return ERROR, f'measurement spec is not the model\'s ({self.fingerprint})'
+        if self.spec_state == 'waiting':   # labels nothing until the spec comes
+            topic = self._spec_sub.topic_name
+            return WARN, (f'waiting for the measurement spec {self.fingerprint} on {topic} '
+                          f'({time.monotonic() - self._wait_started:.0f} s, '
+                          f'{self.count_publishers(topic)} publisher(s)): labelling nothing')
         return None
 
     def _on_spec(self, msg: String):

@@ -13,6 +13,7 @@ and level means: docs/reliability.md.
 
 from __future__ import annotations
 
+import os
 import time
 from collections import Counter
 from typing import Callable
@@ -27,6 +28,9 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 #: Defaults of the input-health parameters (:data:`tactile_common.ros.params.INPUT_HEALTH_PARAMS`).
 DEFAULT_STALE_TIMEOUT_S = 1.0
 DEFAULT_MIN_RATE_HZ = 0.0
+#: How often (steady seconds) the inputs are checked for silence between the regular reports, so
+#: a stale input is reported within ``stale_timeout_s`` + this + scheduling, not at the next report.
+STALE_CHECK_PERIOD_S = 0.05
 #: use_sim_time: warn when the ROS clock has not moved for this long (steady time).
 SIM_TIME_STALL_S = 2.0
 #: ... at most this often.
@@ -176,21 +180,24 @@ def _steady_clock():
 class DiagnosticsPublisher:
     """Publishes a node's :class:`DropCounter` and input health on ``/diagnostics`` every
     ``period_s`` seconds of steady time (so it keeps reporting when use_sim_time freezes the ROS
-    clock).
+    clock), and at once when a stream input goes silent or comes back.
 
-    Level, most severe first: ``status_fn``'s override (e.g. ERROR on a foreign measurement spec);
-    WARN when something was dropped or lost since the last report, a stream input has been silent
+    Level: the most severe of ``status_fn``'s (e.g. ERROR on a foreign measurement spec, WARN
+    while the classifier waits for its spec: a node that cannot do its job says why) and WARN
+    when something was dropped or lost since the last report, a stream input has been silent
     for more than the node's ``stale_timeout_s`` parameter (default 1 s), its rate over the last
     report fell below ``min_rate_hz`` (default 0 = off), or use_sim_time is on and the ROS clock
-    does not advance; OK otherwise. Each input's change of state (waiting / ok / stale / slow) is
-    logged once.
+    does not advance; OK otherwise. The message joins the reasons, ``status_fn``'s first. Each
+    input's change of state (waiting / ok / stale / slow) is logged once. Silence is checked
+    every :data:`STALE_CHECK_PERIOD_S` on a timer (never per message): a change between stale
+    and receiving publishes a report out of turn.
 
     Args:
-        node: the owning node (publisher and timer are created on it).
+        node: the owning node (publisher and timers are created on it).
         counter: the counts to report.
         hardware_id: e.g. the skin frame or the measurement fingerprint.
-        status_fn: optional ``() -> (level, message) | None`` to override the level/message
-            (e.g. ERROR while the classifier sees a foreign measurement spec).
+        status_fn: optional ``() -> (level, message) | None``: the node's own state (e.g.
+            ERROR while the classifier sees a foreign measurement spec).
         extra_fn: optional ``() -> dict`` of further key/values (current fingerprint, rate...).
     """
 
@@ -205,6 +212,7 @@ class DiagnosticsPublisher:
         self._last_dropped = 0
         self._last_lost = 0
         self._input_state: dict[str, str] = {}
+        self._input_text: dict[str, str] = {}
         self._input_count: dict[str, tuple[int, float]] = {}
         self._input_since: dict[str, float] = {}
         self._clock_seen = (None, time.monotonic())   # (ROS clock ns, steady time it was read)
@@ -214,14 +222,18 @@ class DiagnosticsPublisher:
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS,
                                           event_callbacks=publisher_event_callbacks())
         self._timer = node.create_timer(period_s, self.publish, clock=_steady_clock())
+        self._stale_timer = node.create_timer(STALE_CHECK_PERIOD_S, self.check_silence,
+                                              clock=_steady_clock())
 
     def _limits(self) -> tuple[float, float]:
         p = getattr(self._node, 'p', None) or {}
         return (float(p.get('stale_timeout_s', DEFAULT_STALE_TIMEOUT_S)),
                 float(p.get('min_rate_hz', DEFAULT_MIN_RATE_HZ)))
 
-    def input_problems(self, now: float | None = None) -> list[str]:
-        """Update each stream input's state, log its changes; the problems, for the message."""
+    def input_problems(self, now: float | None = None, judge_rate: bool = True) -> list[str]:
+        """Update each stream input's state, log its changes; the problems, for the message.
+        ``judge_rate`` False (a report out of turn): silence only, rates and their windows kept
+        as the last regular report left them."""
         now = time.monotonic() if now is None else now
         stale_s, min_rate = self._limits()
         logger = self._node.get_logger()
@@ -229,20 +241,25 @@ class DiagnosticsPublisher:
         for topic, m in sorted(self._counter.inputs.items()):
             if not m.stream:
                 continue
-            count0, t0 = self._input_count.get(topic, (m.received, m.created))
-            self._input_count[topic] = (m.received, now)
-            rate = (m.received - count0) / (now - t0) if now > t0 else 0.0
-            silent = m.silent_s(now)
             previous = self._input_state.get(topic, 'starting')
-            # the rate is judged over a whole report period of flowing data (not the period in
-            # which data started or resumed)
-            judged = previous in ('ok', 'slow') and t0 >= self._input_since.get(topic, now)
+            if judge_rate:
+                count0, t0 = self._input_count.get(topic, (m.received, m.created))
+                self._input_count[topic] = (m.received, now)
+                rate = (m.received - count0) / (now - t0) if now > t0 else 0.0
+                # the rate is judged over a whole report period of flowing data (not the period
+                # in which data started or resumed)
+                judged = previous in ('ok', 'slow') and t0 >= self._input_since.get(topic, now)
+            else:
+                rate, judged = 0.0, False
+            silent = m.silent_s(now)
             if silent > stale_s:
                 state = 'waiting' if m.last_rx is None else 'stale'
                 text = (f'no message on {topic} yet ({silent:.1f} s)' if m.last_rx is None else
                         f'{topic} silent for {silent:.1f} s (stale_timeout_s {stale_s:g})')
             elif min_rate > 0 and judged and rate < min_rate:
                 state, text = 'slow', f'{topic} at {rate:.1f} Hz, below min_rate_hz {min_rate:g}'
+            elif not judge_rate and previous == 'slow':
+                state, text = previous, self._input_text.get(topic, '')
             else:
                 state, text = ('ok', '') if m.last_rx is not None else ('starting', '')
             if state != previous:
@@ -251,10 +268,31 @@ class DiagnosticsPublisher:
                 if text:
                     logger.warning(f'input {text}')
                 elif previous != 'starting':
-                    logger.info(f'input {topic} receiving again ({rate:.1f} Hz)')
+                    logger.info(f'input {topic} receiving again'
+                                + (f' ({rate:.1f} Hz)' if judge_rate else ''))
+            self._input_text[topic] = text
             if text:
                 problems.append(text)
         return problems
+
+    def check_silence(self) -> bool:
+        """The staleness timer: publish a report out of turn when a stream input has gone
+        silent for longer than ``stale_timeout_s`` or has come back since the last report.
+        Returns whether it published."""
+        inputs = self._counter.inputs
+        if not inputs:
+            return False
+        now = time.monotonic()
+        stale_s = self._limits()[0]
+        for topic, m in inputs.items():
+            if not m.stream:
+                continue
+            silent = m.silent_s(now) > stale_s
+            was_silent = self._input_state.get(topic, 'starting') in ('stale', 'waiting')
+            if silent != was_silent and (silent or m.last_rx is not None):
+                self.publish(out_of_turn=True)
+                return True
+        return False
 
     def sim_time_problem(self, now: float | None = None) -> str | None:
         """Why the ROS clock does not advance under use_sim_time (warned every 10 s), or None."""
@@ -289,7 +327,8 @@ class DiagnosticsPublisher:
             node.get_logger().warning(text)
         return text
 
-    def publish(self) -> DiagnosticStatus:
+    def publish(self, out_of_turn: bool = False) -> DiagnosticStatus:
+        """Publish one report (the timer's, or ``out_of_turn`` from :meth:`check_silence`)."""
         now = time.monotonic()
         total = self._counter.total_dropped
         new_drops, self._last_dropped = total - self._last_dropped, total
@@ -304,15 +343,17 @@ class DiagnosticsPublisher:
                                   if m.total_lost)
             problems.append(f'lost {new_lost} message(s) in transport since last report '
                             f'(total {per_topic})')
-        problems += self.input_problems(now)
+        problems += self.input_problems(now, judge_rate=not out_of_turn)
         sim = self.sim_time_problem(now)
         if sim:
             problems.append(sim)
-        level, message = (WARN, '; '.join(problems)) if problems else (OK, 'ok')
-        if self._status_fn is not None:
-            override = self._status_fn()
-            if override is not None:
-                level, message = override
+        level = WARN if problems else OK
+        own = self._status_fn() if self._status_fn is not None else None
+        if own is not None:
+            own_level, own_message = own
+            level = max(level, own_level)
+            problems.insert(0, own_message)
+        message = '; '.join(problems) if problems else 'ok'
         extra = {f'silent_s.{t}': f'{m.silent_s(now):.2f}'
                  for t, m in sorted(self._counter.inputs.items()) if m.stream}
         extra['sim_time_stalled'] = self.sim_time_stalled
@@ -323,3 +364,56 @@ class DiagnosticsPublisher:
         msg.header.stamp = self._node.get_clock().now().to_msg()
         self._pub.publish(msg)
         return status
+
+
+#: How long (s) a node that refuses to start waits for a /diagnostics subscriber to tell why.
+FAILURE_REPORT_ENV = 'TACTILE_FAILURE_REPORT_S'
+DEFAULT_FAILURE_REPORT_S = 1.0
+
+
+def failure_report_s() -> float:
+    """``$TACTILE_FAILURE_REPORT_S`` (seconds, >= 0), default :data:`DEFAULT_FAILURE_REPORT_S`."""
+    try:
+        return max(0.0, float(os.environ.get(FAILURE_REPORT_ENV, DEFAULT_FAILURE_REPORT_S)))
+    except ValueError:
+        return DEFAULT_FAILURE_REPORT_S
+
+
+def report_startup_failure(context, name: str, reason: str, *, node=None,
+                           wait_s: float | None = None) -> bool:
+    """Publish one ERROR status ``'<fqn>: messages'`` with ``reason`` on /diagnostics for a node
+    that refuses to start, so a monitor (rqt_runtime_monitor, ``tactile view``) says why it is
+    gone. ``node``: the node itself if it was built, else a node named ``name`` is made in
+    ``context`` (its remaps and namespace from the command line apply). Waits up to ``wait_s``
+    (default :func:`failure_report_s`) for a subscriber, then as long for it to acknowledge.
+    Returns whether a subscriber was there. Never raises: the exit it precedes matters more."""
+    import rclpy
+
+    wait_s = failure_report_s() if wait_s is None else wait_s
+    own = None
+    try:
+        if node is None:
+            node = own = rclpy.create_node(name, context=context, enable_rosout=False,
+                                           start_parameter_services=False)
+        pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS,
+                                    event_callbacks=publisher_event_callbacks())
+        deadline = time.monotonic() + wait_s
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        heard = pub.get_subscription_count() > 0
+        status = DiagnosticStatus(level=ERROR, name=f'{node.get_fully_qualified_name()}: messages',
+                                  message=f'refused to start: {reason}',
+                                  values=[KeyValue(key='state', value='refused to start')])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = node.get_clock().now().to_msg()
+        pub.publish(msg)
+        if heard:
+            from rclpy.duration import Duration
+            pub.wait_for_all_acked(Duration(nanoseconds=int(wait_s * 1e9)))
+        node.destroy_publisher(pub)
+        return heard
+    except Exception:  # noqa: BLE001 - a failing report must not hide the startup error
+        return False
+    finally:
+        if own is not None:
+            own.destroy_node()

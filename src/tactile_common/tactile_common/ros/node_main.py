@@ -7,6 +7,7 @@ import os
 import sys
 from typing import TYPE_CHECKING, Callable
 
+from tactile_common.ros.diagnostics import report_startup_failure
 from tactile_common.ros.middleware.rclpy_events import make_executor, spin_until
 from tactile_common.ros.params import StartupError, format_params, wants_help
 from tactile_common.ros.session import StopRequest, ros_context
@@ -35,7 +36,9 @@ def run_node(make_node: Callable[[], 'Node'], name: str, args=None,
     which ends the process with 0 too. A node that gives up after starting sets
     ``node.startup_error`` (a :class:`StartupError`), which ends the process with its exit code.
 
-    A :class:`StartupError` is logged under ``name`` unless it says it was logged already.
+    A :class:`StartupError` is logged under ``name`` unless it says it was logged already, and
+    published as one ERROR status on /diagnostics (``report_startup_failure``: it waits up to
+    ``$TACTILE_FAILURE_REPORT_S``, default 1 s, for a subscriber).
     With ``params`` (the node's Param table), ``-h``/``--help`` prints them and returns 0 before
     rclpy starts. ``stop_dump_s`` > 0: a process still alive that long after its stop signal
     dumps every thread's stack to stderr.
@@ -57,6 +60,10 @@ def run_node(make_node: Callable[[], 'Node'], name: str, args=None,
                     executor.add_node(node)
                     spin_until(executor, lambda: bool(stop) or not context.ok(),
                                check=lambda: _raise_startup_error(node))
+                except StartupError as exc:
+                    if not stop:       # tell /diagnostics why this node is gone
+                        report_startup_failure(context, name, str(exc), node=node)
+                    raise
                 finally:
                     stop.interruptible = False     # no KeyboardInterrupt in the middle of it
                     if TEARDOWN_DUMP_S > 0:
