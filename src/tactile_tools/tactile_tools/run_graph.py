@@ -45,6 +45,42 @@ def import_entry(entry: str):
     return getattr(importlib.import_module(module), attr)
 
 
+#: Parameters every rclpy node declares itself.
+RCLPY_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+
+def declared_parameters(spec: NodeSpec) -> frozenset[str] | None:
+    """The parameter names the node class of ``spec`` declares: its module's (or class's)
+    ``PARAMS`` table (:class:`tactile_common.ros.params.Param` rows) plus rclpy's own; None
+    when it has no such table (a user's node: then every override is passed on)."""
+    module = importlib.import_module(spec.entry.partition(':')[0])
+    params = getattr(module, 'PARAMS', None)
+    if params is None:
+        params = getattr(getattr(module, spec.entry.partition(':')[2], None), 'PARAMS', None)
+    if params is None:
+        return None
+    return frozenset(p.name for p in params) | RCLPY_PARAMETERS
+
+
+def apply_overrides(graph: Graph, overrides: dict) -> tuple[Graph, list[str]]:
+    """``-p key:=value`` of the command line: set each on the nodes that declare it (a node
+    warns about an override it has no parameter for). Returns the new graph and one warning
+    per key no node declares, naming the close matches among the graph's parameters."""
+    import difflib
+    declared = {spec.fqn: declared_parameters(spec) for spec in graph.nodes}
+    warnings = []
+    for key, value in overrides.items():
+        takers = [fqn for fqn, names in declared.items() if names is None or key in names]
+        for fqn in takers:
+            graph = graph.with_parameters({key: value}, only=fqn)
+        if not takers:
+            known = sorted(set().union(*(n for n in declared.values() if n)) - RCLPY_PARAMETERS)
+            close = difflib.get_close_matches(key, known, n=3, cutoff=0.6)
+            warnings.append(f"no node of {graph.source} has a parameter '{key}', ignored"
+                            + (f'; did you mean {" or ".join(close)}?' if close else ''))
+    return graph, warnings
+
+
 def write_params_file(nodes, directory) -> str | None:
     """Write the parameters of ``nodes`` as one ``--params-file`` (sections per fully qualified
     node name, exact YAML types); return its path, or None when no node has parameters."""
@@ -258,8 +294,8 @@ def parse_args(argv):
                    help="one-process mode: rclpy's C++ EventsExecutor (default) or the "
                         'SingleThreadedExecutor')
     p.add_argument('-p', '--param', dest='params', action='append', default=[], type=parse_param,
-                   metavar='KEY:=VALUE', help='set a parameter on every node (nodes that do not '
-                   'declare it ignore it); beats the graph file; repeatable')
+                   metavar='KEY:=VALUE', help='set a parameter on every node that declares it '
+                   '(a warning if none does); beats the graph file; repeatable')
     return p.parse_args(argv)
 
 
@@ -288,7 +324,13 @@ def _run(argv, stop: StopRequest) -> int:
         log(f'error: {exc}')
         return 2
     if args.params:
-        graph = graph.with_parameters(dict(args.params))
+        try:
+            graph, warnings = apply_overrides(graph, dict(args.params))
+        except ImportError as exc:      # a node class that cannot be imported: name it
+            log(f'error: {exc}')
+            return 2
+        for text in warnings:
+            log(f'warning: {text}')
     if stop:
         return 0
     if args.processes:

@@ -4,15 +4,18 @@ Each node lists its parameters as :class:`Param` rows. :func:`declare` declares 
 ``ParameterDescriptor`` (description, integer/floating-point range, read-only flag), so
 ``ros2 param describe`` shows the contract, ``--ros-args -p`` / ``--params-file`` overrides are
 range-checked by rclpy, and the extra checks (choices, per-value checks, a node-level cross check)
-run once at startup. :func:`install_validator` runs the same checks on runtime
-``set_parameters`` calls and rejects bad values with ``SetParametersResult(successful=False,
-reason=...)``.
+run once at startup, and an override that no parameter takes (``-p rate:=1000.0`` for a node
+that declares ``rate_hz``, a misspelt ``--params-file`` entry) is logged as a warning naming the
+close matches: rclpy itself ignores it silently. :func:`install_validator` runs the same checks on
+runtime ``set_parameters`` calls and rejects bad values with
+``SetParametersResult(successful=False, reason=...)``.
 """
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -89,7 +92,8 @@ def declare(node, params: Sequence[Param],
     """Declare ``params`` on ``node``, validate the effective values, return them by name.
 
     Raises :class:`StartupError` naming the parameter and the reason (wrong type, out of range,
-    not a choice, failed check, failed ``cross_check(values)``).
+    not a choice, failed check, failed ``cross_check(values)``). Overrides of parameters the
+    node does not have are logged as warnings (:func:`warn_unknown_overrides`).
     """
     values = {}
     for p in params:
@@ -101,11 +105,45 @@ def declare(node, params: Sequence[Param],
         if reason:
             raise StartupError(reason)
         values[p.name] = list(value) if isinstance(value, (list, tuple)) else value
+    warn_unknown_overrides(node)
     if cross_check is not None:
         reason = cross_check(values)
         if reason:
             raise StartupError(reason)
     return values
+
+
+#: Overrides for parameters rclpy declares itself on demand (a publisher's QoS overrides).
+_DECLARED_ON_DEMAND = ('qos_overrides.',)
+
+
+def unknown_override_warnings(overrides: Iterable[str], known: Iterable[str],
+                              node_name: str) -> list[str]:
+    """One warning per name of ``overrides`` that is not in ``known`` (the node's parameters),
+    naming the close matches (``difflib``) or, without any, every parameter of the node."""
+    known = sorted(set(known))
+    out = []
+    for name in sorted(set(overrides) - set(known)):
+        if name.startswith(_DECLARED_ON_DEMAND):
+            continue
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+        hint = (f'did you mean {" or ".join(close)}?' if close
+                else f'its parameters are {", ".join(known)}')
+        out.append(f"parameter override '{name}' is not a parameter of {node_name}, ignored; "
+                   + hint)
+    return out
+
+
+def warn_unknown_overrides(node) -> list[str]:
+    """Log (warning) and return :func:`unknown_override_warnings` for the overrides rclpy
+    collected for ``node`` (``-p``, ``--params-file`` sections matching it, constructor
+    ``parameter_overrides``; ``Node._parameter_overrides``) that it has not declared."""
+    overrides = getattr(node, '_parameter_overrides', None) or {}
+    known = node.list_parameters([], 0).names
+    warnings = unknown_override_warnings(overrides, known, node.get_fully_qualified_name())
+    for text in warnings:
+        node.get_logger().warning(text)
+    return warnings
 
 
 def install_validator(node, params: Sequence[Param], current: Callable[[], dict],
