@@ -6,6 +6,8 @@ sets a parameter on every node that declares it (e.g. the classifier's ``model_p
 or SIGTERM stops all nodes and exits 0. A node that fails to start (bad parameter, missing
 model, foreign or missing measurement spec, a crashed process) stops the whole run; the exit
 code is the node's own (2 bad configuration, 3 measurement spec) or 1, and the message names it.
+A node marked ``required: false`` in the graph file may fail alone: the runner says which and
+why, and the others run on (one broken skin of several).
 
 GRAPH is a path or the name of a packaged graph (``demo``, ``two_skins``: see
 ``tactile_tools.core.graph.find_graph``). The file format is in ``tactile_tools.core.graph``.
@@ -33,10 +35,34 @@ STOP_TIMEOUT_S = 10.0
 class NodeFailure(RuntimeError):
     """A node of the graph could not start or stopped with an error; ``exit_code`` is the run's."""
 
-    def __init__(self, node: NodeSpec, problem: str, exit_code: int = 1):
+    def __init__(self, node: NodeSpec, problem: str, exit_code: int = 1, reason: str = ''):
         super().__init__(f'node {node.label} {problem}')
         self.node = node
         self.exit_code = exit_code or 1
+        self.reason = reason or problem
+
+
+class Failures:
+    """The optional nodes (``required: false``) that failed, and the failures that stop the run.
+
+    :meth:`handle` logs an optional node's failure and keeps it; a required node's failure is
+    raised again (the run stops)."""
+
+    def __init__(self):
+        self.optional: list[NodeFailure] = []
+
+    def handle(self, failure: NodeFailure) -> None:
+        if failure.node.required:
+            raise failure
+        self.optional.append(failure)
+        log(f'warning: {failure}; it is marked required: false, running on without it')
+
+    def summary(self) -> str:
+        """``'; without /right/classifier_node (exit code 2)'`` or ``''``."""
+        if not self.optional:
+            return ''
+        return '; without ' + ', '.join(f'{f.node.fqn} (exit code {f.exit_code})'
+                                        for f in self.optional)
 
 
 def import_entry(entry: str):
@@ -107,15 +133,32 @@ def _no_alias_dumper():
 
 
 class ComposedGraph:
-    """The nodes of a graph in this process, added to one executor (the caller spins it)."""
+    """The nodes of a graph in this process, added to one executor (the caller spins it).
 
-    def __init__(self, context, executor, workdir):
+    ``failures``: where a failing node goes (:class:`Failures`: an optional node is logged and
+    dropped, a required one raised); None raises every failure."""
+
+    def __init__(self, context, executor, workdir, failures: Failures | None = None):
         self.context, self.executor, self.workdir = context, executor, workdir
         self.nodes: list[tuple[NodeSpec, object]] = []
+        self.failures = failures
+
+    def _failed(self, failure: NodeFailure, node=None) -> None:
+        if self.failures is None:
+            raise failure
+        self.failures.handle(failure)          # raises for a required node
+        from tactile_common.ros.diagnostics import report_startup_failure
+        report_startup_failure(self.context, failure.node.name, failure.reason, node=node,
+                               namespace=failure.node.namespace)
+        if node is not None:
+            self.nodes = [(s, n) for s, n in self.nodes if n is not node]
+            self.executor.remove_node(node)
+            node.destroy_node()
 
     def start(self, specs) -> list:
-        """Build each node (in order) and add it to the executor; raise :class:`NodeFailure`
-        for the first that cannot start. Returns the new Node objects."""
+        """Build each node (in order) and add it to the executor; a node that cannot start
+        raises :class:`NodeFailure` (or, optional, is logged and left out: ``failures``).
+        Returns the new Node objects."""
         from tactile_common.ros.params import StartupError
         params_file = write_params_file(specs, self.workdir)
         started = []
@@ -124,9 +167,12 @@ class ComposedGraph:
                 cls = import_entry(spec.entry)
                 node = cls(context=self.context, cli_args=spec.ros_args(params_file))
             except StartupError as exc:
-                raise NodeFailure(spec, f'failed to start: {exc}', exc.exit_code) from None
+                self._failed(NodeFailure(spec, f'failed to start: {exc}', exc.exit_code,
+                                         str(exc)))
+                continue
             except Exception as exc:   # an import error, a bug in the node: name the node
-                raise NodeFailure(spec, f'failed to start: {type(exc).__name__}: {exc}') from None
+                self._failed(NodeFailure(spec, f'failed to start: {type(exc).__name__}: {exc}'))
+                continue
             self.executor.add_node(node)
             self.nodes.append((spec, node))
             started.append(node)
@@ -134,11 +180,13 @@ class ComposedGraph:
 
     def check(self) -> None:
         """Raise :class:`NodeFailure` if a node has given up (``node.startup_error`` set, e.g.
-        the classifier when the measurement spec is foreign or does not come in time)."""
-        for spec, node in self.nodes:
+        the classifier when the measurement spec is foreign or does not come in time); an
+        optional one is logged and removed instead (``failures``)."""
+        for spec, node in list(self.nodes):
             error = getattr(node, 'startup_error', None)
             if error is not None:
-                raise NodeFailure(spec, f'stopped: {error}', getattr(error, 'exit_code', 1))
+                self._failed(NodeFailure(spec, f'stopped: {error}', getattr(error, 'exit_code', 1),
+                                         str(error)), node)
 
     def node(self, name: str):
         """The Node object whose name or fully qualified name is ``name``."""
@@ -169,10 +217,13 @@ class ProcessGraph:
     """One process per node: ``python -m tactile_tools.run_graph --node module:Class
     --ros-args ...``, each in its own process group so only the runner signals it."""
 
-    def __init__(self, workdir, env=None, stdout=None, stderr=None):
+    def __init__(self, workdir, env=None, stdout=None, stderr=None,
+                 failures: Failures | None = None):
         self.workdir, self.env = workdir, env
         self.stdout, self.stderr = stdout, stderr
         self.procs: list[tuple[NodeSpec, subprocess.Popen]] = []
+        self.failures = failures
+        self._failed: set[int] = set()      # pids of optional nodes already reported
 
     def command(self, spec: NodeSpec, params_file) -> list[str]:
         return [sys.executable, '-m', 'tactile_tools.run_graph', '--node', spec.entry,
@@ -190,16 +241,21 @@ class ProcessGraph:
         return started
 
     def check(self) -> bool:
-        """Raise :class:`NodeFailure` for a process that exited with an error; return True while
-        at least one process runs."""
+        """Raise :class:`NodeFailure` for a process that exited with an error (an optional one
+        is logged once instead: ``failures``); return True while at least one process runs."""
         running = False
         for spec, proc in self.procs:
             code = proc.poll()
             if code is None:
                 running = True
-            elif code != 0:
+            elif code != 0 and proc.pid not in self._failed:
                 how = f'signal {-code}' if code < 0 else f'code {code}'
-                raise NodeFailure(spec, f'exited with {how}', code if code > 0 else 1)
+                failure = NodeFailure(spec, f'exited with {how} (its reason is in its log above)',
+                                      code if code > 0 else 1)
+                if self.failures is None:
+                    raise failure
+                self.failures.handle(failure)
+                self._failed.add(proc.pid)
         return running
 
     def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> dict[str, int]:
@@ -214,6 +270,8 @@ class ProcessGraph:
         deadline = time.monotonic() + timeout_s
         codes = {}
         for spec, proc in self.procs:
+            if proc.pid in self._failed:
+                continue                      # reported when it failed
             try:
                 codes[spec.fqn] = proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
@@ -233,12 +291,20 @@ def run_composed(graph: Graph, stop: StopRequest, executor_kind: str = 'events')
     with ros_context(own=True) as context, \
             tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
         executor = make_executor(executor_kind, context)
-        composed = ComposedGraph(context, executor, workdir)
+        failures = Failures()
+        composed = ComposedGraph(context, executor, workdir, failures)
         try:
             composed.start(graph.nodes)
-            log(f'{len(graph.nodes)} node(s) in one process, one {executor_kind} executor: '
-                + ', '.join(n.fqn for n in graph.nodes) + ' (Ctrl-C stops)')
-            spin_until(executor, lambda: bool(stop) or not context.ok(), check=composed.check)
+            if not composed.nodes:
+                raise failures.optional[-1]        # nothing left to run
+            log(f'{len(composed.nodes)} node(s) in one process, one {executor_kind} executor: '
+                + ', '.join(spec.fqn for spec, _ in composed.nodes) + ' (Ctrl-C stops)')
+
+            def check():
+                composed.check()
+                if not composed.nodes:
+                    raise failures.optional[-1]
+            spin_until(executor, lambda: bool(stop) or not context.ok(), check=check)
         except NodeFailure as exc:
             log(f'error: {exc}; stopping the graph')
             return exc.exit_code
@@ -247,13 +313,14 @@ def run_composed(graph: Graph, stop: StopRequest, executor_kind: str = 'events')
         finally:
             composed.close()
             executor.shutdown()
-    log(f'stopped ({stop.signal or "shutdown"})')
+    log(f'stopped ({stop.signal or "shutdown"}){failures.summary()}')
     return 0
 
 
 def run_processes(graph: Graph, stop: StopRequest) -> int:
     with tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
-        procs = ProcessGraph(workdir)
+        failures = Failures()
+        procs = ProcessGraph(workdir, failures=failures)
         try:
             started = procs.start(graph.nodes)
             log(f'{len(graph.nodes)} node process(es): ' + ', '.join(
@@ -269,7 +336,7 @@ def run_processes(graph: Graph, stop: StopRequest) -> int:
     if bad:
         log('error: ' + ', '.join(f'{n} exited with {c}' for n, c in bad.items()))
         return 1
-    log(f'stopped ({stop.signal or "all nodes exited"})')
+    log(f'stopped ({stop.signal or "all nodes exited"}){failures.summary()}')
     return 0
 
 

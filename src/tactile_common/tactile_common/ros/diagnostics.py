@@ -379,12 +379,12 @@ def failure_report_s() -> float:
         return DEFAULT_FAILURE_REPORT_S
 
 
-def report_startup_failure(context, name: str, reason: str, *, node=None,
+def report_startup_failure(context, name: str, reason: str, *, node=None, namespace: str = '',
                            wait_s: float | None = None) -> bool:
     """Publish one ERROR status ``'<fqn>: messages'`` with ``reason`` on /diagnostics for a node
     that refuses to start, so a monitor (rqt_runtime_monitor, ``tactile view``) says why it is
-    gone. ``node``: the node itself if it was built, else a node named ``name`` is made in
-    ``context`` (its remaps and namespace from the command line apply). Waits up to ``wait_s``
+    gone. ``node``: the node itself if it was built, else a node named ``name`` (in
+    ``namespace``) is made in ``context`` (the command line's remaps apply). Waits up to ``wait_s``
     (default :func:`failure_report_s`) for a subscriber, then as long for it to acknowledge.
     Returns whether a subscriber was there. Never raises: the exit it precedes matters more."""
     import rclpy
@@ -393,8 +393,8 @@ def report_startup_failure(context, name: str, reason: str, *, node=None,
     own = None
     try:
         if node is None:
-            node = own = rclpy.create_node(name, context=context, enable_rosout=False,
-                                           start_parameter_services=False)
+            node = own = rclpy.create_node(name, namespace=namespace or None, context=context,
+                                           enable_rosout=False, start_parameter_services=False)
         pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, PUBLISHER_QOS,
                                     event_callbacks=publisher_event_callbacks())
         deadline = time.monotonic() + wait_s

@@ -10,11 +10,14 @@ parameters and remappings::
         name: skin_node                # optional, default: the executable's name
         parameters: {rate_hz: 100.0, objects: [banana, cup]}
         remappings: {tactile/true_pose: pose}   # optional, relative or absolute names
+        required: false                # optional, default true: see below
       - python: my_pkg.nodes.my_node:MyNode      # ... or any rclpy Node class (then name is required)
         name: my_node
 
 A ``package``/``executable`` pair is looked up among the node classes the installed packages
-declare (entry points ``tactile.nodes``, :mod:`tactile_tools.plugins`). :func:`load_graph`
+declare (entry points ``tactile.nodes``, :mod:`tactile_tools.plugins`). A node that fails (cannot
+start, or exits with an error) stops the whole graph unless it is marked ``required: false``:
+then the runner says why and runs on without it (one broken skin of several). :func:`load_graph`
 rejects a bad file with :class:`InvalidFileError` naming the file, the node and the problem.
 ``tactile_tools.run_graph`` starts a parsed graph in one process (one executor) or as one
 process per node.
@@ -31,7 +34,8 @@ from tactile_common.core.errors import InvalidFileError
 
 from tactile_tools import plugins
 
-NODE_KEYS = ('package', 'executable', 'python', 'name', 'namespace', 'parameters', 'remappings')
+NODE_KEYS = ('package', 'executable', 'python', 'name', 'namespace', 'parameters', 'remappings',
+             'required')
 _NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*\Z')
 _TOPIC = re.compile(r'/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*\Z')
 _ENTRY = re.compile(r'[A-Za-z_][A-Za-z0-9_.]*:[A-Za-z_][A-Za-z0-9_]*\Z')
@@ -49,6 +53,7 @@ class NodeSpec:
     remappings: tuple[tuple[str, str], ...] = ()
     package: str = ''
     executable: str = ''
+    required: bool = True     # False: the graph runs on if this node fails
 
     @property
     def fqn(self) -> str:
@@ -174,10 +179,13 @@ def parse_node(item, index: int, executables: dict | None = None) -> NodeSpec:
     if not isinstance(name, str) or not _NAME.match(name):
         raise ValueError(f'{where}: invalid node name {name!r}')
     where = f'{where} ({name})'
+    required = item.get('required', True)
+    if not isinstance(required, bool):
+        raise ValueError(f'{where}: required must be true or false, got {required!r}')
     return NodeSpec(entry=entry, name=name, namespace=_namespace(item.get('namespace'), where),
                     parameters=_parameters(item.get('parameters'), where),
                     remappings=_remappings(item.get('remappings'), where),
-                    package=package, executable=executable)
+                    package=package, executable=executable, required=required)
 
 
 def parse_graph(data, source: str = '<string>', executables: dict | None = None) -> Graph:
