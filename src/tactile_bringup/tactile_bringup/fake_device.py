@@ -13,7 +13,12 @@ chosen objects, a seeded subset of the paper's pose grid, sensor noise), in a se
 stamped with a device clock that starts at an arbitrary value and may run fast or slow
 (``--skew-ppm``). ``--measurements M`` makes it a compressed-sensing skin: it sends its SBHE spec
 each time a driver opens the port (and every ``--spec-every`` frames) and then y = Phi x per frame. Faults are injected
-per frame with a seeded generator; the counts are printed to stderr at the end.
+per frame with a seeded generator. When it ends (``--max-frames`` reached, the line closed, or
+Ctrl-C / SIGTERM) it prints to stderr what it sent and what it corrupted, in words and as one
+JSON line for tests to hold against the driver's /diagnostics::
+
+    fake_device: interrupted (SIGINT): sent 412 frames (352 intact) in 6870532 bytes; ...
+    fake_device: counts {"frames": 412, "intact": 352, "bytes": 6870532, "drop": 21, ...}
 """
 
 from __future__ import annotations
@@ -171,6 +176,8 @@ class FakeDevice:
             self.stats['garbage'] += 1
         if fault:
             self.stats[fault] += 1
+        else:
+            self.stats['intact'] += 1
         out.append(SentFrame(self._seq, t_ns, ptype, prefix + wire, fault is None, fault, label))
         self._seq += 1
         self.stats['frames'] += 1
@@ -246,10 +253,27 @@ def stream(device: FakeDevice, fd: int, rate_hz: float, max_frames: int = 0,
         for sent in device.next_frame(start + k, first=(k == 0)):
             if sent.wire:
                 write_all(fd, sent.wire)
+                device.stats['bytes'] += len(sent.wire)
             if on_sent is not None:
                 on_sent(sent)
         k += 1
     return k
+
+
+#: The keys of the ``counts`` line, in order (0 when nothing of the kind happened).
+COUNT_KEYS = ('frames', 'intact', 'spec', 'bytes') + FAULTS
+
+
+def report(stats, why: str) -> str:
+    """The two end-of-run lines: what was sent and corrupted, in words and as JSON."""
+    import json
+    c = {k: int(stats.get(k, 0)) for k in COUNT_KEYS}
+    corrupted = c['drop'] + c['bit_flip'] + c['truncate']
+    words = (f'fake_device: {why}: sent {c["frames"]} frames ({c["intact"]} intact'
+             + (f', {c["spec"]} spec' if c['spec'] else '') + f') in {c["bytes"]} bytes; '
+             f'corrupted {corrupted}: {c["drop"]} dropped, {c["bit_flip"]} bit-flipped, '
+             f'{c["truncate"]} truncated; garbage before {c["garbage"]} frame(s)')
+    return words + '\nfake_device: counts ' + json.dumps(c, separators=(', ', ': '))
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -290,9 +314,14 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     stop = threading.Event()
+    caught = []
 
-    def on_signal(*_):
-        # raise, not just flag: a write blocked on a full pty would otherwise be retried forever
+    def on_signal(signum, _frame):
+        # raise, not just flag: a write blocked on a full pty would otherwise be retried forever;
+        # only once, so the summary on the way out is not cut short by a second signal
+        if stop.is_set():
+            return
+        caught.append(signal.Signals(signum).name)
         stop.set()
         raise KeyboardInterrupt
     for sig in (signal.SIGINT, signal.SIGTERM):     # first: Ctrl-C while simulating ends with 0
@@ -330,9 +359,12 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f'fake_device: error: cannot open {args.port or "a pty"}: {exc}', file=sys.stderr)
         return 2
-    print(f'fake_device: {path}' + (f' (link {args.link})' if args.link else ''), flush=True)
-    code, sent = 0, 0
+    except KeyboardInterrupt:
+        return 0
+    code, why = 0, 'done'
     try:
+        print(f'fake_device: {path}' + (f' (link {args.link})' if args.link else ''), flush=True)
+        sent = 0
         if not args.pty:
             sent = stream(device, fd, args.rate, args.max_frames, stop)
         while args.pty and not stop.is_set() and (not args.max_frames or sent < args.max_frames):
@@ -346,16 +378,16 @@ def main(argv=None) -> int:
                                stop, start=sent, alive=lambda: reader_present(fd))
             except OSError:
                 pass     # the reader went away mid-write
-        print(f'fake_device: sent {sent} frames; {dict(device.stats)}', file=sys.stderr, flush=True)
+        print(report(device.stats, 'finished'), file=sys.stderr, flush=True)
         if args.pty and not stop.is_set():
             stop.wait()   # keep the pty (and its unread bytes) until told to stop
     except KeyboardInterrupt:
-        print(f'fake_device: stopped after {sent} frames', file=sys.stderr)
+        why = f'interrupted ({caught[0] if caught else "SIGINT"})'
     except OSError as exc:
-        print(f'fake_device: line closed: {exc}', file=sys.stderr)
-        code = 1
+        why, code = f'line closed ({exc})', 1
     finally:
         os.close(fd)
+    print(report(device.stats, why if why != 'done' else 'stopped'), file=sys.stderr, flush=True)
     return code
 
 
