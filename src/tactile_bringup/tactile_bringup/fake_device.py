@@ -1,4 +1,4 @@
-"""``fake_device``: a simulated tactile skin that speaks the serial frame format.
+"""``tactile fake-device``: a simulated tactile skin that speaks the serial frame format.
 
     tactile fake-device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
                 [--measurements M --phi-seed S] [--garbage P --bit-flips P --truncate P --drop P]

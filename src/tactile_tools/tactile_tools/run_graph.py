@@ -1,8 +1,9 @@
-"""run_graph: start a node graph described in YAML, without ``launch`` (plain rclpy executors).
+"""``tactile run``: start a node graph described in YAML, without ``launch`` (plain rclpy
+executors).
 
-``tactile run GRAPH.yaml`` (or ``python -m tactile_tools.run_graph GRAPH.yaml``) composes every node of the graph in this
-process on one executor; ``--processes`` starts one process per node instead. ``-p key:=value``
-sets a parameter on every node that declares it (e.g. the classifier's ``model_path``). Ctrl-C
+``tactile run GRAPH.yaml`` composes every node of the graph in this process on one executor;
+``--processes`` starts one process per node instead. ``-p key:=value`` sets a parameter on
+every node that declares it (e.g. the classifier's ``model_path``). Ctrl-C
 or SIGTERM stops all nodes and exits 0. A node that fails to start (bad parameter, missing
 model, foreign or missing measurement spec, a crashed process) stops the whole run; the exit
 code is the node's own (2 bad configuration, 3 measurement spec) or 1, and the message names it.
@@ -353,7 +354,7 @@ def parse_param(text: str) -> tuple[str, object]:
 
 
 def parse_args(argv):
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0].replace('\n', ' '))
     p.add_argument('graph', help='graph YAML file, or a packaged graph name (demo, two_skins)')
     p.add_argument('--processes', action='store_true',
                    help='one process per node (default: all nodes in this process, one executor)')

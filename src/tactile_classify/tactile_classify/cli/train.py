@@ -2,7 +2,7 @@
 
     tactile train --dataset BAG --out models/sbhe64 [--features compressed --m 64 --phi-seed 0]
 
-BAG is either a dataset bag (``tactile_sim generate``; has ``/dataset/info``; split by
+BAG is either a dataset bag (``tactile generate``; has ``/dataset/info``; split by
 perturbation as in the paper) or a bag recorded from the live graph (``/tactile/image`` +
 ``/tactile/true_label``; no perturbation indices, so observations are split at random).
 With ``--chain`` the compressed features are measured through a skin's measurement chain
@@ -59,8 +59,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="recorded bags: the skin's namespace (e.g. /left reads /left/tactile/image "
                         "and /left/tactile/true_label of a multi-skin recording; default /)")
     p.add_argument('--catalogue', default=None, metavar='YAML',
-                   help="the classes (tactile_sim catalogue): a recorded bag's labels must be among "
-                        "them, a dataset bag's classes must be exactly them")
+                   help="the classes (a catalogue YAML, as for tactile generate): a recorded "
+                        "bag's labels must be among them, a dataset bag's classes exactly them")
     return p
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='tactile reproduce', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--dataset', default=None, metavar='BAG', help='dataset bag (tactile_sim generate)')
+    p.add_argument('--dataset', default=None, metavar='BAG', help='dataset bag (tactile generate)')
     p.add_argument('--seed', type=int, default=0, help='dataset noise seed when generating')
     p.add_argument('--mesh-dir', default=None,
                    help='YCB meshes for generating (default: built-in stand-ins)')
