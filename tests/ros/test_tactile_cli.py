@@ -48,7 +48,7 @@ def test_tactile_help_lists_every_verb_and_imports_nothing_heavy():
     loaded = set(res.stdout.split())
     allowed = {f'{pkg}.verbs' for pkg in PACKAGES} | {
         'tactile_tools.cli', 'tactile_tools.cli.main', 'tactile_tools.plugins',
-        'tactile_common.stop_signals'}
+        'tactile_tools.pipes', 'tactile_common.stop_signals'}     # the last two: stdlib only
     assert loaded <= allowed, (sorted(loaded - allowed), res.stderr)
 
 

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from tactile_common.ros.session import StopRequest, ros_context, tool_node
+from tactile_tools.pipes import say
 
 #: Topics every node creates; never worth recording with --all.
 IGNORED_WITH_ALL = ('/rosout', '/parameter_events')
@@ -133,7 +134,7 @@ class GraphRecorder:
             elif name not in self.topics:
                 continue
             if len(types) != 1:
-                print(f'record: skipping {name}: it has several types {types}', file=sys.stderr)
+                say(f'record: skipping {name}: it has several types {types}')
                 self._subscriptions[name] = None
                 continue
             infos = self.node.get_publishers_info_by_topic(name)
@@ -142,7 +143,7 @@ class GraphRecorder:
             try:
                 msg_cls = message_class(types[0])
             except UsageError as exc:
-                print(f'record: skipping {name}: {exc}', file=sys.stderr)
+                say(f'record: skipping {name}: {exc}')
                 self._subscriptions[name] = None
                 continue
             profiles = [i.qos_profile for i in infos]
@@ -151,7 +152,7 @@ class GraphRecorder:
             try:
                 self.bag.add_topic(name, types[0], [bag_qos(p) for p in profiles])
             except BagWriteError as exc:  # e.g. a custom type the rosbags typestore lacks
-                print(f'record: skipping {name}: {exc}', file=sys.stderr)
+                say(f'record: skipping {name}: {exc}')
                 self._subscriptions[name] = None
                 continue
             self._subscriptions[name] = self.node.create_subscription(
@@ -221,11 +222,10 @@ def _recover(args: argparse.Namespace) -> int:
     try:
         counts = recover_bag(args.recover, args.output)
     except (BagWriteError, OSError) as exc:
-        print(f'record: error: {exc}', file=sys.stderr)
+        say(f'record: error: {exc}')
         return 2
     total = sum(counts.values())
-    print(f'record: recovered {total} messages on {len(counts)} topics into {args.output}',
-          file=sys.stderr)
+    say(f'record: recovered {total} messages on {len(counts)} topics into {args.output}')
     return 0
 
 
@@ -273,8 +273,8 @@ def _record_graph(args, node, stop: StopRequest) -> int:
                 next_poll = now + POLL_PERIOD_S
                 if (args.topics and not recorder.subscribed
                         and now - start >= args.discovery_timeout):
-                    print(f'record: error: none of {" ".join(args.topics)} has a publisher after '
-                          f'{args.discovery_timeout:g} s', file=sys.stderr)
+                    say(f'record: error: none of {" ".join(args.topics)} has a publisher after '
+                          f'{args.discovery_timeout:g} s')
                     code = 2
                     break
             executor.spin_once(timeout_sec=0.05)
@@ -295,13 +295,11 @@ def _record_graph(args, node, stop: StopRequest) -> int:
     if recorder.bag is not None:
         missing = sorted(set(args.topics or ()) - set(counts))
         summary = ', '.join(f'{t}: {n}' for t, n in counts.items())
-        print(f'record: wrote {sum(counts.values())} messages to {args.output} ({summary})',
-              file=sys.stderr)
+        say(f'record: wrote {sum(counts.values())} messages to {args.output} ({summary})')
         if missing:
-            print(f'record: warning: never saw a publisher on {" ".join(missing)}',
-                  file=sys.stderr)
+            say(f'record: warning: never saw a publisher on {" ".join(missing)}')
     elif code == 0:
-        print('record: no topic was recorded, no bag written', file=sys.stderr)
+        say('record: no topic was recorded, no bag written')
     return code
 
 

@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 from tactile_common.ros.session import StopRequest, ros_context, tool_node
+from tactile_tools.pipes import say
 from tactile_tools.record import UsageError, message_class
 
 #: Final wait for reliable subscribers' acknowledgements: a slow subscriber drains a full keep-all
@@ -374,7 +375,7 @@ def _replay(argv: list[str], stop: StopRequest) -> int:
     try:
         reader = open_bag(args.bag)
     except UsageError as exc:
-        print(f'replay: error: {exc}', file=sys.stderr)
+        say(f'replay: error: {exc}')
         return 2
 
     if stop:
@@ -394,8 +395,8 @@ def _play(reader, args, node, stop: StopRequest) -> int:
         if args.wait_subscribers > 0:
             lonely = player.wait_for_subscribers(args.wait_subscribers, stop)
             if lonely and not stop:
-                print(f'replay: warning: no subscriber on {" ".join(lonely)} after '
-                      f'{args.wait_subscribers:g} s, publishing anyway', file=sys.stderr)
+                say(f'replay: warning: no subscriber on {" ".join(lonely)} after '
+                      f'{args.wait_subscribers:g} s, publishing anyway')
         streams = [t for t, p in player.publishers.items() if t not in player.latched]
         if not args.no_loss_report and any(best_effort_subscribers(node, t) for t in streams):
             report = LossReport(node, streams)
@@ -408,8 +409,7 @@ def _play(reader, args, node, stop: StopRequest) -> int:
                 break
         elapsed = time.monotonic() - t0
         summary = ', '.join(f'{t}: {n}' for t, n in player.counts.items())
-        print(f'replay: published {total} messages in {elapsed:.3f} s ({summary})',
-              file=sys.stderr)
+        say(f'replay: published {total} messages in {elapsed:.3f} s ({summary})')
         # reliable subscribers must have everything before the publishers (and the unacknowledged
         # samples in their histories) vanish with this process
         not_acked = player.wait_acked(args.ack_timeout)
@@ -420,16 +420,15 @@ def _play(reader, args, node, stop: StopRequest) -> int:
         if report is not None:
             lines = report.finish(player.counts)
             for line in lines:
-                print(f'replay: {line}', file=sys.stderr)
+                say(f'replay: {line}')
             if any('LOST' in line for line in lines):
-                print('replay: for a lossless replay use --rate 0 with reliable keep-all '
-                      'subscribers (e.g. compressor_node --ros-args -p reliable_input:=true)',
-                      file=sys.stderr)
+                say('replay: for a lossless replay use --rate 0 with reliable keep-all '
+                      'subscribers (e.g. compressor_node --ros-args -p reliable_input:=true)')
     except UsageError as exc:
-        print(f'replay: error: {exc}', file=sys.stderr)
+        say(f'replay: error: {exc}')
         code = 2
     except NotAcked as exc:
-        print(f'replay: error: {exc}', file=sys.stderr)
+        say(f'replay: error: {exc}')
         code = EXIT_NOT_ACKED
     except KeyboardInterrupt:
         pass

@@ -6,6 +6,8 @@ is imported only when its verb runs, so ``tactile --help`` loads nothing heavy a
 only its own dependencies. The target is called with no arguments after ``sys.argv`` is set to
 ``['tactile <verb>', *rest]``, which every entry point here reads (argparse, ``--ros-args``).
 The node executables (``simulator_node`` ...) stay separate console scripts for ``ros2 run``.
+Output into a closed pipe (``tactile inspect echo TOPIC | head -3``) ends the verb quietly with
+0 (:mod:`tactile_tools.pipes`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import sys
 
 from tactile_common import stop_signals
 
-from tactile_tools import plugins
+from tactile_tools import pipes, plugins
 
 
 def usage(verbs: dict[str, tuple[str, str]]) -> str:
@@ -35,6 +37,15 @@ load = stop_signals.load
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        code = _main(argv)
+    except BrokenPipeError:         # the reader of our output is gone: nothing left to say
+        code = 0
+    pipes.flush_quietly()
+    return code
+
+
+def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     verbs = plugins.verbs()
     if not argv or argv[0] in ('-h', '--help'):
