@@ -7,8 +7,13 @@
 Topic types come from the graph; each topic is subscribed once it has a publisher, with a QoS
 that matches every publisher (reliable + keep-all if all offer reliable, so nothing is dropped
 in the recorder; transient local if all offer it, so latched messages are recorded). Payloads
-are taken raw (CDR bytes) and written with their DDS receive time. SIGINT/SIGTERM (or the
-duration / message limit) drain what DDS has already delivered, then close the bag cleanly.
+are taken raw (CDR bytes) and written with their DDS receive time.
+
+``--duration S`` records S seconds of receive time from the first message (discovery can take
+seconds, which are not recorded), so the bag spans S seconds; if no message comes within
+``--discovery-timeout``, the S seconds start then. SIGINT/SIGTERM (or the end of the duration, or
+the message limit) end the recording at that moment: what DDS had received until then is still
+taken from the queues and written, anything received later is not, and the bag is closed.
 """
 
 from __future__ import annotations
@@ -26,6 +31,10 @@ from tactile_tools.pipes import say
 IGNORED_WITH_ALL = ('/rosout', '/parameter_events')
 #: How often the graph is polled for new topics (s).
 POLL_PERIOD_S = 0.5
+#: Drain at the end: stop once no message received before the end has come for this long (s)...
+DRAIN_IDLE_S = 0.2
+#: ... and after this long in any case (s).
+DRAIN_MAX_S = 5.0
 
 
 class UsageError(ValueError):
@@ -99,17 +108,28 @@ class GraphRecorder:
         topics: topic names to record, or None for every topic with a publisher.
         max_messages: stop accepting messages after this many in total (None: no limit).
         flush_interval_s: see :class:`tactile_tools.io.bag_record.BagRecorder`.
+        duration_s: record this many seconds of receive time from the first message (None:
+            until :meth:`end_at`).
+
+    Messages received after ``end_ns`` (the first message + ``duration_s``, or the moment
+    :meth:`end_at` was called) are not written; ``past_end`` holds the topics that delivered one.
     """
 
     def __init__(self, node, bag_path: Path, topics: list[str] | None,
-                 max_messages: int | None = None, flush_interval_s: float = 1.0):
+                 max_messages: int | None = None, flush_interval_s: float = 1.0,
+                 duration_s: float | None = None):
         self.node = node
         self.bag_path = bag_path
         self.topics = topics
         self.max_messages = max_messages
         self.flush_interval_s = flush_interval_s
+        self.duration_s = duration_s
         self.bag = None
         self.total = 0
+        self.first_ns: int | None = None
+        self.end_ns: int | None = None
+        self.past_end: set[str] = set()
+        self.last_write = time.monotonic()   # when a message was last written (monotonic)
         self._subscriptions = {}
 
     @property
@@ -119,6 +139,26 @@ class GraphRecorder:
     @property
     def full(self) -> bool:
         return self.max_messages is not None and self.total >= self.max_messages
+
+    def start_window(self, t_ns: int) -> None:
+        """The duration starts at ``t_ns`` (receive time) unless it has started already."""
+        if self.first_ns is None:
+            self.first_ns = t_ns
+            if self.duration_s is not None:
+                self.end_at(t_ns + int(self.duration_s * 1e9))
+
+    def end_at(self, t_ns: int) -> None:
+        """Write nothing received after ``t_ns`` (ns since the epoch, the receive-time clock)."""
+        self.end_ns = t_ns if self.end_ns is None else min(self.end_ns, t_ns)
+
+    def ended(self, now_ns: int) -> bool:
+        return self.end_ns is not None and now_ns >= self.end_ns
+
+    @property
+    def drained(self) -> bool:
+        """Every subscribed topic has delivered a message from after the end: as each topic's
+        messages arrive in order, nothing from before the end is left in its queue."""
+        return self.end_ns is not None and set(self.subscribed) <= self.past_end
 
     def poll(self) -> None:
         """Subscribe to wanted topics that now have publishers."""
@@ -164,9 +204,27 @@ class GraphRecorder:
             if self.full:
                 return
             # DDS receive time, not the (later) moment the executor ran this callback.
-            self.bag.write(topic, cdr, info.get('received_timestamp') or time.time_ns())
+            t_ns = info.get('received_timestamp') or time.time_ns()
+            self.start_window(t_ns)
+            if self.end_ns is not None and t_ns > self.end_ns:
+                self.past_end.add(topic)
+                return
+            self.bag.write(topic, cdr, t_ns)
             self.total += 1
+            self.last_write = time.monotonic()
         return on_message
+
+    def drain(self, spin_once) -> None:
+        """After the end: take what DDS received before it from the queues, until every topic
+        has delivered a later message, none from before the end has come for DRAIN_IDLE_S, or
+        DRAIN_MAX_S have passed (a backlog of earlier messages is written whole up to that)."""
+        start = time.monotonic()
+        self.last_write = start
+        while not self.full and not self.drained:
+            now = time.monotonic()
+            if now - self.last_write >= DRAIN_IDLE_S or now - start >= DRAIN_MAX_S:
+                return
+            spin_once(0.01)
 
     def close(self) -> dict[str, int]:
         """Close the bag (if one was created); per-topic message counts."""
@@ -189,10 +247,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                             '(except /rosout and /parameter_events)')
     which.add_argument('--recover', type=Path, metavar='BROKEN_BAG',
                        help='copy the intact messages of an unfinished bag into -o, then exit')
-    p.add_argument('--duration', type=float, metavar='S', help='stop after S seconds')
+    p.add_argument('--duration', type=float, metavar='S',
+                   help='record S seconds from the first message (the bag spans S seconds)')
     p.add_argument('--max-messages', type=int, metavar='N', help='stop after N messages in total')
     p.add_argument('--discovery-timeout', type=float, default=10.0, metavar='S',
-                   help='fail if none of --topics has a publisher after S seconds (default 10)')
+                   help='fail if none of --topics has a publisher after S seconds; with '
+                        '--duration, its seconds start then at the latest (default 10)')
     p.add_argument('--flush-interval', type=float, default=1.0, metavar='S',
                    help='write buffered messages to disk at least every S seconds (default 1): '
                         'at most this much is lost on SIGKILL')
@@ -259,35 +319,29 @@ def _record_graph(args, node, stop: StopRequest) -> int:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     recorder = GraphRecorder(node, args.output, args.topics, args.max_messages,
-                             args.flush_interval)
+                             args.flush_interval, duration_s=args.duration)
     start = time.monotonic()
     next_poll = start
     code = 0
     try:
-        while not stop and not recorder.full:
+        while not stop and not recorder.full and not recorder.ended(time.time_ns()):
             now = time.monotonic()
-            if args.duration is not None and now - start >= args.duration:
-                break
+            if args.duration is not None and now - start >= args.discovery_timeout:
+                recorder.start_window(time.time_ns())    # nothing came: the seconds start now
             if now >= next_poll:
                 recorder.poll()
                 next_poll = now + POLL_PERIOD_S
                 if (args.topics and not recorder.subscribed
                         and now - start >= args.discovery_timeout):
                     say(f'record: error: none of {" ".join(args.topics)} has a publisher after '
-                          f'{args.discovery_timeout:g} s')
+                        f'{args.discovery_timeout:g} s')
                     code = 2
                     break
             executor.spin_once(timeout_sec=0.05)
             if recorder.bag is not None:
                 recorder.bag.tick(time.time_ns())
-        # Drain: take what DDS has already received until the stream is quiet for 0.2 s.
-        quiet_since, last_total = time.monotonic(), recorder.total
-        drain_end = quiet_since + 5.0
-        while (time.monotonic() - quiet_since < 0.2 and time.monotonic() < drain_end
-               and not recorder.full):
-            executor.spin_once(timeout_sec=0.02)
-            if recorder.total != last_total:
-                quiet_since, last_total = time.monotonic(), recorder.total
+        recorder.end_at(time.time_ns())       # a signal or the limit: nothing received later
+        recorder.drain(lambda t: executor.spin_once(timeout_sec=t))
     finally:
         counts = recorder.close()
         executor.shutdown()
