@@ -17,6 +17,9 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image
+from std_msgs.msg import Header
 
 from tactile_classify.nodes.classifier_node import ClassifierNode
 from tactile_cs.nodes.compressor_node import CompressorNode
@@ -84,26 +87,79 @@ def test_lossless_replay_gives_every_measurement_and_label(graph, dataset_bag, m
 
 @pytest.mark.timeout(300)
 def test_replay_reports_what_a_best_effort_subscriber_received(graph, dataset_bag):
+    """... and exits 4 if it lost any (``--allow-loss``: only a warning, exit 0)."""
     # default: best effort, depth 1000; in its own namespace so that no other subscriber on the
     # domain enters the report
     comp = graph.add(CompressorNode(context=graph.ctx, namespace='/loss_report'))
     src = graph.add(Node('probe', context=graph.ctx))
     graph.spin_until(lambda: src.count_subscribers('/loss_report/tactile/image') >= 1, 10.0,
                      'the compressor')
-    graph.spin_for(1.5)   # its first /diagnostics report: replay's baseline
-    play = replay(dataset_bag, '--rate', '0', '--topics', '/dataset/r64/image',
-                  '--remap', '/dataset/r64/image:=/loss_report/tactile/image')
-    graph.spin_until(lambda: play.poll() is not None, 120.0, 'replay')
-    _, err = play.communicate(timeout=30)
-    assert play.returncode == 0, err
-    got = comp.counter.inputs['/loss_report/tactile/image'].received
-    lost = FRAMES - got
-    expected = (f'/loss_report/tactile/image: best-effort subscriber /loss_report/compressor_node '
-                f'received {got} of {FRAMES}' + (f', LOST {lost}' if lost else ', lost none'))
-    assert expected in err, err
-    if lost:
-        assert 'reliable_input:=true' in err
-        assert comp.counter.inputs['/loss_report/tactile/image'].lost <= lost   # the tail is invisible to it
+    monitor = comp.counter.inputs['/loss_report/tactile/image']
+    for allow in ((), ('--allow-loss',)):
+        graph.spin_for(1.5)   # its next /diagnostics report: replay's baseline
+        before = monitor.received
+        play = replay(dataset_bag, '--rate', '0', '--topics', '/dataset/r64/image',
+                      '--remap', '/dataset/r64/image:=/loss_report/tactile/image', *allow)
+        graph.spin_until(lambda p=play: p.poll() is not None, 120.0, 'replay')
+        _, err = play.communicate(timeout=30)
+        got = monitor.received - before
+        lost = FRAMES - got
+        expected = (f'/loss_report/tactile/image: best-effort subscriber '
+                    f'/loss_report/compressor_node received {got} of {FRAMES}'
+                    + (f', LOST {lost}' if lost else ', lost none'))
+        assert expected in err, err
+        assert play.returncode == (4 if lost and not allow else 0), err
+        if lost:
+            assert 'reliable_input:=true' in err
+            assert monitor.lost <= FRAMES   # the tail is invisible to it
+            assert ('--allow-loss' in err) == (not allow), err
+
+
+class HalfLabeller(Node):
+    """A stand-in classifier: labels every second image it gets (reliable, keep-all)."""
+
+    def __init__(self, context, namespace):
+        super().__init__('half_labeller', namespace=namespace, context=context)
+        self.pub = self.create_publisher(Header, 'tactile/label', QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+        self.seen = 0
+        self.create_subscription(Image, 'tactile/image', self._on_image, QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+
+    def _on_image(self, msg):
+        self.seen += 1
+        if self.seen % 2:
+            self.pub.publish(Header(stamp=msg.header.stamp, frame_id='banana'))
+
+
+def test_replay_counts_the_labels_that_reach_the_end(graph, dataset_bag, model):
+    """Lossless chain: a label for every frame, exit 0. A chain that labels half: says so and
+    exits 4 (``--allow-loss``: 0)."""
+    reliable = [Parameter('reliable_input', value=True)]
+    comp = graph.add(CompressorNode(context=graph.ctx, namespace='/e2e',
+                                    parameter_overrides=reliable))
+    clf = graph.add(ClassifierNode(context=graph.ctx, namespace='/e2e', parameter_overrides=(
+        reliable + [Parameter('model_path', value=model)])))
+    half = graph.add(HalfLabeller(graph.ctx, '/e2e_half'))
+    graph.spin_until(lambda: clf.spec_state == 'matched' and clf._sub is not None
+                     and comp._meas_pub.get_subscription_count() >= 1, 20.0, 'the classifier')
+    runs = {}
+    for ns, allow in (('/e2e', ()), ('/e2e_half', ()), ('/e2e_half', ('--allow-loss',))):
+        play = replay(dataset_bag, '--rate', '0', '--topics', '/dataset/r64/image',
+                      '--remap', f'/dataset/r64/image:={ns}/tactile/image', *allow)
+        graph.spin_until(lambda p=play: p.poll() is not None, 180.0, 'replay')
+        runs[ns, allow] = (play.returncode, play.communicate(timeout=30)[1])
+    code, err = runs['/e2e', ()]
+    assert code == 0, err
+    assert (f'end to end: /e2e/tactile/label has a label for {FRAMES} of the {FRAMES} frames '
+            'published on /e2e/tactile/image') in err, err
+    assert clf.counter.published == FRAMES and half.seen == 2 * FRAMES
+    for allow in ((), ('--allow-loss',)):
+        code, err = runs['/e2e_half', allow]
+        assert (f'end to end: /e2e_half/tactile/label has a label for {FRAMES // 2} of the '
+                f'{FRAMES} frames published on /e2e_half/tactile/image, '
+                f'{FRAMES // 2} without one') in err, err
+        assert code == (0 if allow else 4), err
 
 
 STALLED_SUBSCRIBER = '''

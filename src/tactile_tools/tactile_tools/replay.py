@@ -11,7 +11,11 @@ the end replay waits until they have acknowledged everything; if they do not wit
 ``--ack-timeout`` it exits 3 naming the topics. Best-effort subscribers can lose messages under
 that load (or at any rate their executor cannot follow): replay prints, per subscriber node that
 publishes /diagnostics, how many of the published messages it received and lost (from its
-``received.<topic>`` count), and names the best-effort subscribers it cannot account for.
+``received.<topic>`` count), and names the best-effort subscribers it cannot account for. End to
+end: for every published frame topic (``<ns>/tactile/image`` or ``<ns>/tactile/measurements``)
+whose ``<ns>/tactile/label`` has a publisher (a live classifier), replay subscribes to the labels
+and says how many of the frames it published got one (matched by stamp). If a subscriber lost
+frames or frames got no label, replay exits 4 (``--allow-loss``: a warning, exit 0).
 Publishers are reliable;
 topics whose recorded publishers were all transient local (the measurement spec) are
 re-published latched. ``--remap`` streams a generated dataset bag into the live graph, e.g.
@@ -36,6 +40,10 @@ ACK_TIMEOUT_S = 60.0
 STALL_TIMEOUT_S = 10.0
 #: Exit code when reliable subscribers did not acknowledge everything.
 EXIT_NOT_ACKED = 3
+#: Exit code when a subscriber replay can see lost frames, or frames got no label end to end.
+EXIT_LOST = 4
+#: End to end: the label count has settled when it has not changed for this long (s).
+LABELS_SETTLED_S = 1.0
 #: How long the end-of-replay loss report waits for the subscribers' /diagnostics to settle.
 REPORT_TIMEOUT_S = 6.0
 NAME_TIMEOUT_S = 5.0      # s: how long the loss report waits for rmw to name each subscriber
@@ -92,7 +100,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
                    help='at the end, wait up to S s until reliable subscribers have acknowledged '
                         f'every message; exit {EXIT_NOT_ACKED} if not (default {ACK_TIMEOUT_S:g})')
     p.add_argument('--no-loss-report', action='store_true',
-                   help="skip the report of best-effort subscribers' losses (saves ~2 s)")
+                   help="skip the reports of best-effort subscribers' losses and of the labels "
+                        'that reached the end (saves ~2 s)')
+    p.add_argument('--allow-loss', action='store_true',
+                   help=f'only warn when frames were lost (default: exit {EXIT_LOST})')
     args = p.parse_args(argv)
     if not args.ack_timeout > 0:
         p.error(f'--ack-timeout must be > 0, got {args.ack_timeout}')
@@ -171,8 +182,6 @@ class LossReport:
     """
 
     def __init__(self, node, topics: list[str]):
-        from rclpy.executors import SingleThreadedExecutor
-
         from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
         from tactile_common.ros.topics import DIAGNOSTICS
 
@@ -184,20 +193,7 @@ class LossReport:
         node.create_subscription(DIAGNOSTICS.msg_type, DIAGNOSTICS.name, self._on_diagnostics,
                                  DIAGNOSTICS.subscriber_qos,
                                  event_callbacks=subscription_event_callbacks())
-        self._executor = SingleThreadedExecutor(context=node.context)
-        self._executor.add_node(node)
-        self._running = True
-        import threading
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
         self.baseline: dict[tuple[str, str], int] = {}
-
-    def _spin(self):
-        while self._running:
-            try:
-                self._executor.spin_once(timeout_sec=0.1)
-            except Exception:  # noqa: BLE001 - context shut down under us at exit
-                return
 
     def _on_diagnostics(self, msg):
         now = time.monotonic()
@@ -222,8 +218,10 @@ class LossReport:
         self.baseline = {(f, t): self._count(f, t) for f in list(self.latest) for t in self.topics
                          if self._count(f, t) is not None}
 
-    def finish(self, published: dict[str, int], timeout_s: float = REPORT_TIMEOUT_S) -> list[str]:
-        """Lines of the loss report, once the subscribers' counts have settled."""
+    def finish(self, published: dict[str, int],
+               timeout_s: float = REPORT_TIMEOUT_S) -> tuple[list[str], int]:
+        """Lines of the loss report, once the subscribers' counts have settled, and the total
+        lost by the subscribers that report their counts."""
         start = time.monotonic()
         for topic in self.topics:  # the names, once rmw knows the subscribers' nodes
             self.subscribers[topic] = best_effort_subscribers(self._node, topic,
@@ -246,7 +244,7 @@ class LossReport:
                 elif pair not in last or entry[0] > last[pair][1]:
                     last[pair] = (count, entry[0])
             time.sleep(0.05)
-        lines = []
+        lines, total_lost = [], 0
         for topic in self.topics:
             n = published.get(topic, 0)
             for fqn in self.subscribers[topic]:
@@ -254,16 +252,125 @@ class LossReport:
                 if pair in settled:
                     got = settled[pair] - self.baseline[pair]
                     lost = max(0, n - got)
+                    total_lost += lost
                     lines.append(f'{topic}: best-effort subscriber {fqn} received {got} of {n}'
                                  + (f', LOST {lost}' if lost else ', lost none'))
                 else:
                     lines.append(f'{topic}: best-effort subscriber {fqn} does not report '
                                  "received.<topic> on /diagnostics: what it lost is unknown")
-        return lines
+        return lines, total_lost
+
+
+class Spinner:
+    """Spins ``node`` on an executor of its own in a thread, for the reports' subscriptions
+    (the publish loop runs in the main thread)."""
+
+    def __init__(self, node):
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._executor = SingleThreadedExecutor(context=node.context)
+        self._executor.add_node(node)
+        self._running = True
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while self._running:
+            try:
+                self._executor.spin_once(timeout_sec=0.1)
+            except Exception:  # noqa: BLE001 - context shut down under us at exit
+                return
 
     def close(self):
         self._running = False
         self._thread.join(timeout=1.0)
+
+
+def label_topic_of(frame_topic: str) -> str | None:
+    """``/left/tactile/image`` (or ``.../tactile/measurements``) -> ``/left/tactile/label``: the
+    topic contract's label topic of the chain that frame topic feeds; None for other topics."""
+    from tactile_common.ros.topics import IMAGE, LABEL, MEASUREMENTS
+
+    for frames in (IMAGE.name, MEASUREMENTS.name):
+        if frame_topic == '/' + frames or frame_topic.endswith('/' + frames):
+            return frame_topic[:-len(frames)] + LABEL.name
+    return None
+
+
+class EndToEnd:
+    """The labels of the live graph for the frames replay publishes, matched by stamp.
+
+    For each frame topic whose label topic has a publisher (a classifier), a subscription
+    matching the label publishers' QoS counts the labels whose stamp is one of the published
+    frames' (labels of other sources are ignored)."""
+
+    def __init__(self, node, frame_topics: list[str]):
+        from std_msgs.msg import Header
+
+        from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
+        from tactile_tools.record import subscription_qos
+
+        self.chains = {}          # frame topic -> label topic
+        self._expected = {}       # frame topic -> label publishers seen at the start
+        for topic in frame_topics:
+            label = label_topic_of(topic)
+            if label is not None and node.count_publishers(label) > 0:
+                self.chains[topic] = label
+                self._expected[topic] = node.count_publishers(label)
+        self.published = {t: set() for t in self.chains}     # stamps (ns) of the frames
+        self.labelled = {t: set() for t in self.chains}      # ... that got a label
+        self._subs = {}
+        for topic, label in self.chains.items():
+            profiles = [i.qos_profile for i in node.get_publishers_info_by_topic(label)]
+            self._subs[topic] = node.create_subscription(
+                Header, label, self._on_label(topic), subscription_qos(profiles),
+                event_callbacks=subscription_event_callbacks())
+        self.changed_at = time.monotonic()
+
+    def _on_label(self, topic: str):
+        published, labelled = self.published[topic], self.labelled[topic]
+
+        def on_label(msg):
+            stamp = msg.stamp.sec * 1_000_000_000 + msg.stamp.nanosec
+            if stamp in published and stamp not in labelled:
+                labelled.add(stamp)
+                self.changed_at = time.monotonic()
+        return on_label
+
+    def wait_matched(self, timeout_s: float = 5.0) -> None:
+        """Until each label subscription is matched with its topic's publishers (labels sent
+        before would be missed)."""
+        deadline = time.monotonic() + timeout_s
+        for topic, sub in self._subs.items():
+            while sub.get_publisher_count() < self._expected[topic] and time.monotonic() < deadline:
+                time.sleep(0.02)
+
+    def note(self, topic: str, cdr: bytes) -> None:
+        """Remember the stamp of a frame about to be published on ``topic``."""
+        stamps = self.published.get(topic)
+        if stamps is not None:
+            from tactile_tools.viewers.core import cdr_header
+            stamps.add(cdr_header(cdr)[0])
+
+    def finish(self, timeout_s: float = REPORT_TIMEOUT_S) -> tuple[list[str], int]:
+        """Once every frame has its label, or the counts have not changed for
+        LABELS_SETTLED_S (at most ``timeout_s``): the report lines and the frames without."""
+        start = time.monotonic()
+        while time.monotonic() - start < timeout_s:
+            if all(len(self.labelled[t]) >= len(self.published[t]) for t in self.chains):
+                break
+            if time.monotonic() - self.changed_at >= LABELS_SETTLED_S:
+                break
+            time.sleep(0.05)
+        lines, missing = [], 0
+        for topic, label in self.chains.items():
+            n, got = len(self.published[topic]), len(self.labelled[topic])
+            missing += n - got
+            lines.append(f'end to end: {label} has a label for {got} of the {n} frames '
+                         f'published on {topic}' + (f', {n - got} without one' if n > got else ''))
+        return lines, missing
 
 
 class Player:
@@ -307,6 +414,7 @@ class Player:
             self._by_conn[conn.id] = self.publishers[out]
         self.counts = {out: 0 for out in self.publishers}
         self.latched = {remap.get(c.topic, c.topic) for c in self.connections if is_latched(c)}
+        self.on_publish = None    # (output topic, CDR bytes) -> None, before each publish
 
     def wait_for_subscribers(self, timeout_s: float, stop=(False,)) -> list[str]:
         """Wait until every output topic has a subscriber; return those that have none."""
@@ -357,7 +465,10 @@ class Player:
                 if stop:
                     break
             pub = self._by_conn[conn.id]
-            self._publish(pub, bytes(data), stop)
+            data = bytes(data)
+            if self.on_publish is not None:
+                self.on_publish(pub.topic_name, data)
+            self._publish(pub, data, stop)
             self.counts[pub.topic_name] += 1
             n += 1
         return n
@@ -389,18 +500,28 @@ def _replay(argv: list[str], stop: StopRequest) -> int:
 
 def _play(reader, args, node, stop: StopRequest) -> int:
     code = 0
-    report = None
+    report = e2e = spinner = None
     try:
         player = Player(node, reader, args.topics, args.remap, keep_all=args.rate == 0)
         if args.wait_subscribers > 0:
             lonely = player.wait_for_subscribers(args.wait_subscribers, stop)
             if lonely and not stop:
                 say(f'replay: warning: no subscriber on {" ".join(lonely)} after '
-                      f'{args.wait_subscribers:g} s, publishing anyway')
+                    f'{args.wait_subscribers:g} s, publishing anyway')
         streams = [t for t, p in player.publishers.items() if t not in player.latched]
-        if not args.no_loss_report and any(best_effort_subscribers(node, t) for t in streams):
-            report = LossReport(node, streams)
-            report.take_baseline()
+        if not args.no_loss_report:
+            if any(best_effort_subscribers(node, t) for t in streams):
+                report = LossReport(node, streams)
+            e2e = EndToEnd(node, streams)
+            if not e2e.chains:
+                e2e = None
+            if report is not None or e2e is not None:
+                spinner = Spinner(node)
+            if report is not None:
+                report.take_baseline()
+            if e2e is not None:
+                e2e.wait_matched()
+                player.on_publish = e2e.note
         t0 = time.monotonic()
         total = 0
         while not stop:
@@ -417,13 +538,26 @@ def _play(reader, args, node, stop: StopRequest) -> int:
             raise NotAcked(f'reliable subscribers of {" ".join(not_acked)} did not acknowledge '
                            f'every message within --ack-timeout {args.ack_timeout:g} s: they may '
                            'have lost the unacknowledged tail')
+        lost = 0
         if report is not None:
-            lines = report.finish(player.counts)
+            lines, lost = report.finish(player.counts)
             for line in lines:
                 say(f'replay: {line}')
-            if any('LOST' in line for line in lines):
+            if lost:
                 say('replay: for a lossless replay use --rate 0 with reliable keep-all '
-                      'subscribers (e.g. compressor_node --ros-args -p reliable_input:=true)')
+                    'subscribers (e.g. compressor_node --ros-args -p reliable_input:=true)')
+        if e2e is not None:
+            lines, missing = e2e.finish()
+            for line in lines:
+                say(f'replay: {line}')
+            lost += missing
+        if lost and not stop:
+            if args.allow_loss:
+                say(f'replay: warning: {lost} frame(s) lost on the way (allowed)')
+            else:
+                say(f'replay: error: {lost} frame(s) lost on the way (see above); exit '
+                    f'{EXIT_LOST} (--allow-loss: only warn)')
+                code = EXIT_LOST
     except UsageError as exc:
         say(f'replay: error: {exc}')
         code = 2
@@ -433,8 +567,8 @@ def _play(reader, args, node, stop: StopRequest) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        if report is not None:
-            report.close()
+        if spinner is not None:
+            spinner.close()
         node.destroy_node()
     return code
 
