@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+import socket
 import subprocess
 import sys
 import threading
@@ -23,7 +24,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from tactile_common.ros.conversions import array_to_image, ns_to_stamp
-from tactile_common.ros.qos import PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+from tactile_common.ros.qos import PUBLISHER_QOS
 
 pytestmark = pytest.mark.processes
 
@@ -133,20 +134,63 @@ def _block(out: str, topic: str) -> str:
     return m.group(0)
 
 
-def test_list_is_complete_on_every_run_and_waits_for_late_endpoints(graph):
-    # a publisher that appears 1.5 s after inspect starts (after a first 0.5 s without changes)
+def bind_a_participant_port(domain: int) -> socket.socket:
+    """A UDP socket on a free discovery port of ``domain``: to the host's socket table a
+    participant runs there, one that discovery has not reached yet (as in a ~3 s stall)."""
+    from tactile_common.ros.middleware.fastdds import DOMAIN_GAIN, PORT_BASE
+    for participant_id in range(119, 60, -1):
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:    # RTPS: metatraffic unicast port = base + gain * domain + 10 + 2 * participant id
+            sock.bind(('0.0.0.0', PORT_BASE + DOMAIN_GAIN * domain + 10 + 2 * participant_id))
+            return sock
+        except OSError:
+            sock.close()
+    pytest.fail('no free participant port')
+
+
+class LateParticipant:
+    """A participant of its own (context) with a node and a /tig/late publisher."""
+
+    def __init__(self):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+        self.node = rclpy.create_node('tig_late', namespace=NS, context=self.ctx)
+        self.node.create_publisher(String, 'late', PUBLISHER_QOS)
+
+    def close(self):
+        self.node.destroy_node()
+        self.ctx.try_shutdown()
+
+
+def test_list_is_complete_on_every_run_and_waits_for_a_participant_discovered_late(graph):
+    """A stable graph is listed as soon as every participant the host counts is seen, long before
+    the settle period (30 s here); a counted participant that discovery has not reached yet
+    (a bound port with nobody behind it for 1.5 s, then a real participant with /tig/late,
+    started before that port is freed so the count never drops) is waited for and listed."""
+    placeholder = bind_a_participant_port(int(os.environ['ROS_DOMAIN_ID']))
     late = {}
 
-    def make_late():
-        late['pub'] = graph.call(lambda n: n.create_publisher(String, 'late', PUBLISHER_QOS))
-    runs = [start_inspect('list') for _ in range(3)]
-    timer = threading.Timer(1.5, make_late)
+    def arrive():
+        late['p'] = LateParticipant()
+        placeholder.close()
+    runs = [start_inspect('list', '--settle', '30', '--wait', '60') for _ in range(3)]
+    timer = threading.Timer(1.5, arrive)
     timer.start()
     try:
-        outs = [p.communicate(timeout=60) for p in runs]
+        outs = []
+        for p in runs:
+            try:
+                outs.append(p.communicate(timeout=25))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                pytest.fail('inspect list waited out the 30 s settle period on a stable graph')
     finally:
         timer.cancel()
-    for p, (out, err) in zip(runs, outs):
+        timer.join()
+        placeholder.close()
+        if 'p' in late:
+            late['p'].close()
+    for p, (out, err) in zip(runs, outs, strict=True):
         assert p.returncode == 0, err
         assert 'may be incomplete' not in err, err
         spec = _block(out, f'{NS}/tactile/measurement_spec')
@@ -154,14 +198,16 @@ def test_list_is_complete_on_every_run_and_waits_for_late_endpoints(graph):
         assert f'publishers:  {NS}/compressor_node' in spec
         assert f'subscribers: {NS}/recovery_node' in spec
         image = _block(out, f'{NS}/tactile/image')
-        assert f'publishers:  {NS}/tig_camera' in image and f'subscribers: {NS}/compressor_node' in image
+        assert f'publishers:  {NS}/tig_camera' in image
+        assert f'subscribers: {NS}/compressor_node' in image
         assert 'publishers=1 subscribers=1' in _block(out, f'{NS}/tactile/measurements')
         assert f'publishers:  {NS}/recovery_node' in _block(out, f'{NS}/tactile/recovered')
-        assert f'publishers:  {NS}/tig_camera' in _block(out, f'{NS}/late')
+        assert f'publishers:  {NS}/tig_late' in _block(out, f'{NS}/late')
         diag = _block(out, '/diagnostics')
         assert f'{NS}/compressor_node' in diag and f'{NS}/recovery_node' in diag
         nodes = out.split('nodes:\n', 1)[1].split()
-        assert {f'{NS}/compressor_node', f'{NS}/recovery_node', f'{NS}/tig_camera'} <= set(nodes)
+        assert {f'{NS}/compressor_node', f'{NS}/recovery_node', f'{NS}/tig_camera',
+                f'{NS}/tig_late'} <= set(nodes)
         assert '/rosout' not in out
     assert len({out for out, _ in outs}) == 1, 'three listings of one graph differ'
 

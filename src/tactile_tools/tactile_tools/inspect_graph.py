@@ -8,8 +8,9 @@
     tactile inspect hz TOPIC [--window S] [--duration S]
     tactile inspect view [--image T] [--label T] [--truth T] [--once] [--vmax F] [--colour WHEN]
 
-``list`` waits until discovery settles (the graph unchanged for ``--settle`` seconds and
-self-consistent, at most ``--wait``) and prints every topic with the nodes publishing and
+``list`` waits until discovery is complete (every participant of the domain on this host seen and
+the graph quiet, or, with discovery beyond this host, unchanged for ``--settle`` seconds; and
+self-consistent; at most ``--wait``) and prints every topic with the nodes publishing and
 subscribing it, then the nodes. ``echo`` prints every field (arrays cut to ``--truncate`` items);
 ``--summary`` gives one line per message for the tactile types. ``hz`` subscribes best effort
 (sensor-data QoS, like ``ros2 topic hz``), reports the rate over the last ``--window`` seconds once
@@ -293,9 +294,10 @@ def _cmd_view(node, executor, args, stop) -> int:
 
 def _graph_flags(sp) -> None:
     sp.add_argument('--settle', type=float, default=DEFAULT_SETTLE_S, metavar='S',
-                    help='discovery has settled when the graph is unchanged for S seconds '
-                         f'(default {DEFAULT_SETTLE_S:g}: longer than the ~3 s stall Fast DDS '
-                         'discovery sometimes has)')
+                    help='discovery is complete once every participant this host runs in the '
+                         'domain is seen and the graph is quiet (localhost discovery), else when '
+                         f'the graph is unchanged for S seconds (default {DEFAULT_SETTLE_S:g}: '
+                         'longer than the ~3 s stall Fast DDS discovery sometimes has)')
     sp.add_argument('--wait', type=float, default=15.0, metavar='S',
                     help='give up waiting for discovery after S seconds (default 15)')
     sp.add_argument('--nodes', type=int, default=0, metavar='N',

@@ -186,6 +186,51 @@ def apply_profile(environ=None) -> str | None:
     return path
 
 
+# -- how many participants a complete discovery must show -----------------------------------------
+
+#: RTPS well-known port offsets (DDSI-RTPS 9.6.1.1, Fast DDS defaults): a participant with id p
+#: receives discovery traffic on PORT_BASE + DOMAIN_GAIN * d + METATRAFFIC_UNICAST + 2 p.
+METATRAFFIC_UNICAST, PARTICIPANT_GAIN = 10, 2
+PROC_NET_UDP = ('/proc/net/udp', '/proc/net/udp6')
+PARTICIPANT_COUNT_ENV = 'TACTILE_PARTICIPANT_COUNT'
+
+
+def local_participants(domain: int, proc_files=PROC_NET_UDP) -> int | None:
+    """How many DDS participants of ``domain`` run on this host (this process's included): the
+    distinct metatraffic unicast UDP ports of the domain that are bound, from the kernel's
+    socket table (a dead process's port is released with it, unlike a /dev/shm file).
+
+    None when it cannot be told (no ``/proc/net/udp``, ``$TACTILE_PARTICIPANT_COUNT`` is
+    ``off``). A participant that does not use UDP (a shared-memory-only transport
+    configuration) is not counted: compare with a lower bound only.
+    """
+    if os.environ.get(PARTICIPANT_COUNT_ENV, 'on').strip().lower() in ('off', '0', 'false'):
+        return None
+    first = PORT_BASE + DOMAIN_GAIN * domain + METATRAFFIC_UNICAST
+    last = PORT_BASE + DOMAIN_GAIN * (domain + 1)
+    ports, readable = set(), False
+    for path in proc_files:
+        try:
+            with open(path) as f:
+                lines = f.readlines()[1:]
+        except OSError:
+            continue
+        readable = True
+        for line in lines:
+            fields = line.split()
+            if len(fields) < 4 or fields[3] != '07':       # 07: a bound UDP socket (unconnected)
+                continue
+            port = int(fields[1].rpartition(':')[2], 16)
+            if first <= port < last and (port - first) % PARTICIPANT_GAIN == 0:
+                ports.add(port)
+    return len(ports) if readable else None
+
+
+def participant_of(gid) -> bytes:
+    """The participant GUID prefix (its first 12 bytes) of an endpoint gid (rmw's 16 bytes)."""
+    return bytes(gid)[:12]
+
+
 WORKAROUNDS = (
     Workaround(
         name='no QoS event handlers',
@@ -231,4 +276,19 @@ WORKAROUNDS = (
         switch=f'{PROFILE_ENV}=on|off; any FASTRTPS_DEFAULT_PROFILES_FILE / '
                'FASTDDS_DEFAULT_PROFILES_FILE / FASTDDS_BUILTIN_TRANSPORTS of the user wins',
         where='fastdds.profile_to_load, fastdds.apply_profile (from env.apply_ros_defaults)'),
+    Workaround(
+        name='discovery is complete when every local participant is seen',
+        problem='A new participant discovers each other one within ~0.1 s or after a stall of '
+                'about 3 s (its announcements missed; the next periodic one comes 3 s later), '
+                'so a one-shot tool without a daemon (ros2cli keeps one) could only tell a '
+                'complete graph from a stalled one by waiting out the stall every time. The '
+                'bound discovery ports of the domain say how many participants run on this host: '
+                'once that many are seen (by the GUID prefixes of their endpoints) and the graph '
+                'is quiet, it is complete.',
+        upstream='Fast DDS SPDP: initial announcements, then every '
+                 'leaseDuration_announcementperiod (3 s); ros2cli answers from its daemon',
+        applies_to='Fast DDS 2.14.5 UDP discovery (rmw_fastrtps_cpp 8.4.3), Linux /proc',
+        switch=f'{PARTICIPANT_COUNT_ENV}=on|off (off: wait for the graph to be unchanged for '
+               'the settle period, as before)',
+        where='fastdds.local_participants, fastdds.participant_of'),
 )
