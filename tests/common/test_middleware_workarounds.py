@@ -58,3 +58,16 @@ def test_the_fastdds_profile_is_well_formed_xml_that_keeps_discovery_on_the_loop
            if t.findtext('d:type', namespaces=ns) == 'UDPv4']
     assert udp and all(t.findtext('.//d:address', namespaces=ns) == '127.0.0.1' for t in udp)
     assert root.findtext('.//d:participant/d:rtps/d:useBuiltinTransports', namespaces=ns) == 'false'
+def test_the_participant_count_reads_the_domains_bound_discovery_ports(tmp_path, monkeypatch):
+    base = fastdds.PORT_BASE + fastdds.DOMAIN_GAIN * 3        # domain 3
+    rows = [(base + 10, '07'), (base + 11, '07'),      # participant 0: discovery + user port
+            (base + 12, '07'), (base + 14, '01'),      # participant 1; an established socket
+            (base + 0, '07'),                          # the domain's multicast port
+            (base + 250 + 10, '07')]                   # participant 0 of domain 4
+    table = tmp_path / 'udp'
+    table.write_text('  sl  local_address rem_address   st\n' + ''.join(
+        f'   {i}: 00000000:{port:04X} 00000000:0000 {st} 0\n' for i, (port, st) in enumerate(rows)))
+    assert fastdds.local_participants(3, (str(table),)) == 2
+    assert fastdds.local_participants(3, (str(tmp_path / 'missing'),)) is None
+    monkeypatch.setenv(fastdds.PARTICIPANT_COUNT_ENV, 'off')
+    assert fastdds.local_participants(3, (str(table),)) is None
