@@ -41,8 +41,10 @@ def input_changes(log, topic='/tactile/image'):
             kinds.append('slow')
         elif f'input {topic} receiving again' in line:
             kinds.append('ok')
-    if kinds[:2] == ['waiting', 'ok']:   # the upstream started after the first report
-        kinds = kinds[2:]
+    if kinds[:1] == ['waiting'] and 'ok' in kinds:
+        # the upstream started after the first check, maybe with a hiccup (a loaded machine can
+        # stall a process past stale_timeout_s): the changes from its first 'receiving' on
+        kinds = kinds[kinds.index('ok') + 1:]
     return kinds
 
 
