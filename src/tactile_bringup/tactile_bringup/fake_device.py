@@ -17,8 +17,8 @@ per frame with a seeded generator. When it ends (``--max-frames`` reached, the l
 Ctrl-C / SIGTERM) it prints to stderr what it sent and what it corrupted, in words and as one
 JSON line for tests to hold against the driver's /diagnostics::
 
-    fake_device: interrupted (SIGINT): sent 412 frames (352 intact) in 6870532 bytes; ...
-    fake_device: counts {"frames": 412, "intact": 352, "bytes": 6870532, "drop": 21, ...}
+    fake_device: interrupted (SIGINT): sent 1885 frames (1329 intact) in 1711217 bytes; ...
+    fake_device: counts {"frames": 1885, "intact": 1329, "spec": 0, "bytes": 1711217, ...}
 """
 
 from __future__ import annotations

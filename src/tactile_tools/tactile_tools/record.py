@@ -162,8 +162,8 @@ class GraphRecorder:
 
     def poll(self) -> None:
         """Subscribe to wanted topics that now have publishers."""
-        from tactile_tools.io.bag_record import BagRecorder, BagWriteError
         from tactile_common.ros.middleware.fastdds import subscription_event_callbacks
+        from tactile_tools.io.bag_record import BagRecorder, BagWriteError
 
         for name, types in self.node.get_topic_names_and_types():
             if name in self._subscriptions:

@@ -553,10 +553,10 @@ def _play(reader, args, node, stop: StopRequest) -> int:
             lost += missing
         if lost and not stop:
             if args.allow_loss:
-                say(f'replay: warning: {lost} frame(s) lost on the way (allowed)')
+                say('replay: warning: frames were lost on the way (see above; allowed)')
             else:
-                say(f'replay: error: {lost} frame(s) lost on the way (see above); exit '
-                    f'{EXIT_LOST} (--allow-loss: only warn)')
+                say(f'replay: error: frames were lost on the way (see above); exit {EXIT_LOST} '
+                    '(--allow-loss: only warn)')
                 code = EXIT_LOST
     except UsageError as exc:
         say(f'replay: error: {exc}')

@@ -25,8 +25,9 @@ import sys
 import tempfile
 import time
 
-from tactile_tools.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
 from tactile_common.ros.session import StopRequest, ros_context
+from tactile_tools.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
+from tactile_tools.pipes import say
 
 PROG = 'tactile run'
 #: Seconds a stopped process gets to exit after SIGINT before it is killed.
@@ -284,7 +285,7 @@ class ProcessGraph:
 
 
 def log(text: str) -> None:
-    print(f'[{PROG}] {text}', file=sys.stderr, flush=True)
+    say(f'[{PROG}] {text}')       # a closed stderr (`2>&1 | head`) does not stop the graph
 
 
 def run_composed(graph: Graph, stop: StopRequest, executor_kind: str = 'events') -> int:

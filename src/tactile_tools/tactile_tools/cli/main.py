@@ -15,7 +15,6 @@ from __future__ import annotations
 import sys
 
 from tactile_common import stop_signals
-
 from tactile_tools import pipes, plugins
 
 
