@@ -13,7 +13,6 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from issue13_helpers import DiagnosticsProbe, Graph, compressed_model, finish, start
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -25,21 +24,18 @@ from tactile_common.ros.diagnostics import (
     InputMonitor,
 )
 
+from helpers.graph import DiagnosticsProbe
+from helpers.models import tiny_model
+from helpers.processes import finish, start
+
 pytestmark = pytest.mark.ros
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
-@pytest.fixture
-def graph():
-    g = Graph()
-    yield g
-    g.close()
-
-
 @pytest.fixture(scope='module')
 def model(tmp_path_factory):
-    return compressed_model(tmp_path_factory.mktemp('health_model') / 'model')
+    return tiny_model(tmp_path_factory.mktemp('health_model') / 'model')
 
 
 def test_classifier_waiting_for_its_spec_is_warn_naming_the_spec_topic(graph, model):
@@ -88,6 +84,7 @@ def test_a_silent_input_is_reported_within_stale_timeout_plus_0_2_s(graph):
     assert probe.latest('/hh_stale').level == OK
 
 
+@pytest.mark.processes
 def test_a_node_that_refuses_to_start_says_why_on_diagnostics(graph, tmp_path):
     probe = DiagnosticsProbe(graph.add(Node('diag_probe', context=graph.ctx)))
     missing = tmp_path / 'no_such_model.npz'

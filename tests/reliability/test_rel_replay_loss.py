@@ -132,6 +132,7 @@ class HalfLabeller(Node):
             self.pub.publish(Header(stamp=msg.header.stamp, frame_id='banana'))
 
 
+@pytest.mark.timeout(300)
 def test_replay_counts_the_labels_that_reach_the_end(graph, dataset_bag, model):
     """Lossless chain: a label for every frame, exit 0. A chain that labels half: says so and
     exits 4 (``--allow-loss``: 0)."""

@@ -11,7 +11,7 @@ import sys
 import pytest
 from std_msgs.msg import Header
 
-from helpers.models import compressed_model
+from helpers.models import trained_model
 
 pytestmark = [pytest.mark.processes, pytest.mark.slow]
 
@@ -20,7 +20,7 @@ OBJECTS = ['banana', 'drill', 'cup']
 
 @pytest.fixture(scope='module')
 def model_file(tmp_path_factory):
-    return compressed_model(tmp_path_factory.mktemp('model'), OBJECTS)
+    return trained_model(tmp_path_factory.mktemp('model'), OBJECTS)
 
 
 def graph_file(tmp_path, model_file) -> str:
