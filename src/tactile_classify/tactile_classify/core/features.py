@@ -26,7 +26,6 @@ KINDS = ('compressed', 'raw', 'block_average')
 FORMAT = 'tactile_classify.feature_spec'
 VERSION = 1
 _FULL_SIDE = 64
-_FIELDS = ('format', 'version', 'kind', 'n_side', 'measurement')
 
 
 @dataclass(frozen=True)
@@ -88,20 +87,16 @@ class FeatureSpec:
 
     @classmethod
     def from_dict(cls, obj) -> 'FeatureSpec':
-        """Validate and build; the nested measurement spec is re-checked against its checksum."""
-        if not isinstance(obj, dict):
-            raise ValueError(f'feature spec must be a JSON object, got {type(obj).__name__}')
-        missing = [k for k in _FIELDS if k not in obj]
-        unknown = sorted(set(obj) - set(_FIELDS))
-        if missing or unknown:
-            raise ValueError(f'feature spec: missing field(s) {missing}, unknown field(s) {unknown}')
-        if obj['format'] != FORMAT or obj['version'] != VERSION:
-            raise ValueError(f'not a version-{VERSION} feature spec: format {obj["format"]!r}, '
-                             f'version {obj["version"]!r}')
-        meas = obj['measurement']
-        if meas is not None:
-            meas = MeasurementSpec.from_json(json.dumps(meas))
-        return cls(kind=obj['kind'], n_side=obj['n_side'], measurement=meas)
+        """Validate (schema: :class:`tactile_classify.core.features_schema.FeatureSpecDocument`)
+        and build; the nested measurement spec is re-checked against its checksum."""
+        from tactile_common.core.schema import validate
+
+        from tactile_classify.core.features_schema import FeatureSpecDocument, describe
+
+        spec = validate(FeatureSpecDocument, obj, describe).to_spec()
+        if spec.measurement is not None:
+            spec.measurement.build()
+        return spec
 
     @classmethod
     def from_json(cls, text: str) -> 'FeatureSpec':

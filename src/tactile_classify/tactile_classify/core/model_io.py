@@ -33,8 +33,6 @@ FORMAT = 'tactile_classify.dagsvm'
 FORMAT_VERSION = 1
 _ARRAYS = {'coef': np.float64, 'intercept': np.float64, 'pairs': np.int64, 'classes': np.int64,
            'mean': np.float64, 'scale': np.float64}
-_JSON_FIELDS = ('format', 'format_version', 'class_names', 'C', 'standardize', 'tol', 'max_iter',
-                'feature_spec', 'npz_sha256', 'training')
 # refuse absurd sizes before reading: a 16-class model at d = 4096 is ~4 MB
 MAX_NPZ_BYTES = 256 * 2 ** 20
 MAX_JSON_BYTES = 2 ** 20
@@ -108,45 +106,18 @@ def _read_capped(path: Path, cap: int) -> bytes:
         raise InvalidFileError(path, f'cannot read ({exc.strerror or exc})') from None
 
 
-def _check_hyperparameters(path: Path, meta: dict) -> None:
-    """tol: finite real > 0; max_iter: -1 or int >= 1; standardize: bool (bool is not a number here)."""
-    tol, max_iter, standardize = meta['tol'], meta['max_iter'], meta['standardize']
-    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol <= 0:
-        raise InvalidFileError(path, f'tol must be a positive finite number, got {tol!r}')
-    # -1 = no cap (libsvm); format version 1 files written by the in-house SMO carry a cap >= 1
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or (max_iter < 1 and max_iter != -1):
-        raise InvalidFileError(path, f'max_iter must be -1 or an integer >= 1, got {max_iter!r}')
-    if not isinstance(standardize, bool):
-        raise InvalidFileError(path, f'standardize must be true or false, got {standardize!r}')
+def _load_json(path: Path):
+    """The validated metadata (a :class:`~tactile_classify.core.model_schema.ModelDocument`)."""
+    from tactile_common.core.schema import validate
 
+    from tactile_classify.core.model_schema import ModelDocument, describe
 
-def _load_json(path: Path) -> dict:
     raw = _read_capped(path, MAX_JSON_BYTES)
     try:
         meta = parse_json(raw.decode('utf-8'), 'model metadata')
     except (UnicodeDecodeError, ValueError) as exc:
         raise InvalidFileError(path, f'not valid UTF-8 JSON (truncated or corrupt?): {exc}') from None
-    if not isinstance(meta, dict):
-        raise InvalidFileError(path, 'top level must be a JSON object')
-    missing = [k for k in _JSON_FIELDS if k not in meta]
-    if missing:
-        raise InvalidFileError(path, f'missing field(s) {missing}')
-    if meta['format'] != FORMAT:
-        raise InvalidFileError(path, f'not a DAGSVM model: format {meta["format"]!r} != {FORMAT!r}')
-    if meta['format_version'] != FORMAT_VERSION:
-        raise InvalidFileError(path, f'unsupported format_version {meta["format_version"]!r} '
-                                     f'(this build reads {FORMAT_VERSION})')
-    C = meta['C']
-    if isinstance(C, bool) or not isinstance(C, (int, float)) or not math.isfinite(C) or C <= 0:
-        raise InvalidFileError(path, f'C must be a positive finite number, got {C!r}')
-    _check_hyperparameters(path, meta)
-    names = meta['class_names']
-    if not isinstance(names, list) or not all(isinstance(n, str) for n in names) \
-            or not 2 <= len(names) <= MAX_CLASSES:
-        raise InvalidFileError(path, f'class_names must be a list of 2..{MAX_CLASSES} strings')
-    if not isinstance(meta['npz_sha256'], str) or len(meta['npz_sha256']) != 64:
-        raise InvalidFileError(path, 'npz_sha256 must be a 64-character hex string')
-    return meta
+    return validate(ModelDocument, meta, describe, path)
 
 
 def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[np.dtype, int, int]:
@@ -220,12 +191,14 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
     stem = _stem(path)
     json_path, npz_path = stem.with_suffix('.json'), stem.with_suffix('.npz')
     meta = _load_json(json_path)
-    try:
-        spec = FeatureSpec.from_dict(meta['feature_spec'])
-    except ValueError as exc:
-        raise InvalidFileError(json_path, f'bad feature spec: {exc}') from None
+    spec = meta.feature_spec.to_spec()
+    if spec.measurement is not None:
+        try:
+            spec.measurement.build()
+        except ValueError as exc:
+            raise InvalidFileError(json_path, f'bad feature spec: {exc}') from None
     data = _read_capped(npz_path, MAX_NPZ_BYTES)
-    if hashlib.sha256(data).hexdigest() != meta['npz_sha256']:
+    if hashlib.sha256(data).hexdigest() != meta.npz_sha256:
         raise InvalidFileError(npz_path, 'sha256 mismatch with the .json (file is corrupt, was '
                                          'edited, or belongs to another model)')
     a = _load_arrays(npz_path, data)
@@ -235,8 +208,8 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
                                          f'got shape {a["classes"].shape}')
     if np.any(np.diff(a['classes']) <= 0) or a['classes'][0] < 0:
         raise InvalidFileError(npz_path, 'classes must be strictly increasing non-negative indices')
-    if a['classes'][-1] >= len(meta['class_names']):
-        raise InvalidFileError(json_path, f'{len(meta["class_names"])} class names do not cover class '
+    if a['classes'][-1] >= len(meta.class_names):
+        raise InvalidFileError(json_path, f'{len(meta.class_names)} class names do not cover class '
                                           f'index {a["classes"][-1]}')
     P, d = M * (M - 1) // 2, spec.dim
     shapes = {'coef': (P, d), 'intercept': (P,), 'pairs': (P, 2), 'mean': (d,), 'scale': (d,)}
@@ -250,8 +223,8 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
         raise InvalidFileError(npz_path, 'scale must be positive')
     # the one evaluator: folded weights and the pair table are built here, once
     model = DAGSVM.from_arrays(a['classes'], a['coef'], a['intercept'], a['mean'], a['scale'],
-                               C=float(meta['C']), standardize=bool(meta['standardize']),
-                               tol=float(meta['tol']), max_iter=int(meta['max_iter']))
-    model.class_names_ = tuple(meta['class_names'])
-    model.training_ = meta['training']
+                               C=meta.C, standardize=meta.standardize, tol=meta.tol,
+                               max_iter=meta.max_iter)
+    model.class_names_ = tuple(meta.class_names)
+    model.training_ = meta.training
     return model, spec

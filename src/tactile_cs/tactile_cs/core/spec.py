@@ -30,7 +30,6 @@ KINDS = ('sbhe', 'sbhe_stratified', 'gaussian', 'bernoulli')
 MAX_N = 2 ** 20
 MAX_DENSE_ENTRIES = 2 ** 24
 MAX_SEED = 2 ** 64 - 1
-_FIELDS = ('format', 'version', 'kind', 'n', 'm', 'block_size', 'seed', 'checksum')
 _HEX64 = re.compile(r'[0-9a-f]{64}')
 
 
@@ -154,6 +153,9 @@ class MeasurementSpec:
     def from_json(cls, text: str) -> 'MeasurementSpec':
         """Parse and fully validate a spec, including that its seed rebuilds its checksum.
 
+        The JSON is checked against its schema
+        (:class:`tactile_cs.core.spec_schema.MeasurementSpecDocument`).
+
         Raises
         ------
         ValueError
@@ -161,19 +163,12 @@ class MeasurementSpec:
             format/version, or ``checksum mismatch: spec does not describe the matrix its seed
             builds``.
         """
+        from tactile_common.core.schema import validate
+
+        from tactile_cs.core.spec_schema import MeasurementSpecDocument, describe
+
         obj = parse_json(text, 'measurement spec')
-        if not isinstance(obj, dict):
-            raise ValueError(f'measurement spec must be a JSON object, got {type(obj).__name__}')
-        missing = [k for k in _FIELDS if k not in obj]
-        unknown = sorted(set(obj) - set(_FIELDS))
-        if missing:
-            raise ValueError(f'measurement spec lacks field(s) {missing}')
-        if unknown:
-            raise ValueError(f'measurement spec has unknown field(s) {unknown}')
-        if obj['format'] != FORMAT:
-            raise ValueError(f'not a measurement spec: format {obj["format"]!r} != {FORMAT!r}')
-        spec = cls(kind=obj['kind'], n=obj['n'], m=obj['m'], block_size=obj['block_size'],
-                   seed=obj['seed'], version=obj['version'], checksum=obj['checksum'])
+        spec = validate(MeasurementSpecDocument, obj, describe).to_spec()
         spec.build()
         return spec
 

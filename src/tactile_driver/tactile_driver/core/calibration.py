@@ -25,7 +25,6 @@ VERSION = 1
 MAX_SIDE = 1024
 #: Refuse larger files before parsing (a 1024 x 1024 calibration is about 40 MB of JSON).
 MAX_BYTES = 64 * 1024 * 1024
-_KEYS = {'format', 'version', 'n_side', 'offset', 'gain', 'tare_frames'}
 
 
 @dataclass(frozen=True)
@@ -89,43 +88,20 @@ def tare(frames: np.ndarray, previous: Calibration | None = None) -> Calibration
     return base.with_offset(frames.mean(axis=0), frames.shape[0])
 
 
-def _square(path, name: str, value, n: int) -> np.ndarray:
-    if not isinstance(value, list) or len(value) != n or any(
-            not isinstance(row, list) or len(row) != n for row in value):
-        raise InvalidFileError(path, f'{name} must be a list of {n} rows of {n} numbers')
-    if any(isinstance(v, bool) or not isinstance(v, (int, float)) for row in value for v in row):
-        raise InvalidFileError(path, f'{name} must hold numbers only')
-    return np.asarray(value, dtype=np.float32)
-
-
 def parse_calibration(text: str, path: str | os.PathLike = '<calibration>') -> Calibration:
-    """Validate calibration JSON; raises :class:`InvalidFileError` naming ``path`` and the field."""
+    """Validate calibration JSON (schema:
+    :class:`tactile_driver.core.calibration_schema.CalibrationDocument`); raises
+    :class:`InvalidFileError` naming ``path`` and the field."""
+    from tactile_common.core.schema import validate
+
+    from tactile_driver.core.calibration_schema import CalibrationDocument, describe
+
     try:
         doc = parse_json(text, 'calibration')
     except ValueError as exc:
         raise InvalidFileError(path, str(exc)) from None
-    if not isinstance(doc, dict):
-        raise InvalidFileError(path, 'calibration must be a JSON object')
-    if doc.get('format') != FORMAT:
-        raise InvalidFileError(path, f'format is {doc.get("format")!r}, expected {FORMAT!r}')
-    if doc.get('version') != VERSION:
-        raise InvalidFileError(path, f'version {doc.get("version")!r} is not supported '
-                                     f'(expected {VERSION})')
-    missing, extra = _KEYS - set(doc), set(doc) - _KEYS
-    if missing or extra:
-        raise InvalidFileError(path, f'missing fields {sorted(missing)}, unknown fields {sorted(extra)}')
-    n = doc['n_side']
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SIDE:
-        raise InvalidFileError(path, f'n_side must be an integer in 1..{MAX_SIDE}, got {n!r}')
-    frames = doc['tare_frames']
-    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 0:
-        raise InvalidFileError(path, f'tare_frames must be a non-negative integer, got {frames!r}')
-    offset = _square(path, 'offset', doc['offset'], n)
-    gain = _square(path, 'gain', doc['gain'], n)
-    problem = calibration_problem(offset, gain)
-    if problem:
-        raise InvalidFileError(path, problem)
-    return Calibration(offset, gain, frames)
+    cal = validate(CalibrationDocument, doc, describe, path)
+    return Calibration(*cal.arrays(), cal.tare_frames)
 
 
 def load_calibration(path: str | os.PathLike) -> Calibration:

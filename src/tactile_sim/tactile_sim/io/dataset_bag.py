@@ -178,7 +178,12 @@ def write_dataset_bag(dataset: TactileDataset, path, *, overwrite: bool = False)
     return path
 
 
-def _decode_info(bag: Path, reader: Reader) -> dict:
+def _decode_info(bag: Path, reader: Reader):
+    """The validated info message (a :class:`~tactile_sim.io.dataset_info_schema.DatasetInfo`)."""
+    from tactile_common.core.schema import validate
+
+    from tactile_sim.io.dataset_info_schema import DatasetInfo, describe
+
     conns = [c for c in reader.connections if c.topic == INFO_TOPIC]
     if len(conns) != 1 or conns[0].msgtype != STRING:
         raise InvalidFileError(bag, f'missing or mistyped {INFO_TOPIC} ({STRING}); not a tactile dataset bag')
@@ -189,26 +194,14 @@ def _decode_info(bag: Path, reader: Reader) -> dict:
         info = json.loads(_TYPESTORE.deserialize_cdr(msgs[0][2], STRING).data)
     except (ValueError, TypeError, IndexError, AssertionError) as e:
         raise InvalidFileError(bag, f'{INFO_TOPIC} is not valid JSON ({e})') from None
-    if not isinstance(info, dict) or info.get('format') != FORMAT:
-        raise InvalidFileError(bag, f'{INFO_TOPIC}: format is not {FORMAT!r}')
-    if info.get('format_version') != FORMAT_VERSION:
-        raise InvalidFileError(bag, f'{INFO_TOPIC}: format_version {info.get("format_version")!r} is not supported '
-                                    f'(this reader handles {FORMAT_VERSION} only; older bags carry no '
-                                    'content checksums: regenerate them)')
-    for key in ('class_names', 'resolutions', 'n_observations', 'stamp_base_ns', 'stamp_step_ns',
-                'poses', 'perturbation', 'meta', 'sha256'):
-        if key not in info:
-            raise InvalidFileError(bag, f'{INFO_TOPIC}: missing key {key!r}')
-    if not isinstance(info['sha256'], dict):
-        raise InvalidFileError(bag, f'{INFO_TOPIC}: sha256 must be a JSON object')
-    return info
+    return validate(DatasetInfo, info, describe, bag)
 
 
-def _check_sha256(bag: Path, info: dict, name: str, digest: str) -> None:
+def _check_sha256(bag: Path, info, name: str, digest: str) -> None:
     """Compare the recomputed ``digest`` of content ``name`` with the one the info message holds."""
-    if name not in info['sha256']:
+    if name not in info.sha256:
         raise InvalidFileError(bag, f'{INFO_TOPIC}: no sha256 for {name}')
-    if info['sha256'][name] != digest:
+    if info.sha256[name] != digest:
         raise InvalidFileError(bag, f'{name}: content checksum mismatch (the bag is corrupt)')
 
 
@@ -267,10 +260,10 @@ def read_dataset_bag(path, resolutions=None) -> TactileDataset:
 
 def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
     info = _decode_info(bag, reader)
-    k = int(info['n_observations'])
-    base, step = int(info['stamp_base_ns']), int(info['stamp_step_ns'])
-    class_names = tuple(info['class_names'])
-    in_bag = [int(n) for n in info['resolutions']]
+    k = info.n_observations
+    base, step = info.stamp_base_ns, info.stamp_step_ns
+    class_names = tuple(info.class_names)
+    in_bag = list(info.resolutions)
     wanted = in_bag if resolutions is None else [int(n) for n in resolutions]
     missing = [n for n in wanted if n not in in_bag]
     if missing:
@@ -320,7 +313,7 @@ def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
     if (labels < 0).any():
         raise InvalidFileError(bag, f'{LABEL_TOPIC}: observations {np.flatnonzero(labels < 0)[:5].tolist()} '
                                     'have no label (duplicate stamps)')
-    poses = np.asarray(info['poses'], dtype=np.float64)
+    poses = np.asarray(info.poses, dtype=np.float64)
     if poses.shape != (k, 3):
         raise InvalidFileError(bag, f'{INFO_TOPIC}: poses have shape {poses.shape}, expected ({k}, 3)')
     expected_xyyaw = np.column_stack([poses[:, 0] * 1e-3, poses[:, 1] * 1e-3, np.deg2rad(poses[:, 2])])
@@ -332,16 +325,16 @@ def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
         if np.isnan(a).any():
             raise InvalidFileError(bag, f'{topic}: missing observations or NaN values')
         _check_sha256(bag, info, topic, _array_sha256(a, '<f4'))
-    perturbation = np.asarray(info['perturbation'], dtype=np.int64)
+    perturbation = np.asarray(info.perturbation, dtype=np.int64)
     _check_sha256(bag, info, LABEL_TOPIC, _array_sha256(labels, '<i8'))
     _check_sha256(bag, info, 'poses', _array_sha256(poses, '<f8'))
     _check_sha256(bag, info, 'perturbation', _array_sha256(perturbation, '<i8'))
-    _check_sha256(bag, info, 'meta', _json_sha256(info['meta']))
+    _check_sha256(bag, info, 'meta', _json_sha256(info.meta))
     try:
         return TactileDataset(
             class_names=class_names, labels=labels, poses=poses, perturbation=perturbation,
             raw={n: arrays[image_topic(n)] for n in wanted},
             clean={n: arrays[image_topic(n, clean=True)] for n in wanted},
-            meta=info['meta'])
+            meta=info.meta)
     except ValueError as e:
         raise InvalidFileError(bag, f'inconsistent content ({e})') from None

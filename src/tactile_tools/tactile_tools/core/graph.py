@@ -39,7 +39,6 @@ NODE_KEYS = ('package', 'executable', 'python', 'name', 'namespace', 'parameters
 _NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*\Z')
 _TOPIC = re.compile(r'/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*\Z')
 _ENTRY = re.compile(r'[A-Za-z_][A-Za-z0-9_.]*:[A-Za-z_][A-Za-z0-9_]*\Z')
-_SCALAR = (bool, int, float, str)
 
 
 @dataclass(frozen=True)
@@ -100,108 +99,53 @@ def params_yaml(nodes) -> dict:
     return {n.fqn: {'ros__parameters': dict(n.parameters)} for n in nodes if n.parameters}
 
 
-def _namespace(value, where) -> str:
-    if value in (None, '', '/'):
-        return '/'
-    if not isinstance(value, str):
-        raise ValueError(f'{where}: namespace must be a string, got {value!r}')
-    ns = '/' + value.strip('/')
-    if not all(_NAME.match(part) for part in ns[1:].split('/')):
-        raise ValueError(f'{where}: invalid namespace {value!r} (expected e.g. /left or /robot/palm)')
-    return ns
-
-
-def _parameters(value, where) -> dict:
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        raise ValueError(f'{where}: parameters must be a mapping name -> value')
-    out = {}
-    for key, v in value.items():
-        if not isinstance(key, str) or not _NAME.match(key):
-            raise ValueError(f'{where}: invalid parameter name {key!r}')
-        if isinstance(v, list):
-            kinds = {bool if isinstance(x, bool) else type(x) for x in v}
-            if not v or len(kinds) != 1 or not kinds <= set(_SCALAR):
-                raise ValueError(f'{where}: parameter {key}: a list must be non-empty and of one '
-                                 f'type (bool, int, float or str), got {v!r}')
-        elif not isinstance(v, _SCALAR):
-            raise ValueError(f'{where}: parameter {key}: unsupported value {v!r} '
-                             '(bool, int, float, str or a list of one of them)')
-        out[key] = v
-    return out
-
-
-def _remappings(value, where) -> tuple[tuple[str, str], ...]:
-    if value is None:
-        return ()
-    if not isinstance(value, dict):
-        raise ValueError(f'{where}: remappings must be a mapping from -> to')
-    out = []
-    for src, dst in value.items():
-        for name in (src, dst):
-            if not isinstance(name, str) or not _TOPIC.match(name):
-                raise ValueError(f'{where}: invalid topic name {name!r} in remappings')
-        out.append((src, dst))
-    return tuple(out)
+def _node_spec(entry, index: int, executables: dict | None) -> NodeSpec:
+    """A validated :class:`~tactile_tools.core.graph_schema.NodeEntry` as a NodeSpec, its
+    package/executable pair looked up in ``executables`` (default: the installed node classes)."""
+    if entry.python is not None:
+        target, package, executable = entry.python, '', ''
+    else:
+        package, executable = entry.package, entry.executable
+        executables = plugins.node_classes() if executables is None else executables
+        target = executables.get((package, executable))
+        if target is None:
+            known = ', '.join(f'{p}/{e}' for p, e in sorted(executables))
+            raise ValueError(f'node {index}: unknown executable {package}/{executable}; known: '
+                             f'{known} (or use python: module:NodeClass)')
+    return NodeSpec(entry=target, name=entry.node_name, namespace=entry.namespace or '/',
+                    parameters=dict(entry.parameters or {}),
+                    remappings=tuple((entry.remappings or {}).items()),
+                    package=package, executable=executable, required=entry.required)
 
 
 def parse_node(item, index: int, executables: dict | None = None) -> NodeSpec:
-    """One entry of ``nodes:``; raises ValueError naming the entry and the problem.
-    ``executables``: ``(package, executable) -> 'module:NodeClass'`` (default: the installed
-    packages' node classes, :func:`tactile_tools.plugins.node_classes`)."""
-    where = f'node {index}'
-    if not isinstance(item, dict):
-        raise ValueError(f'{where}: expected a mapping, got {type(item).__name__}')
-    unknown = sorted(set(map(str, item)) - set(NODE_KEYS))
-    if unknown:
-        raise ValueError(f'{where}: unknown key(s) {", ".join(unknown)}; allowed: {", ".join(NODE_KEYS)}')
-    package, executable, python = item.get('package'), item.get('executable'), item.get('python')
-    name = item.get('name')
-    if python is not None:
-        if package is not None or executable is not None:
-            raise ValueError(f'{where}: give either package + executable or python, not both')
-        if not isinstance(python, str) or not _ENTRY.match(python):
-            raise ValueError(f"{where}: python must be 'module:NodeClass', got {python!r}")
-        if name is None:
-            raise ValueError(f'{where} ({python}): name is required for a python entry')
-        entry, package, executable = python, '', ''
-    else:
-        if not (isinstance(package, str) and isinstance(executable, str)):
-            raise ValueError(f'{where}: needs package and executable (or python: module:NodeClass)')
-        executables = plugins.node_classes() if executables is None else executables
-        entry = executables.get((package, executable))
-        if entry is None:
-            known = ', '.join(f'{p}/{e}' for p, e in sorted(executables))
-            raise ValueError(f'{where}: unknown executable {package}/{executable}; known: {known} '
-                             '(or use python: module:NodeClass)')
-        name = executable if name is None else name
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise ValueError(f'{where}: invalid node name {name!r}')
-    where = f'{where} ({name})'
-    required = item.get('required', True)
-    if not isinstance(required, bool):
-        raise ValueError(f'{where}: required must be true or false, got {required!r}')
-    return NodeSpec(entry=entry, name=name, namespace=_namespace(item.get('namespace'), where),
-                    parameters=_parameters(item.get('parameters'), where),
-                    remappings=_remappings(item.get('remappings'), where),
-                    package=package, executable=executable, required=required)
+    """One entry of ``nodes:`` (schema: :class:`tactile_tools.core.graph_schema.NodeEntry`);
+    raises ValueError naming the entry and the problem. ``executables``:
+    ``(package, executable) -> 'module:NodeClass'`` (default: the installed packages' node
+    classes, :func:`tactile_tools.plugins.node_classes`)."""
+    from tactile_common.core.schema import validate
+
+    from tactile_tools.core.graph_schema import NodeEntry, describe_node
+
+    entry = validate(NodeEntry, item, lambda found: describe_node(found, item, index))
+    return _node_spec(entry, index, executables)
 
 
 def parse_graph(data, source: str = '<string>', executables: dict | None = None) -> Graph:
-    """Validate the loaded YAML ``data`` (``{'nodes': [...]}``) into a :class:`Graph`.
+    """Validate the loaded YAML ``data`` (``{'nodes': [...]}``, schema:
+    :class:`tactile_tools.core.graph_schema.GraphDocument`) into a :class:`Graph`.
 
     Raises ValueError naming the node and the problem (unknown keys or executables, bad names,
     namespaces, parameters or remappings, two nodes with one fully qualified name).
     """
-    if not isinstance(data, dict) or set(data) != {'nodes'}:
-        raise ValueError("expected a mapping with one key, 'nodes' (a list of nodes)")
-    items = data['nodes']
-    if not isinstance(items, list) or not items:
-        raise ValueError("'nodes' must be a non-empty list")
-    if executables is None and any(isinstance(i, dict) and 'python' not in i for i in items):
+    from tactile_common.core.schema import validate
+
+    from tactile_tools.core.graph_schema import GraphDocument, describe
+
+    doc = validate(GraphDocument, data, lambda found: describe(found, data))
+    if executables is None and any(entry.python is None for entry in doc.nodes):
         executables = plugins.node_classes()
-    nodes = tuple(parse_node(item, i, executables) for i, item in enumerate(items))
+    nodes = tuple(_node_spec(entry, i, executables) for i, entry in enumerate(doc.nodes))
     seen = {}
     for i, node in enumerate(nodes):
         if node.fqn in seen:
