@@ -9,6 +9,7 @@ from typing import Annotated
 import numpy as np
 import pytest
 from pydantic import AfterValidator, Field, ValidationError, model_validator
+
 from tactile_common.core.errors import InvalidFileError
 from tactile_common.core.schema import (
     MISSING,

@@ -89,9 +89,8 @@ class FeatureSpec:
     def from_dict(cls, obj) -> 'FeatureSpec':
         """Validate (schema: :class:`tactile_classify.core.features_schema.FeatureSpecDocument`)
         and build; the nested measurement spec is re-checked against its checksum."""
-        from tactile_common.core.schema import validate
-
         from tactile_classify.core.features_schema import FeatureSpecDocument, describe
+        from tactile_common.core.schema import validate
 
         spec = validate(FeatureSpecDocument, obj, describe).to_spec()
         if spec.measurement is not None:

@@ -1,12 +1,20 @@
 """The feature spec's declared JSON format (:mod:`tactile_classify.core.features`), a pydantic
 schema with the measurement spec nested; imported when a feature spec is parsed."""
 
-from pydantic import model_validator
-from tactile_common.core.schema import MISSING, UNKNOWN, Issue, Schema, below, const, fields_with
-from tactile_cs.core import spec_schema
-from tactile_cs.core.spec_schema import MeasurementSpecDocument
 
 from tactile_classify.core.features import FORMAT, VERSION, FeatureSpec
+from tactile_common.core.schema import (
+    MISSING,
+    UNKNOWN,
+    Issue,
+    Schema,
+    below,
+    const,
+    fields_with,
+    model_validator,
+)
+from tactile_cs.core import spec_schema
+from tactile_cs.core.spec_schema import MeasurementSpecDocument
 
 FeatureFormat = const(FORMAT, f'not a version-{VERSION} feature spec: format {{input}}')
 FeatureVersion = const(VERSION, f'not a version-{VERSION} feature spec: version {{input}}')

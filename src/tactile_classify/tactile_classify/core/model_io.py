@@ -108,9 +108,8 @@ def _read_capped(path: Path, cap: int) -> bytes:
 
 def _load_json(path: Path):
     """The validated metadata (a :class:`~tactile_classify.core.model_schema.ModelDocument`)."""
-    from tactile_common.core.schema import validate
-
     from tactile_classify.core.model_schema import ModelDocument, describe
+    from tactile_common.core.schema import validate
 
     raw = _read_capped(path, MAX_JSON_BYTES)
     try:

@@ -4,10 +4,14 @@ The ``.npz`` half is plain arrays, checked member by member in ``model_io``."""
 
 from typing import Annotated, Any
 
-from pydantic import AfterValidator, Field
+from tactile_classify.core import features_schema
+from tactile_classify.core.features_schema import FeatureSpecDocument
+from tactile_classify.core.model_io import FORMAT, FORMAT_VERSION, MAX_CLASSES
 from tactile_common.core.schema import (
     MISSING,
     UNKNOWN,
+    AfterValidator,
+    Field,
     Issue,
     Problem,
     Schema,
@@ -16,10 +20,6 @@ from tactile_common.core.schema import (
     fields_with,
     on_error,
 )
-
-from tactile_classify.core import features_schema
-from tactile_classify.core.features_schema import FeatureSpecDocument
-from tactile_classify.core.model_io import FORMAT, FORMAT_VERSION, MAX_CLASSES
 
 ModelFormat = const(FORMAT, f'not a DAGSVM model: format {{input}} != {FORMAT!r}')
 ModelVersion = const(FORMAT_VERSION, f'unsupported format_version {{input}} (this build reads '

@@ -14,9 +14,11 @@ Validators report a problem in one of two ways:
   optionally deeper (``Problem('missing', at=('size',))``); the loader prefixes the field.
 * a plain ``ValueError`` -- a complete sentence that names what it is about; shown as it is.
 
-Importing this module imports pydantic (about a tenth of a second): a loader imports its schema
-module only when it loads a file, so a process that loads none does not pay for it.
-Needs pydantic >= 2.5.
+Importing this module imports pydantic (what that costs a node: benchmarks/bench_startup.py): a
+loader imports its schema module only when it loads a file, so a process that loads none does
+not pay for it.
+The schema modules take pydantic's names (``Field``, ``model_validator``, ...) from here.
+Uses pydantic 2.0 features only (the file-format tests pass with 2.0.3, 2.4.2, 2.5.3, 2.14.4).
 """
 
 from __future__ import annotations
@@ -27,9 +29,25 @@ import typing
 from dataclasses import dataclass
 from typing import Any, Callable, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, PlainValidator, ValidationError, WrapValidator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    ValidationError,
+    WrapValidator,
+    model_validator,
+)
 
 from tactile_common.core.errors import InvalidFileError
+
+# the pydantic names the schema modules use, from here: pydantic is tactile_common's dependency
+__all__ = ['AfterValidator', 'BeforeValidator', 'ConfigDict', 'Field', 'PlainValidator',
+           'WrapValidator', 'model_validator', 'Schema', 'Problem', 'Issue', 'MISSING', 'UNKNOWN',
+           'short', 'on_error', 'const', 'field_name', 'model_at', 'issues', 'fields_with',
+           'below', 'describe', 'validate']
 
 S = TypeVar('S', bound='Schema')
 

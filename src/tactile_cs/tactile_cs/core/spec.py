@@ -164,7 +164,6 @@ class MeasurementSpec:
             builds``.
         """
         from tactile_common.core.schema import validate
-
         from tactile_cs.core.spec_schema import MeasurementSpecDocument, describe
 
         obj = parse_json(text, 'measurement spec')

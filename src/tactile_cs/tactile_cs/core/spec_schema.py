@@ -6,9 +6,16 @@ Imported by :meth:`MeasurementSpec.from_json` when a spec is parsed, not before 
 a nested spec (feature specs, model files) is refused with the same words.
 """
 
-from pydantic import model_validator
-from tactile_common.core.schema import MISSING, UNKNOWN, Issue, Schema, const, fields_with
 
+from tactile_common.core.schema import (
+    MISSING,
+    UNKNOWN,
+    Issue,
+    Schema,
+    const,
+    fields_with,
+    model_validator,
+)
 from tactile_cs.core.spec import FORMAT, MeasurementSpec
 
 SpecFormat = const(FORMAT, f'not a measurement spec: format {{input}} != {FORMAT!r}')

@@ -93,7 +93,6 @@ def parse_calibration(text: str, path: str | os.PathLike = '<calibration>') -> C
     :class:`tactile_driver.core.calibration_schema.CalibrationDocument`); raises
     :class:`InvalidFileError` naming ``path`` and the field."""
     from tactile_common.core.schema import validate
-
     from tactile_driver.core.calibration_schema import CalibrationDocument, describe
 
     try:

@@ -4,9 +4,19 @@ pydantic schema; imported when a calibration file is loaded."""
 from typing import Annotated
 
 import numpy as np
-from pydantic import ConfigDict, Field, model_validator
-from tactile_common.core.schema import MISSING, UNKNOWN, Issue, Schema, const, fields_with, on_error
 
+from tactile_common.core.schema import (
+    MISSING,
+    UNKNOWN,
+    ConfigDict,
+    Field,
+    Issue,
+    Schema,
+    const,
+    fields_with,
+    model_validator,
+    on_error,
+)
 from tactile_driver.core.calibration import FORMAT, MAX_SIDE, VERSION, calibration_problem
 
 CalibrationFormat = const(FORMAT, f'format is {{input}}, expected {FORMAT!r}')

@@ -103,7 +103,6 @@ def parse_catalogue(doc, path: str | os.PathLike = '<catalogue>') -> Catalogue:
     (:class:`tactile_sim.core.catalogue_schema.CatalogueDocument`); raises
     :class:`CatalogueError` naming the entry and the field."""
     from tactile_common.core.schema import validate
-
     from tactile_sim.core.catalogue_schema import CatalogueDocument, describe
     path = Path(path)
     cat = validate(CatalogueDocument, doc, lambda found: describe(found, doc), path, CatalogueError)

@@ -8,9 +8,19 @@ of its shape keys that was given (``model_fields_set``).
 
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BeforeValidator, Field, WrapValidator, model_validator
-from tactile_common.core.schema import Issue, Problem, Schema, const, field_name, on_error
-
+from tactile_common.core.schema import (
+    AfterValidator,
+    BeforeValidator,
+    Field,
+    Issue,
+    Problem,
+    Schema,
+    WrapValidator,
+    const,
+    field_name,
+    model_validator,
+    on_error,
+)
 from tactile_sim.core.catalogue import FORMAT, MAX_DIMENSION_M, SHAPE_KEYS, VERSION
 
 PART_KEYS = ('box', 'ball', 'can', 'cylinder')

@@ -181,7 +181,6 @@ def write_dataset_bag(dataset: TactileDataset, path, *, overwrite: bool = False)
 def _decode_info(bag: Path, reader: Reader):
     """The validated info message (a :class:`~tactile_sim.io.dataset_info_schema.DatasetInfo`)."""
     from tactile_common.core.schema import validate
-
     from tactile_sim.io.dataset_info_schema import DatasetInfo, describe
 
     conns = [c for c in reader.connections if c.topic == INFO_TOPIC]

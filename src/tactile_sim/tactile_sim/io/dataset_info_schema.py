@@ -4,9 +4,7 @@ content checksums are checked by the reader, against the messages."""
 
 from typing import Annotated, Any
 
-from pydantic import Field
-from tactile_common.core.schema import MISSING, Issue, Schema, const, fields_with
-
+from tactile_common.core.schema import MISSING, Field, Issue, Schema, const, fields_with
 from tactile_sim.io.dataset_bag import FORMAT, FORMAT_VERSION, INFO_TOPIC
 
 InfoFormat = const(FORMAT, f'format is not {FORMAT!r}')

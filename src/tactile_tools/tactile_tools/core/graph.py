@@ -124,7 +124,6 @@ def parse_node(item, index: int, executables: dict | None = None) -> NodeSpec:
     ``(package, executable) -> 'module:NodeClass'`` (default: the installed packages' node
     classes, :func:`tactile_tools.plugins.node_classes`)."""
     from tactile_common.core.schema import validate
-
     from tactile_tools.core.graph_schema import NodeEntry, describe_node
 
     entry = validate(NodeEntry, item, lambda found: describe_node(found, item, index))
@@ -139,7 +138,6 @@ def parse_graph(data, source: str = '<string>', executables: dict | None = None)
     namespaces, parameters or remappings, two nodes with one fully qualified name).
     """
     from tactile_common.core.schema import validate
-
     from tactile_tools.core.graph_schema import GraphDocument, describe
 
     doc = validate(GraphDocument, data, lambda found: describe(found, data))

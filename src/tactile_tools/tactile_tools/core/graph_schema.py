@@ -4,18 +4,20 @@ parser looks them up among the installed node classes."""
 
 from typing import Annotated, Any
 
-from pydantic import AfterValidator, Field, PlainValidator, model_validator
 from tactile_common.core.schema import (
     UNKNOWN,
+    AfterValidator,
+    Field,
     Issue,
+    PlainValidator,
     Problem,
     Schema,
     below,
     fields_with,
+    model_validator,
     on_error,
     short,
 )
-
 from tactile_tools.core.graph import _ENTRY, _NAME, _TOPIC, NODE_KEYS
 
 _SCALAR = (bool, int, float, str)
