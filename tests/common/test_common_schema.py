@@ -163,6 +163,7 @@ def test_each_loader_names_file_entry_and_field(tmp_path):
         assert str(info.value).startswith(f'{path}: {text}'), str(info.value)
 
 
+@pytest.mark.processes
 def test_loaders_and_nodes_import_no_pydantic_until_a_file_is_loaded():
     code = ('import sys\n'
             'import tactile_sim.core.catalogue, tactile_tools.core.graph, tactile_cs.core.spec\n'
