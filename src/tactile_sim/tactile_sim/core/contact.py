@@ -235,3 +235,66 @@ def press_sequence(obj: SphereObject, n_side: int, depths, *, pose=(0.0, 0.0, 0.
     c, r, top = _reachable(obj.centers, obj.radii, float(d.max()))
     clear = _clearance(c, r, top, si, n, float(array_size))[0]
     return np.stack([_forces(clear, float(depth), float(travel), float(stiffness)) for depth in d])
+
+
+def press_clearance(obj: SphereObject, n_side: int, poses, *, max_depth: float = TRAVEL,
+                    array_size: float = ARRAY_SIZE,
+                    taxel_radius: float | None = None) -> np.ndarray:
+    """The depth at which each taxel starts to touch, for many poses: ``T + R - g_j``.
+
+    A frame at press depth ``p`` is ``k * clip(p - clearance, 0, travel)`` (module docstring), so
+    one clearance image serves every frame of a press; :func:`press_batch` at depth ``p`` gives
+    the same float32 forces.
+
+    Args:
+        obj: the object in its press frame.
+        n_side: taxels per side.
+        poses: ``(P, 3)`` float (dx mm, dy mm, rot degrees).
+        max_depth: the deepest press this clearance will serve, metres (spheres that cannot touch
+            above it are skipped; taxels only they could reach get ``+inf``).
+        array_size, taxel_radius: as in :func:`press_batch`.
+
+    Returns:
+        ``(P, N, N)`` float64 clearance in metres, ``>= 0``; ``+inf`` where no sphere is a
+        candidate.
+    """
+    n, depth, size, _, _ = _check_params(n_side, max_depth, array_size, TRAVEL, 1.0)
+    si = poses_to_si(poses)
+    c, r, top = _reachable(obj.centers, obj.radii, depth)
+    return _clearance(c, r, top, si, n, size, taxel_radius)
+
+
+def contact_onset_depth(clearance: np.ndarray) -> np.ndarray:
+    """Press depth at which the first taxel touches (the contact onset), metres.
+
+    Args:
+        clearance: ``(..., N, N)`` from :func:`press_clearance`.
+    Returns:
+        ``(...)`` float64: the minimum clearance of each image (``+inf`` if nothing can touch).
+    """
+    c = np.asarray(clearance, dtype=np.float64)
+    if c.ndim < 2:
+        raise ValueError(f'clearance must have shape (..., N, N), got {c.shape}')
+    return c.min(axis=(-2, -1))
+
+
+def forces_at_depths(clearance: np.ndarray, depths, *, travel: float = TRAVEL,
+                     stiffness: float = 1.0) -> np.ndarray:
+    """Frames of one press from its clearance: frame ``f`` is the press at ``depths[f]``.
+
+    Args:
+        clearance: ``(N, N)`` float64 from :func:`press_clearance` (one pose).
+        depths: ``(F,)`` press depths, metres; negative depths (the array still above the object)
+            give all-zero frames.
+        travel, stiffness: as in :func:`press`.
+    Returns:
+        ``(F, N, N)`` float32 forces in newtons, byte-equal to :func:`press_batch` at each depth.
+    """
+    clear = np.asarray(clearance, dtype=np.float64)
+    d = np.asarray(depths, dtype=np.float64)
+    if clear.ndim != 2 or d.ndim != 1:
+        raise ValueError(f'clearance must be (N, N) and depths (F,), got {clear.shape}, {d.shape}')
+    if not np.isfinite(d).all() or (d.size and d.max() > travel):
+        raise ValueError(f'depths must be finite and <= travel ({travel!r} m)')
+    delta = np.clip(d[:, None, None] - clear[None], 0.0, travel)
+    return (stiffness * delta).astype(np.float32)
