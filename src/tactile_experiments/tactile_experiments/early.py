@@ -88,6 +88,7 @@ class EarlyConfig:
     detector_drift: float = 0.5
     detector_arl: float = 10_000.0
     ece_bins: int = 15
+    anchor_ms: float = 20.0              # ACTS: classification within 20 ms of contact
 
 
 def quick_config(**over) -> EarlyConfig:
@@ -214,6 +215,18 @@ def _quantiles(a) -> dict:
     q = np.percentile(a, [10, 25, 50, 75, 90])
     return {'n': int(a.size), 'p10': float(q[0]), 'p25': float(q[1]), 'median': float(q[2]),
             'p75': float(q[3]), 'p90': float(q[4]), 'mean': float(a.mean())}
+
+
+def _per_class(r: dict, y_idx: np.ndarray, names) -> dict:
+    """{class: {'correct', 'median_time_ms'}} of one rule's decisions."""
+    out = {}
+    for c, name in enumerate(names):
+        rows = y_idx == c
+        ok = r['decided'][rows] & (r['label'][rows] == c)
+        t = r['time'][rows][r['decided'][rows]] * 1e3
+        out[name] = {'correct': float(ok.mean()) if rows.any() else None,
+                     'median_time_ms': float(np.median(t)) if t.size else None}
+    return out
 
 
 def _decision_summary(r: dict, v: _Presses, y_idx: np.ndarray) -> dict:
@@ -405,11 +418,13 @@ def _evaluate(cfg, ds, v: _Presses, clf, lv, mode, speed_index, w, thr) -> dict:
     pv, yv = P[vs, fs], y_idx[vs]
     rc = reliability_curve(pv, yv, n_bins=cfg.ece_bins)
     press_ms = cfg.press_ms[speed_index]
+    curves = _time_curves(v, y_idx, dag, post, cfg.rate_hz)
     return {
         'press_ms': float(press_ms), 'mode': mode, 'm': int(lv), 'evidence_weight': float(w),
         'operating_threshold': float(thr),
         'operating': {**_decision_summary(r_op, v, y_idx),
-                      'histogram': _histogram(r_op['time'][r_op['decided']] * 1e3)},
+                      'histogram': _histogram(r_op['time'][r_op['decided']] * 1e3),
+                      'per_class': _per_class(r_op, y_idx, ds.class_names)},
         'full_depth_ms': float(press_ms),
         'threshold_curve': curve, 'consecutive': consecutive,
         'full_depth': full,
@@ -421,8 +436,19 @@ def _evaluate(cfg, ds, v: _Presses, clf, lv, mode, speed_index, w, thr) -> dict:
                    'argmax_agrees_with_dag': float(np.mean(np.argmax(pv, 1) == dag[vs, fs])),
                    'reliability': {k: np.asarray(a).tolist() for k, a in rc.items()}},
         'decision_ece': _decision_summary(r_op, v, y_idx)['decision_ece'],
-        'accuracy_vs_time': _time_curves(v, y_idx, dag, post, cfg.rate_hz),
+        'accuracy_vs_time': curves,
+        'at_anchor': _at_time(curves, cfg.anchor_ms),
     }
+
+
+def _at_time(curves: dict, t_ms: float) -> dict:
+    """The accuracy curves at the grid time nearest ``t_ms``."""
+    t = np.asarray(curves['time_ms'])
+    if t.size == 0:
+        return {}
+    i = int(np.argmin(np.abs(t - t_ms)))
+    return {'time_ms': float(t[i]), 'frame_accuracy': curves['frame_accuracy'][i],
+            'accumulated_accuracy': curves['accumulated_accuracy'][i]}
 
 
 def _compare_calibrators(cfg, ds, test, clf: DepthBinnedClassifier, val_part, lv) -> dict:
@@ -450,7 +476,8 @@ def _compare_calibrators(cfg, ds, test, clf: DepthBinnedClassifier, val_part, lv
             continue
         St = pair_scores(clf.models_[b], vt.X[ts, tf, :lv].astype(np.float64))
         dag = dag_decide(St, len(clf.classes_))
-        row = {'bin_mm': [float(clf._edges()[b] * 1e3), float(clf._edges()[b + 1] * 1e3)],
+        row = {'bin_mm': [round(float(clf._edges()[b] * 1e3), 6),
+                          round(float(clf._edges()[b + 1] * 1e3), 6)],
                'frames': int(ts.size), 'dag_accuracy': float(np.mean(dag == yt[ts]))}
         for name, make in makers.items():
             p = make().fit(Sv, vv.y[sv[vm]]).predict_proba(St)
