@@ -163,6 +163,31 @@ def test_contact_detector_ends_the_press_after_quiet_frames():
     assert inside[60:150].all() and not inside[170:].any()
 
 
+def test_contact_detector_stream_starts_and_ends_presses_as_the_batch_does():
+    rng = np.random.default_rng(5)
+    det = ContactDetector(drift=0.5, arl=500, n_off=10, off_level=2.0).fit(
+        rng.normal(0, 1, (5_000, 8)))
+    X = rng.normal(0, 1, (300, 8))
+    X[40:120] += 2.0
+    X[200:260] += 2.0
+    batch = det.in_contact(X[None])[0]
+    st = det.stream()
+    live, starts, ends = [], [], []
+    for f in range(300):
+        live.append(st.update(X[f]))
+        if st.started:
+            starts.append(f)
+        if st.ended:
+            ends.append(f)
+    live = np.array(live)
+    assert starts == [int(i) for i in np.flatnonzero(np.diff(batch.astype(int)) == 1) + 1]
+    assert len(ends) == len(starts) == 2
+    # the stream reports the quiet run that ends a press as in the press; otherwise the same
+    for e in ends:
+        live[e - 9:e] = False
+    np.testing.assert_array_equal(live, batch)
+
+
 @pytest.mark.parametrize('make, match', [
     (lambda: ConsecutiveRule(threshold=1.5, k=2), 'threshold'),
     (lambda: ConsecutiveRule(threshold=0.9, k=0), 'k'),

@@ -1,4 +1,4 @@
-"""Models of partial presses (tactile_classify.core.partial): one calibrated DAGSVM per depth bin."""
+"""Models of partial presses (tactile_classify.core.partial): a calibrated DAGSVM per depth bin."""
 
 import numpy as np
 import pytest

@@ -66,7 +66,7 @@ def test_contact_onset_is_where_the_first_taxel_touches():
     obj = ball()
     clear = press_clearance(obj, 64, [[0.0, 0.0, 0.0]])[0]
     onset = contact_onset_depth(clear)
-    # nearest taxel centre to the sphere's apex, at planar distance rho: onset = a - sqrt(a^2 - rho^2)
+    # the taxel centre nearest the apex, at planar distance rho: onset = a - sqrt(a^2 - rho^2)
     pitch, a = 0.004, 0.03 + 0.002
     c = (np.arange(64) - 31.5) * pitch
     rho2 = np.min((c[None, :] - 0.0021) ** 2 + (-c[:, None] + 0.0013) ** 2)

@@ -418,6 +418,46 @@ class ContactDetector(_EstimatorProtocol):
         """(S, F, D) -> (S,) int64 alarm frame of the first detected press, -1 if none."""
         return _first_true(self.in_contact(X))
 
+    def stream(self) -> '_DetectorStream':
+        """Frame-by-frame state (what a node keeps): ``update(x)`` -> in a press or not, the
+        same as :meth:`in_contact` on the frames seen so far."""
+        if not hasattr(self, 'threshold_'):
+            raise ValueError('this ContactDetector is not fitted yet; call fit first')
+        return _DetectorStream(self)
+
+
+class _DetectorStream:
+    def __init__(self, det: ContactDetector):
+        self.det = det
+        self.n_off = _check_count('n_off', det.n_off)
+        self.reset()
+
+    def reset(self) -> None:
+        self.g, self.active, self.quiet = 0.0, False, 0
+        self.started = self.ended = False
+
+    def update(self, x) -> bool:
+        """Feed one frame's (D,) features; returns whether it belongs to a press. ``started`` /
+        ``ended`` tell whether this frame was the alarm / the first frame after the press.
+        (The frames of the ``n_off`` quiet run that ends a press were reported as in the press:
+        the batch :meth:`ContactDetector.in_contact` clears them afterwards.)"""
+        det = self.det
+        v = float(det.statistic(np.asarray(x, dtype=np.float64).reshape(1, -1))[0])
+        if not np.isfinite(v):
+            raise ValueError('features must be finite')
+        self.started = self.ended = False
+        if not self.active:
+            self.g = max(0.0, self.g + v - float(det.drift))
+            if self.g >= float(det.threshold_):
+                self.active, self.quiet, self.g, self.started = True, 0, 0.0, True
+        if self.active:
+            self.quiet = self.quiet + 1 if v < float(det.off_level) else 0
+            if self.quiet >= self.n_off:
+                self.active, self.ended = False, True
+                return False
+            return True
+        return False
+
 
 def _cusum_alarms(z: np.ndarray, drift: float, h: float) -> int:
     g, n = 0.0, 0
