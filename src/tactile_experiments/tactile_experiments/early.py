@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+
 from tactile_classify.core.calibration import (
     PairwiseCouplingCalibrator,
     SoftmaxCalibrator,
