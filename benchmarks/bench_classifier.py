@@ -20,9 +20,10 @@ import timeit
 from pathlib import Path
 
 import numpy as np
-from benchlib import Recorder, add_out_argument
 
 from tactile_classify.core.dagsvm import DAGSVM
+
+from benchlib import Recorder, add_out_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 BEFORE = 'd5e37bd'         # the last commit with the numba SMO / old evaluator

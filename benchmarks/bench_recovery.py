@@ -26,7 +26,6 @@ import time
 import numpy as np
 import pylops
 import spgl1
-from benchlib import Recorder, add_out_argument
 from pylops.optimization.sparsity import fista as pylops_fista
 
 from tactile_cs.core.recovery import DEFAULT_LAM_SCALE, WaveletRecovery
@@ -34,6 +33,8 @@ from tactile_cs.core.sbhe import make_operator
 from tactile_sim.core.contact import press_sequence
 from tactile_sim.core.dataset import add_noise
 from tactile_sim.core.spheres import SphereObject
+
+from benchlib import Recorder, add_out_argument
 
 SIGMA = 0.001
 FORCE_RANGE = (0.0, 0.02)

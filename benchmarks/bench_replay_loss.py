@@ -1,6 +1,7 @@
 """Replay a dataset bag into compressor_node -> classifier_node (separate processes) and count.
 
-    .venv/bin/python benchmarks/bench_replay_loss.py --bag data/icra17_dataset [--lossy] [--out benchmarks/results/bench_replay_loss.json]
+    .venv/bin/python benchmarks/bench_replay_loss.py --bag data/icra17_dataset [--lossy] \
+        [--out benchmarks/results/bench_replay_loss.json]
 
 Default (lossless mode): ``replay --rate 0`` with both nodes started ``-p reliable_input:=true``;
 the claim under test is that N image frames give exactly N measurements (the compressor's
@@ -21,9 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchlib import Recorder, add_out_argument
-
 from tactile_common.ros.env import apply_ros_defaults
+
+from benchlib import Recorder, add_out_argument
 
 apply_ros_defaults()
 BIN = Path(sys.executable).parent
@@ -87,7 +88,8 @@ def main(argv=None):
             executor.spin_once(timeout_sec=0.1)
         time.sleep(1.0)   # the classifier subscribes measurements once it accepted the spec
         t0 = time.monotonic()
-        play = subprocess.run([str(BIN / 'tactile'), 'replay', str(args.bag), '--rate', '0', '--topics', '/dataset/r64/image',
+        play = subprocess.run([str(BIN / 'tactile'), 'replay', str(args.bag), '--rate', '0',
+                               '--topics', '/dataset/r64/image',
                                '--remap', '/dataset/r64/image:=/tactile/image'],
                               env=env, capture_output=True, text=True, timeout=600)
         result['replay_s'] = time.monotonic() - t0

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from benchlib import Recorder, add_out_argument
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,10 +89,9 @@ def main():
     args = ap.parse_args()
     rec = Recorder('bench_reproduce', args)
     numbers = {}
-    from tactile_sim.core.dataset import generate_dataset
-
     from tactile_experiments import reproduce
     from tactile_experiments.report import write_outputs
+    from tactile_sim.core.dataset import generate_dataset
 
     mesh = args.mesh_dir if Path(args.mesh_dir).is_dir() else None
     print('loadavg before:', Path('/proc/loadavg').read_text().strip())

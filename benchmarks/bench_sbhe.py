@@ -13,9 +13,10 @@ import argparse
 import timeit
 
 import numpy as np
-from benchlib import Recorder, add_out_argument
 
 from tactile_cs.core.sbhe import make_operator
+
+from benchlib import Recorder, add_out_argument
 
 MS = (1024, 256, 64, 16, 4, 1, 1365)
 

@@ -11,7 +11,8 @@ the pty, publishes), and this script (subscribes, raw CDR bytes, counts per seco
    m = 64 and m = 1024): bytes/s on the wire (the driver's ``bytes_read``) and on the topics
    (serialized CDR message sizes of ``tactile/image`` or ``tactile/measurements``).
 
-    .venv/bin/python benchmarks/bench_serial_driver.py [--seconds 10] [--out benchmarks/results/bench_serial_driver.json]
+    .venv/bin/python benchmarks/bench_serial_driver.py [--seconds 10] \
+        [--out benchmarks/results/bench_serial_driver.json]
 """
 
 from __future__ import annotations
@@ -25,9 +26,9 @@ import threading
 import time
 from pathlib import Path
 
-from benchlib import Recorder, add_out_argument
-
 from tactile_common.ros.env import apply_ros_defaults
+
+from benchlib import Recorder, add_out_argument
 
 apply_ros_defaults()
 
@@ -63,8 +64,8 @@ def stop(proc: subprocess.Popen) -> None:
 
 def decoder_only_rate(seconds: float) -> float:
     """Frames/s of FrameDecoder reading a flat-out fake device through a pty (no ROS)."""
-    from tactile_driver.core.frame import FrameDecoder
     from tactile_bringup.fake_device import FakeDevice, open_pty, simulate, stream
+    from tactile_driver.core.frame import FrameDecoder
     frames = simulate(['banana', 'cracker_box', 'racquetball'], 64, 4)
     master, slave, path = open_pty()
     stop_ev = threading.Event()

@@ -18,12 +18,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-from benchlib import Recorder, add_out_argument
 
 from tactile_sim.core.contact import ARRAY_SIZE, press, press_batch
 from tactile_sim.core.dataset import generate_dataset, perturbation_grid
 from tactile_sim.core.objects import CLASS_NAMES, load_objects
 from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
+
+from benchlib import Recorder, add_out_argument
 
 # the real YCB meshes where the project's shared folder has them (beside the checkout)
 DEFAULT_MESH_DIR = str(Path(__file__).resolve().parents[2] / 'shared' / 'ycb')

@@ -28,9 +28,9 @@ import threading
 import time
 from pathlib import Path
 
-from benchlib import Recorder, add_out_argument
-
 from tactile_common.ros.env import apply_ros_defaults
+
+from benchlib import Recorder, add_out_argument
 
 apply_ros_defaults()
 

@@ -31,9 +31,9 @@ import subprocess
 import sys
 import time
 
-from benchlib import Recorder, add_out_argument
-
 from tactile_common.ros.env import apply_ros_defaults
+
+from benchlib import Recorder, add_out_argument
 
 apply_ros_defaults()
 

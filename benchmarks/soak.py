@@ -2,10 +2,10 @@
 
 The graph is the demo's in-process graph (``tactile_bringup.demo.run_in_process``): the real
 SimulatorNode, CompressorNode and ClassifierNode plus the LabelMonitor on ONE executor
-(``--executor``, default rclpy's C++ EventsExecutor), the simulator added only once the classifier has accepted the latched
-spec. Unlike the demo, the monitor's per-frame records are tallied and pruned as the stream goes,
-so a million frames do not accumulate a million records (that would be the benchmark's own
-memory growth, not the nodes').
+(``--executor``, default rclpy's C++ EventsExecutor), the simulator added only once the
+classifier has accepted the latched spec. Unlike the demo, the monitor's per-frame records are
+tallied and pruned as the stream goes, so a million frames do not accumulate a million records
+(that would be the benchmark's own memory growth, not the nodes').
 
 Reported: frames published, frames without a label (dropped), duplicate labels, orphan labels,
 accuracy, the achieved frame rate, and resident memory (VmRSS of this process, from
@@ -24,9 +24,9 @@ import argparse
 import sys
 import time
 
-from benchlib import Recorder, add_out_argument
-
 from tactile_common.ros.env import apply_ros_defaults
+
+from benchlib import Recorder, add_out_argument
 
 apply_ros_defaults()
 
@@ -114,9 +114,9 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     from rclpy.parameter import Parameter
 
     from tactile_bringup.demo import wait_for_label_path
-    from tactile_common.ros.middleware.rclpy_events import make_executor
     from tactile_classify.nodes.classifier_node import ClassifierNode
     from tactile_classify.nodes.label_monitor import LabelMonitor
+    from tactile_common.ros.middleware.rclpy_events import make_executor
     from tactile_cs.nodes.compressor_node import CompressorNode
     from tactile_sim.core.objects import CLASS_NAMES
     from tactile_sim.nodes.simulator_node import SimulatorNode

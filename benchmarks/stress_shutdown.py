@@ -1,7 +1,8 @@
 """Stress clean shutdown: start each node as a real process N times and signal it at a random
 moment while a 1 kHz stream flows; count clean exits.
 
-    .venv/bin/python benchmarks/stress_shutdown.py --repeats 30 [--kinds compressor recovery] [--out benchmarks/results/stress_shutdown.json]
+    .venv/bin/python benchmarks/stress_shutdown.py --repeats 30 [--kinds compressor recovery] \
+        [--out benchmarks/results/stress_shutdown.json]
     .venv/bin/python benchmarks/stress_shutdown.py --from-start ...   (signal while still starting)
 
 A simulator (1 kHz) and a compressor run as the stream; each repetition starts one process of
@@ -23,11 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchlib import Recorder, add_out_argument
-
 import numpy as np
 
 from tactile_common.ros.env import apply_ros_defaults
+
+from benchlib import Recorder, add_out_argument
 
 apply_ros_defaults()
 BIN = Path(sys.executable).parent
