@@ -7,6 +7,7 @@
   <maintainer email="maintainers@tactile-skin.dev">Tactile Skin Maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>tactile_common</exec_depend>
   <exec_depend>tactile_sim</exec_depend>
   <exec_depend>tactile_cs</exec_depend>
   <exec_depend>tactile_classify</exec_depend>

@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 from sklearn.svm import SVC
 
-from tactile_classify.core.dagsvm import (DAGSVM, dag_decide, default_C_grid, fit_with_validation,
-                                          pair_index_matrix, pair_list, saturation_C, search_C)
+from tactile_classify.core.dagsvm import (
+    DAGSVM,
+    dag_decide,
+    default_C_grid,
+    fit_with_validation,
+    pair_index_matrix,
+    pair_list,
+    saturation_C,
+    search_C,
+)
+from tactile_common.core.exact import exact_gram, quantise_rows
 
 from helpers.sklearn_checks import parametrize_with_checks
 
@@ -88,12 +97,15 @@ def test_binary_solver_matches_libsvm_on_overlapping_data():
 
 
 def test_dag_rule_on_libsvm_ovo_scores_on_overlapping_data():
-    """The audit's check: our predictions = the DAG rule applied to SVC(ovo)'s own pair scores."""
+    """Our predictions = the DAG rule applied to SVC(ovo)'s own pair scores.
+
+    DAGSVM trains on its features rounded to the fixed-point grid of ``quantise_rows``; on that
+    grid every dot product is exact, so libsvm's own kernel sees the very Gram DAGSVM solves."""
     X_all, y_all = blobs(n_classes=6, n_per=60, spread=2.5, seed=3)
     X, y, Xt = X_all[::2], y_all[::2], X_all[1::2]
     for C in (0.1, 10.0):
         m = DAGSVM(C=C).fit(X, y)
-        svc = SVC(kernel='linear', C=C, decision_function_shape='ovo').fit(X, y)
+        svc = SVC(kernel='linear', C=C, decision_function_shape='ovo').fit(quantise_rows(X), y)
         assert np.array_equal(m.predict(Xt), svc.classes_[dag_decide(svc.decision_function(Xt), 6)])
         np.testing.assert_allclose(m.decision_function(Xt), svc.decision_function(Xt), atol=1e-8)
 
@@ -123,7 +135,7 @@ def test_gram_sliced_fit_equals_direct_fit():
     Xa = np.concatenate([X, Xv])
     grid = default_C_grid(4)
     direct = fit_with_validation(X, y, Xv, yv, grid, patience=2)
-    sliced = fit_with_validation(X, y, Xv, yv, grid, patience=2, gram=Xa @ Xa.T)
+    sliced = fit_with_validation(X, y, Xv, yv, grid, patience=2, gram=exact_gram(Xa))
     assert direct[1] == sliced[1]
     np.testing.assert_array_equal(direct[2], sliced[2])
     np.testing.assert_allclose(direct[0].coef_, sliced[0].coef_, rtol=1e-9, atol=1e-12)

@@ -10,9 +10,11 @@ dev + val (ties -> smallest C).
   timing.)
 - ``rbf``: scikit-learn ``SVC`` with an RBF kernel (libsvm, one-vs-one inside) on standardised
   features, gamma = 1 / d (scikit-learn's ``'scale'`` for unit-variance features), kernel
-  precomputed once with BLAS per training set. Tests whether a linear boundary is what limits the
+  precomputed once per training set. Tests whether a linear boundary is what limits the
   small-m settings.
 - one-vs-one voting needs no baseline code: ``DAGSVM.predict_ovo_votes`` uses the DAG's own pairs.
+
+Kernels and scores are ``ordered_matmul`` products, so the numbers are the same on any BLAS.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 from sklearn.svm import SVC, LinearSVC
 
 from tactile_classify.core.dagsvm import _check_C_values
+from tactile_common.core.exact import ordered_matmul
 
 
 def _standardised(train, *others):
@@ -37,16 +40,23 @@ def fit_predict_ovr(X_dev, y_dev, X_val, y_val, X_test, C_grid, *, tol=1e-4, max
         return LinearSVC(C=C, loss='squared_hinge', dual=False, intercept_scaling=10.0, tol=tol,
                          max_iter=max_iter)
 
+    def predict(model, X):
+        # LinearSVC.predict's BLAS product may round a near-tie differently on another CPU
+        scores = ordered_matmul(X, model.coef_.T) + model.intercept_
+        if scores.shape[1] == 1:
+            return model.classes_[(scores[:, 0] > 0).astype(np.int64)]
+        return model.classes_[np.argmax(scores, axis=1)]
+
     Xd, Xv = _standardised(np.asarray(X_dev, float), np.asarray(X_val, float))
-    val = np.array([clf(C).fit(Xd, y_dev).score(Xv, y_val) for C in C_grid])
+    val = np.array([float(np.mean(predict(clf(C).fit(Xd, y_dev), Xv) == y_val)) for C in C_grid])
     best_C = float(C_grid[np.argmax(val)])
     Xt, Xs = _standardised(np.concatenate([X_dev, X_val]).astype(float), np.asarray(X_test, float))
     model = clf(best_C).fit(Xt, np.concatenate([y_dev, y_val]))
-    return model.predict(Xs), best_C, val
+    return predict(model, Xs), best_C, val
 
 
 def _rbf(Xa, Xb, gamma):
-    sq = (Xa ** 2).sum(1)[:, None] + (Xb ** 2).sum(1)[None, :] - 2.0 * Xa @ Xb.T
+    sq = (Xa ** 2).sum(1)[:, None] + (Xb ** 2).sum(1)[None, :] - 2.0 * ordered_matmul(Xa, Xb.T)
     return np.exp(-gamma * np.maximum(sq, 0.0))
 
 

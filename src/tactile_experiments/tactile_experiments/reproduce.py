@@ -23,6 +23,7 @@ import numpy as np
 from tactile_classify.core.dagsvm import default_C_grid, fit_with_validation
 from tactile_classify.core.features import FeatureSpec, make_features
 from tactile_classify.core.splits import observation_masks, perturbation_splits
+from tactile_common.core.exact import exact_gram
 from tactile_experiments import baselines
 
 # ovr / rbf run on standardised features, absolute C (the LIBSVM guide's range)
@@ -191,7 +192,7 @@ def _train_sets(dataset, trains, n_splits_seed, split_index, perts):
 def _run_job(dataset, key, trains, cfg, C_grid, perts):
     """Every cell of one feature key, over all splits. Returns (records, stage seconds).
 
-    The Gram matrix X X^T is computed once per feature (raw: once for all splits, over every
+    The Gram matrix X X^T (``exact_gram``: the same bits on any BLAS) is computed once per feature (raw: once for all splits, over every
     observation; compressed: once per split, over the largest training set, which contains the
     smaller nested ones) and sliced for each training set and C.
     """
@@ -227,13 +228,13 @@ def _run_job(dataset, key, trains, cfg, C_grid, perts):
                 rows, K = None, None
             elif _is_split_free(spec):
                 if shared is None:
-                    shared = (X, X @ X.T)
+                    shared = (X, exact_gram(X))
                 rows, K = np.arange(len(y)), shared[1]
             else:
                 largest = max(trains)
                 rows = np.flatnonzero(sets[largest][0] | sets[largest][1])
                 Xr = X[rows]
-                K = Xr @ Xr.T
+                K = exact_gram(Xr)
         pos = np.full(len(y), -1, dtype=np.int64)
         if rows is not None:
             pos[rows] = np.arange(len(rows))
@@ -260,7 +261,7 @@ def _run_job(dataset, key, trains, cfg, C_grid, perts):
                     edge = {'edge': info['best_on_edge'], 'saturated': bool(info['saturated']),
                             'best_C_rel_log2': float(np.log2(best_C / info['C_unit']))}
                     with timer('test'):
-                        pred = model.predict(X[test])
+                        pred = model.predict(X[test], exact=True)
                     conv = float(np.mean(model.converged_))
                     if method == 'dagsvm':
                         dag_fit = (model, best_C, val_scores, edge)
@@ -268,7 +269,7 @@ def _run_job(dataset, key, trains, cfg, C_grid, perts):
                     # voting on the very pairwise SVMs of this cell's DAGSVM (planned with 'dagsvm')
                     model, best_C, val_scores, edge = dag_fit
                     with timer('test'):
-                        pred = model.predict_ovo_votes(X[test])
+                        pred = model.predict_ovo_votes(X[test], exact=True)
                     conv = float(np.mean(model.converged_))
                 elif method in ('ovr', 'rbf'):
                     fit = baselines.fit_predict_ovr if method == 'ovr' else baselines.fit_predict_rbf
@@ -347,8 +348,9 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     stages: dict = {}
     from threadpoolctl import threadpool_limits
     bar = tqdm(total=len(jobs), desc='reproduce', unit='feature', disable=not progress)
-    # the workers run in parallel: one BLAS thread each, not 2 x 2 on two cores
-    with threadpool_limits(limits=1 if cfg.workers > 1 else None, user_api='blas'), \
+    # one BLAS thread per worker whatever the worker count (not 2 x 2 on two cores); the numbers do
+    # not depend on it anyway (exact products), this keeps the baselines' BLAS calls alike too
+    with threadpool_limits(limits=1, user_api='blas'), \
             ThreadPoolExecutor(max_workers=max(1, cfg.workers)) as pool:
         futures = [pool.submit(_run_job, dataset, key, trains, cfg, C_grid, perts)
                    for key, trains in jobs]

@@ -7,8 +7,8 @@ those two classes only, with the classic objective of the paper's eq. (2):
 
 The same C is used for every pair. The pairwise problems are solved by libsvm (scikit-learn's
 ``SVC(kernel='precomputed')``, whose multi-class mode is exactly this one-vs-one training) on the
-linear Gram matrix of the training set, computed once with BLAS; one Gram serves every C of a grid
-search and, sliced, every nested training set (``fit_gram``). The weight vector of each pair is
+linear Gram matrix of the training set, computed once; one Gram serves every C of a grid search
+and, sliced, every nested training set (``fit_gram``). The weight vector of each pair is
 folded back from its dual coefficients (w_p = sum_t alpha_t l_t x_t), so prediction costs
 M - 1 dot products per sample and needs no support vectors.
 
@@ -23,6 +23,12 @@ a positive pair score favours class i (the lower index), a negative one class j.
 
 Nothing heavy is imported at module level (no numba, no scikit-learn: ``sklearn.base`` alone
 pulls in scipy, ~1-2 s): the classifier node imports this module, and its start-up time matters.
+
+Training and offline scoring give the same bits on any CPU, BLAS kernel and thread count: the Gram
+is that of the features rounded per row to a fixed-point grid (``exact_gram``: an exact integer
+GEMM), and every other product (weights, validation and test scores, class sums) is an
+``ordered_matmul`` (error-free slices, summed in a fixed order). Only ``predict`` without
+``exact`` (the node's per-frame path) is a plain BLAS product.
 ``DAGSVM`` implements scikit-learn's estimator protocol itself (``get_params`` / ``set_params`` /
 ``__sklearn_tags__``) and imports libsvm and the validation helpers when it fits or validates;
 ``sklearn_compat`` gives it the same validation and tags on scikit-learn 1.4 (Ubuntu 24.04's).
@@ -35,6 +41,14 @@ import numbers
 import warnings
 
 import numpy as np
+
+from tactile_common.core.exact import (
+    exact_gram,
+    ordered_matmul,
+    quantise_rows,
+    slice_bits,
+    split_rows,
+)
 
 from . import sklearn_compat
 
@@ -255,7 +269,7 @@ def saturation_C(K: np.ndarray, y_idx: np.ndarray, n_classes: int) -> float:
     counts = np.bincount(y_idx, minlength=n_classes)
     onehot = np.zeros((len(y_idx), n_classes))
     onehot[np.arange(len(y_idx)), y_idx] = 1.0
-    Kc = K @ onehot                                   # (n, M): sum of K over each class
+    Kc = ordered_matmul(K, onehot)                    # (n, M): sum of K over each class
     bound = np.inf
     for i, j in _pair_tables(n_classes)[0].tolist():
         if counts[i] != counts[j]:
@@ -300,8 +314,8 @@ class _EstimatorProtocol:
     def score(self, X, y, sample_weight=None) -> float:
         """Mean accuracy of ``predict`` on (X, y) (weighted by ``sample_weight`` if given)."""
         y = np.asarray(y)
-        correct = self.predict(X) == y.reshape(-1) if y.ndim == 2 and y.shape[1] == 1 else \
-            self.predict(X) == y
+        correct = self.predict(X, exact=True) == y.reshape(-1) \
+            if y.ndim == 2 and y.shape[1] == 1 else self.predict(X, exact=True) == y
         return float(np.average(correct, weights=sample_weight))
 
 
@@ -348,10 +362,10 @@ class DAGSVM(_EstimatorProtocol):
             raise ValueError(f'training set has only one class ({classes.tolist()}); need at '
                              'least 2')
         mean, scale = standardisation(X, bool(self.standardize))
-        Xs = (X - mean) / scale if self.standardize else X
-        dual, intercept, n_iter = fit_gram(Xs @ Xs.T, y_idx.astype(np.int64), len(classes), C,
-                                           tol=self.tol, max_iter=self.max_iter)
-        self._set_model(classes, dual @ Xs, intercept, mean, scale, n_iter)
+        Xs = quantise_rows((X - mean) / scale if self.standardize else X)
+        dual, intercept, n_iter = fit_gram(exact_gram(Xs), y_idx.astype(np.int64), len(classes),
+                                           C, tol=self.tol, max_iter=self.max_iter)
+        self._set_model(classes, ordered_matmul(dual, Xs), intercept, mean, scale, n_iter)
         return self
 
     def _set_model(self, classes, coef, intercept, mean, scale, n_iter=None):
@@ -392,16 +406,19 @@ class DAGSVM(_EstimatorProtocol):
         W = self.coef_ / self.scale_
         self._W = np.ascontiguousarray(W)
         self._WT = np.ascontiguousarray(W.T)       # (d, P): X @ _WT is one contiguous GEMV
-        self._b = self.intercept_ - W @ self.mean_
+        self._b = self.intercept_ - ordered_matmul(W, self.mean_[:, None])[:, 0]
         self._M = M
         # plain float arrays of the right width skip sklearn's validation (a model fitted on a
         # DataFrame keeps it, for the feature-name checks)
         self._fast = getattr(self, 'feature_names_in_', None) is None
 
     # ------------------------------------------------------------------ prediction
-    def _pair_scores(self, X) -> np.ndarray:
-        """(k, d) -> (k, P) pair scores in ``pairs_`` order; > 0 favours the lower class."""
-        if (getattr(self, '_fast', False) and type(X) is np.ndarray and X.ndim == 2
+    def _pair_scores(self, X, exact: bool = False) -> np.ndarray:
+        """(k, d) -> (k, P) pair scores in ``pairs_`` order; > 0 favours the lower class.
+
+        ``exact``: the same bits on any CPU and BLAS (``ordered_matmul``, a few BLAS products more);
+        else one BLAS product (the node's per-frame path), which may differ in the last bits."""
+        if (not exact and getattr(self, '_fast', False) and type(X) is np.ndarray and X.ndim == 2
                 and X.shape[1] == self.n_features_in_ and X.dtype.kind == 'f' and X.shape[0]):
             # fast path for plain float arrays (the node's single frame): the checks that matter
             if not np.isfinite(X).all():
@@ -413,11 +430,16 @@ class DAGSVM(_EstimatorProtocol):
 
         check_is_fitted(self, '_W')
         X = sklearn_compat.validate_data(self, X, reset=False, dtype=np.float64)
+        if exact:
+            return ordered_matmul(X, self._WT) + self._b
         return X @ self._W.T + self._b
 
-    def predict(self, X) -> np.ndarray:
-        """X (k, d) -> (k,) labels from ``classes_`` by DAG elimination (M - 1 pairs per sample)."""
-        winner = dag_decide(self._pair_scores(X), self._M)
+    def predict(self, X, exact: bool = False) -> np.ndarray:
+        """X (k, d) -> (k,) labels from ``classes_`` by DAG elimination (M - 1 pairs per sample).
+
+        ``exact``: scores computed the same on any CPU (offline evaluation: ``score``, reproduce);
+        the default is one BLAS product, for the node's frames."""
+        winner = dag_decide(self._pair_scores(X, exact), self._M)
         return self.classes_[winner]
 
     def dag_path(self, X) -> tuple[np.ndarray, np.ndarray]:
@@ -432,10 +454,10 @@ class DAGSVM(_EstimatorProtocol):
         s = self._pair_scores(X)
         return -s[:, 0] if self._M == 2 else s
 
-    def predict_ovo_votes(self, X) -> np.ndarray:
+    def predict_ovo_votes(self, X, exact: bool = False) -> np.ndarray:
         """One-vs-one max-wins voting on the same pairwise SVMs (ties -> lowest class index).
-        X (k, d) -> (k,) labels. Evaluates all P classifiers."""
-        scores = self._pair_scores(X)      # checks fitted-ness first
+        X (k, d) -> (k,) labels. Evaluates all P classifiers (``exact`` as in ``predict``)."""
+        scores = self._pair_scores(X, exact)      # checks fitted-ness first
         votes = np.zeros((scores.shape[0], self._M), dtype=np.int64)
         win_first = scores > 0
         np.add.at(votes.T, self.pairs_[:, 0], win_first.T)
@@ -481,8 +503,8 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
         C_grid: C values (default ``default_C_grid()``), searched by ``search_C`` with ``patience``;
             with ``relative_C`` (default) they are multiples of 1 / mean ||x||^2 over the (scaled)
             development set, else absolute C.
-        gram: optional precomputed (a + b, a + b) Gram matrix of ``[X_dev; X_val]`` (only without
-            standardisation; ``reproduce`` slices one Gram of the whole dataset).
+        gram: optional precomputed (a + b, a + b) Gram matrix ``exact_gram([X_dev; X_val])``
+            (only without standardisation; ``reproduce`` slices one Gram of the whole dataset).
         timings: optional dict; 'gram', 'search', 'final' seconds are added to it.
         info: optional dict, filled with 'C_unit' (absolute C of relative 1), 'C_values' (absolute
             grid), 'saturation_C', 'best_on_edge' ('low' / 'high' / None) and 'saturated' (the
@@ -516,8 +538,8 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
     mean, scale = standardisation(X_dev, standardize)
     if gram is None:
         Xd = (X_dev - mean) / scale
-        K_dev = Xd @ Xd.T
-        K_val = ((X_val - mean) / scale) @ Xd.T
+        K_dev = exact_gram(Xd)
+        K_val = exact_gram((X_val - mean) / scale, Xd)
     else:
         K_dev, K_val = gram[:a, :a], gram[a:, :a]
     t['gram'] += time.perf_counter() - t0
@@ -528,11 +550,13 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
     C_abs = C_grid * unit
     K_dev = np.ascontiguousarray(K_dev)
     sat = saturation_C(K_dev, y_dev_idx, M)
+    K_val_slices = split_rows(K_val, slice_bits(a))      # split once, used for every C
 
     def evaluate(C):
         dual, intercept, _ = fit_gram(K_dev, y_dev_idx, M, C, tol=tol, max_iter=max_iter)
         # validation pair scores through the kernel: no weight vectors needed per C
-        return float(np.mean(dag_decide(K_val @ dual.T + intercept, M) == y_val_idx))
+        scores = ordered_matmul(K_val_slices, dual.T) + intercept
+        return float(np.mean(dag_decide(scores, M) == y_val_idx))
 
     t0 = time.perf_counter()
     best_C, val_scores = search_C(C_abs, evaluate, patience, same_below=0.5 * sat, max_score=1.0)
@@ -552,7 +576,8 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
         dual, intercept, n_iter = fit_gram(np.ascontiguousarray(gram), y_all_idx, M, best_C,
                                            tol=tol, max_iter=max_iter)
         final.n_features_in_ = X_all.shape[1]
-        final._set_model(final_classes, dual @ X_all, intercept, np.zeros(X_all.shape[1]),
+        final._set_model(final_classes, ordered_matmul(dual, quantise_rows(X_all)), intercept,
+                         np.zeros(X_all.shape[1]),
                          np.ones(X_all.shape[1]), n_iter)
     t['final'] += time.perf_counter() - t0
     if timings is not None:

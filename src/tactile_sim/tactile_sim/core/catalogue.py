@@ -39,8 +39,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tactile_common.core.errors import InvalidFileError
 
+from tactile_common.core.errors import InvalidFileError
+from tactile_common.core.exact import ordered_matmul
 from tactile_sim.core.spheres import SphereObject
 
 FORMAT = 'tactile_sim.catalogue'
@@ -94,7 +95,7 @@ def _rotation(turns) -> np.ndarray | None:
     r = None
     for axis, degrees in turns or ():
         factor = _rot(axis, float(degrees))
-        r = factor if r is None else r @ factor
+        r = factor if r is None else ordered_matmul(r, factor)
     return r
 
 
@@ -153,7 +154,7 @@ def _primitive(key, spec):
 
 
 def _rotated(centers, rotation):
-    return centers if rotation is None else centers @ rotation.T
+    return centers if rotation is None else ordered_matmul(centers, rotation.T)
 
 
 def build_object(cat: Catalogue, entry: CatalogueEntry, mesh_dir=None) -> SphereObject:

@@ -25,6 +25,7 @@ import numbers
 import numba
 import numpy as np
 
+from tactile_common.core.exact import cos_sin
 from tactile_sim.core.spheres import SphereObject
 
 ARRAY_SIZE = 0.256      # m, side of the square array (64 taxels of 4 mm in the paper)
@@ -139,7 +140,7 @@ def _clearance(c, r, top, poses_m_rad: np.ndarray, n: int, array_size: float,
     half = _taxel_radius(n, array_size, taxel_radius)
     out = np.empty((poses_m_rad.shape[0], n, n), dtype=np.float64)
     cols = (np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), np.ascontiguousarray(c[:, 2]), r)
-    cos_t, sin_t = np.cos(poses_m_rad[:, 2]), np.sin(poses_m_rad[:, 2])
+    cos_t, sin_t = cos_sin(poses_m_rad[:, 2])          # libm: the same bits on any CPU
     dx, dy = np.ascontiguousarray(poses_m_rad[:, 0]), np.ascontiguousarray(poses_m_rad[:, 1])
     if poses_m_rad.shape[0] == 1:
         # One pose runs serially: with the other core busy, waking a second thread can cost a

@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tactile_common.core.exact import ordered_matmul
 from tactile_sim.core import shapes
 from tactile_sim.core.meshes import find_mesh_file, mesh_spheres
 from tactile_sim.core.spheres import SphereObject
@@ -218,7 +219,7 @@ def _mustard_upright_standin() -> tuple[np.ndarray, np.ndarray]:
 def _mustard_side_standin() -> tuple[np.ndarray, np.ndarray]:
     """The upright stand-in laid down: R_y(3 pi/2) takes the upright pose to the lying one."""
     centers, radii = _mustard_upright_standin()
-    return centers @ _rot_y(3 * math.pi / 2).T, radii
+    return ordered_matmul(centers, _rot_y(3 * math.pi / 2).T), radii
 
 
 _STANDINS = {
@@ -254,7 +255,7 @@ def _builtin_object(name: str) -> SphereObject:
 def _mesh_object(name: str, mesh_dir: str | os.PathLike) -> SphereObject:
     path = find_mesh_file(mesh_dir, YCB_MESH_FILES[name])
     vertices, radius = mesh_spheres(path)
-    centers = (vertices - vertices.mean(axis=0)) @ YCB_POSES[name].T
+    centers = ordered_matmul(vertices - vertices.mean(axis=0), YCB_POSES[name].T)
     return SphereObject(name, centers, np.full(len(centers), radius), f'ycb-mesh:{Path(path).resolve()}')
 
 

@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 
+from tactile_common.core.exact import cos_sin
+
 
 def round_half_away(value: float) -> int:
     """MATLAB ``round``: nearest integer, halves away from zero (Python rounds halves to even)."""
@@ -99,7 +101,8 @@ def _quirky_ring(ring_radius: float, sphere_radius: float, z: float) -> np.ndarr
         return np.array([[0.0, 0.0, z]])
     n = math.ceil(2 * math.pi * ring_radius / sphere_radius)
     angles = matlab_colon(0.0, 1.0 / n, 2 * math.pi)
-    return np.column_stack([ring_radius * np.cos(angles), ring_radius * np.sin(angles), np.full(len(angles), z)])
+    cos, sin = cos_sin(angles)
+    return np.column_stack([ring_radius * cos, ring_radius * sin, np.full(len(angles), z)])
 
 
 def cylinder_shell(can_radius: float, height: float, sphere_radius: float, solid: bool = False
@@ -277,8 +280,9 @@ def ring(ring_radius: float, sphere_radius: float, z: float, center_xy=(0.0, 0.0
     """Spheres of one radius evenly on a horizontal circle (a torus when spacing << sphere_radius)."""
     count = max(math.ceil(2 * math.pi * ring_radius / spacing), 1)
     angles = 2 * math.pi * np.arange(count) / count
-    centers = np.column_stack([center_xy[0] + ring_radius * np.cos(angles),
-                               center_xy[1] + ring_radius * np.sin(angles), np.full(count, z)])
+    cos, sin = cos_sin(angles)
+    centers = np.column_stack([center_xy[0] + ring_radius * cos,
+                               center_xy[1] + ring_radius * sin, np.full(count, z)])
     return centers, np.full(count, float(sphere_radius))
 
 

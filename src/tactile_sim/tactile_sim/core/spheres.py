@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from tactile_common.core.exact import ordered_matmul
 
 
 @dataclass(frozen=True)
@@ -50,7 +53,7 @@ class SphereObject:
 
     def transformed(self, dx_m: float, dy_m: float, rot_rad: float) -> 'SphereObject':
         """The object rotated by ``rot_rad`` about its origin's z axis, then moved by (dx, dy) metres."""
-        c, s = np.cos(rot_rad), np.sin(rot_rad)
-        xy = self.centers[:, :2] @ np.array([[c, s], [-s, c]])
+        c, s = math.cos(rot_rad), math.sin(rot_rad)
+        xy = ordered_matmul(self.centers[:, :2], np.array([[c, s], [-s, c]]))
         moved = np.column_stack([xy[:, 0] + dx_m, xy[:, 1] + dy_m, self.centers[:, 2]])
         return SphereObject(self.name, moved, self.radii, self.source)
