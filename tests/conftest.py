@@ -108,7 +108,7 @@ def _no_empty_fast_dds_ports():
 def graph():
     """A private rclpy context + SingleThreadedExecutor (helpers.graph.RosGraph); nodes added
     with ``graph.add`` are destroyed in teardown."""
-    from helpers.graph import RosGraph   # imports rclpy: only after the environment is set
+    from helpers.graph import RosGraph  # imports rclpy: only after the environment is set
     g = RosGraph()
     yield g
     g.close()

@@ -7,9 +7,15 @@ from pathlib import Path
 
 import pytest
 
-from tactile_experiments.report import (ABLATION_BEGIN, ABLATION_END, README_BEGIN,
-                                                 README_END, SIMULATION_ABLATIONS, ablation_markdown,
-                                                 summary_markdown)
+from tactile_experiments.report import (
+    ABLATION_BEGIN,
+    ABLATION_END,
+    README_BEGIN,
+    README_END,
+    SIMULATION_ABLATIONS,
+    ablation_markdown,
+    summary_markdown,
+)
 
 pytestmark = pytest.mark.pure
 

@@ -10,8 +10,8 @@ import pytest
 from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec, make_features
 from tactile_classify.core.model_io import load_model, save_model
-from tactile_cs.core.sbhe import make_operator
 from tactile_common.core.errors import InvalidFileError
+from tactile_cs.core.sbhe import make_operator
 from tactile_sim.core.objects import CLASS_NAMES
 
 pytestmark = pytest.mark.pure

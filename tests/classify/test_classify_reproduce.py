@@ -86,10 +86,10 @@ def dataset_bag(synth_small, tmp_path_factory):
 
 
 def test_train_cli_and_reproduce_cli(dataset_bag, synth_small, tmp_path, capsys):
-    from tactile_experiments.cli import reproduce as reproduce_cli
     from tactile_classify.cli import train as train_cli
     from tactile_classify.core.features import make_features
     from tactile_classify.core.model_io import load_model
+    from tactile_experiments.cli import reproduce as reproduce_cli
 
     stem = tmp_path / 'model'
     assert train_cli.main(['--dataset', str(dataset_bag), '--out', str(stem), '--m', '16', '--c-step', '5']) == 0

@@ -36,7 +36,7 @@ def two_skin_bag(path, n_per_class=40):
         conns = {(ns, kind): w.add_connection(f'{ns}/tactile/{kind}', msgtype, typestore=TS)
                  for ns in skins for kind, msgtype in (('image', IMAGE), ('true_label', HEADER))}
         t = 10**9
-        for k in range(n_per_class):
+        for _ in range(n_per_class):
             for ns, names in skins.items():
                 for c, name in enumerate(names):
                     a = np.abs(rng.normal(0, 0.001, (64, 64))).astype(np.float32)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.sparse
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tactile_cs.core.sbhe import KINDS, MeasurementOperator, make_operator
 

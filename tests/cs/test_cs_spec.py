@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
+from tactile_common.core.errors import InvalidFileError
 from tactile_cs.core.sbhe import KINDS, make_operator
 from tactile_cs.core.spec import MeasurementSpec, load_spec, save_spec
-from tactile_common.core.errors import InvalidFileError
 
 pytestmark = pytest.mark.pure
 

@@ -7,6 +7,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
+from tactile_bringup.fake_device import FakeDevice, simulate
 from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import save_model
@@ -15,7 +16,6 @@ from tactile_common.ros.conversions import stamp_to_ns
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_driver.nodes.serial_driver_node import SerialDriverNode
-from tactile_bringup.fake_device import FakeDevice, simulate
 from tactile_sim.core.dataset import generate_dataset
 
 pytestmark = pytest.mark.ros
@@ -69,8 +69,8 @@ def test_fake_skin_is_classified_through_the_graph(graph, pty_skins, model_file,
     assert len(labels) == n
     sent_labels = [s.label for s in skin.sent if s.payload_type != 3]
     predicted = [m.frame_id for m in labels]
-    accuracy = np.mean([a == b for a, b in zip(predicted, sent_labels)])
-    assert accuracy >= 0.9, list(zip(predicted, sent_labels))
+    accuracy = np.mean([a == b for a, b in zip(predicted, sent_labels, strict=True)])
+    assert accuracy >= 0.9, list(zip(predicted, sent_labels, strict=True))
     stamps = [stamp_to_ns(m.stamp) for m in labels]
     assert len(set(stamps)) == n and stamps == sorted(stamps)   # the driver's stamps, end to end
     if mode == 'image':

@@ -29,12 +29,12 @@ from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import save_model
 from tactile_classify.nodes.classifier_node import ClassifierNode
+from tactile_common.ros.conversions import array_to_image, image_to_array, stamp_to_ns
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_cs.nodes.recovery_node import RecoveryNode
 from tactile_sim.core.objects import CLASS_NAMES
-from tactile_common.ros.conversions import array_to_image, image_to_array, stamp_to_ns
-from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 pytestmark = pytest.mark.ros
 

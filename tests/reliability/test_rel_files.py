@@ -29,9 +29,9 @@ import pytest
 from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import load_model, save_model
+from tactile_common.core.errors import InvalidFileError
 from tactile_cs.core.sbhe import make_operator
 from tactile_cs.core.spec import load_spec, save_spec
-from tactile_common.core.errors import InvalidFileError
 
 pytestmark = pytest.mark.pure
 

@@ -25,10 +25,10 @@ from sensor_msgs.msg import Image
 from tactile_classify.core.dagsvm import DAGSVM
 from tactile_classify.core.features import FeatureSpec
 from tactile_classify.core.model_io import load_model, save_model
-from tactile_cs.core.sbhe import make_operator
-from tactile_cs.core.spec import MeasurementSpec
 from tactile_common.core.errors import InvalidFileError
 from tactile_common.ros.conversions import MessageError, image_to_array
+from tactile_cs.core.sbhe import make_operator
+from tactile_cs.core.spec import MeasurementSpec
 
 pytestmark = pytest.mark.pure
 

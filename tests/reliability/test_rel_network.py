@@ -1,8 +1,9 @@
 """Reliability: every rclpy entry point keeps DDS discovery on localhost unless the user chose.
 
-Each node executable and each ``tactile`` verb is run in a subprocess through a tiny wrapper that replaces ``rclpy.init``
-(and ``Context.init``) by a function printing the effective ``ROS_AUTOMATIC_DISCOVERY_RANGE`` and
-exiting at once, so no DDS participant is ever created -- in particular never with SUBNET.
+Each node executable and each ``tactile`` verb is run in a subprocess through a tiny wrapper that
+replaces ``rclpy.init`` (and ``Context.init``) by a function printing the effective
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` and exiting at once, so no DDS participant is ever created -- in
+particular never with SUBNET.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from importlib.metadata import distribution
 from pathlib import Path
 
 import pytest
+
 from helpers.repo import PACKAGES
 
 pytestmark = pytest.mark.processes
@@ -105,7 +107,8 @@ def test_the_checked_list_covers_every_rclpy_console_script_and_verb():
         src = (root / pkg / Path(*module.split('.'))).with_suffix('.py').read_text()
         if 'rclpy' in src:
             uses_rclpy.add(name)
-    assert uses_rclpy - OFFLINE <= set(RCLPY_SCRIPTS), f'unchecked rclpy entry points: {uses_rclpy - set(RCLPY_SCRIPTS)}'
+    unchecked = uses_rclpy - OFFLINE - set(RCLPY_SCRIPTS)
+    assert not unchecked, f'unchecked rclpy entry points: {unchecked}'
     assert set(RCLPY_SCRIPTS) <= set(scripts)
 
 

@@ -137,7 +137,10 @@ def test_signal_mid_stream_closes_a_complete_bag(ros, procs, tmp_path, sigs):
     assert total > 0
 
 
-def _on_disk(bag, tmp_path, counter=[0]):
+_PROBES = [0]
+
+
+def _on_disk(bag, tmp_path, counter=_PROBES):
     """Messages of the unfinished bag that are already in complete chunks on disk."""
     if not any(bag.glob('*.mcap')):
         return 0

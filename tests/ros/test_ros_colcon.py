@@ -21,9 +21,10 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
-from tactile_cs.core.spec import MeasurementSpec
 from tactile_common.ros.conversions import array_to_image
 from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
+from tactile_cs.core.spec import MeasurementSpec
+
 from helpers.repo import PACKAGES
 
 pytestmark = [pytest.mark.colcon, pytest.mark.timeout(400)]   # the build: up to 300 s

@@ -15,13 +15,13 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
 from tactile_classify.nodes.classifier_node import ClassifierNode
+from tactile_common.ros.conversions import array_to_image
+from tactile_common.ros.params import StartupError
+from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 from tactile_cs.core.spec import MeasurementSpec
 from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_cs.nodes.recovery_node import RecoveryNode
 from tactile_sim.nodes.simulator_node import SimulatorNode
-from tactile_common.ros.conversions import array_to_image
-from tactile_common.ros.params import StartupError
-from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS
 
 pytestmark = pytest.mark.ros
 

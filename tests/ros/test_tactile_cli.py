@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from tactile_tools.plugins import verbs
+
 from helpers.repo import PACKAGES
 
 pytestmark = pytest.mark.pure

@@ -17,9 +17,9 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 
-from tactile_tools.inspect_graph import RateMeter, summarize
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import PUBLISHER_QOS
+from tactile_tools.inspect_graph import RateMeter, summarize
 
 pytestmark = pytest.mark.processes
 

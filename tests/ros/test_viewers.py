@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
-from geometry_msgs.msg import PoseStamped
 from std_msgs.msg import Header
 
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
@@ -229,7 +229,7 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
         pub.kind, pub.label = kind, label
         switched = time.time_ns()
 
-        def fresh(got, topic):
+        def fresh(got, topic, switched=switched):
             return [v for c, t, v in got.get(topic, []) if t > switched + 100_000_000]
 
         def want(got):
@@ -308,7 +308,7 @@ def test_web_page_heat_map_and_label_follow_the_graph(viewer, tmp_path):
                         ctx.getImageData(Math.floor((k + 0.5) * s), Math.floor((r + 0.5) * s), 1, 1).data));
                 }''', TAXELS)
                 want = heatmap_rgb(pattern(kind), 0.0, VMAX)
-                for (r, c), px in zip(TAXELS, pixels):
+                for (r, c), px in zip(TAXELS, pixels, strict=True):
                     assert px[:3] == want[r, c].tolist() and px[3] == 255, (kind, r, c, px)
                 pred = page.text_content('#pred')
                 assert pred in (label, 'banana'), pred

@@ -10,9 +10,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from tactile_common.core.errors import InvalidFileError
 from tactile_sim.cli import generate
 from tactile_sim.core.dataset import generate_dataset
-from tactile_common.core.errors import InvalidFileError
 from tactile_sim.core.spheres import SphereObject
 from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
 from tactile_sim.io.figures import object_figure
@@ -89,7 +89,7 @@ def test_independent_rosbags_reader_decodes_every_topic(ds, bag):
                 assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == t
                 assert m.data.tobytes() == images[i].astype('<f4').tobytes()
     assert [m.frame_id for _, m in seen['/dataset/label']] == [ds.class_names[i] for i in ds.labels]
-    for (t, m), pose in zip(seen['/dataset/pose'], ds.poses):
+    for (_t, m), pose in zip(seen['/dataset/pose'], ds.poses, strict=True):
         assert m.pose.position.x == pytest.approx(pose[0] * 1e-3) and m.pose.position.y == pytest.approx(pose[1] * 1e-3)
         assert 2 * np.degrees(np.arctan2(m.pose.orientation.z, m.pose.orientation.w)) == pytest.approx(pose[2])
 

@@ -4,8 +4,16 @@ import numpy as np
 import pytest
 
 from tactile_sim.core.contact import press_batch
-from tactile_sim.core.dataset import (ICRA17_DEPTHS, RESOLUTIONS, TactileDataset, add_noise, block_average,
-                                      generate_dataset, perturbation_grid, press_sequence)
+from tactile_sim.core.dataset import (
+    ICRA17_DEPTHS,
+    RESOLUTIONS,
+    TactileDataset,
+    add_noise,
+    block_average,
+    generate_dataset,
+    perturbation_grid,
+    press_sequence,
+)
 from tactile_sim.core.spheres import SphereObject
 
 pytestmark = pytest.mark.pure

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from tactile_sim.core import objects, shapes
 from tactile_common.core.errors import InvalidFileError
+from tactile_sim.core import objects, shapes
 from tactile_sim.core.meshes import mesh_spheres
 
 pytestmark = pytest.mark.pure

@@ -10,7 +10,6 @@ import numpy as np
 from tactile_experiments.reproduce import signal_size_key
 
 
-
 def _cell(results, feature, train, method='dagsvm'):
     for c in results['cells']:
         if (c['feature'], c['train_pct'], c['method']) == (feature, train, method):
@@ -53,7 +52,7 @@ def plot_figures(results: dict, out: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     sizes = list(s['signal_sizes'])
     for compressed, marker in ((True, 'o'), (False, 's')):
-        for train, style in zip(s['signal_train'], ('-', '--')):
+        for train, style in zip(s['signal_train'], ('-', '--'), strict=False):
             pts = [(size, _cell(results, signal_size_key(size, compressed), train)) for size in sizes]
             pts = [(size, c) for size, c in pts if c is not None]
             x = [p[0] for p in pts]
@@ -128,7 +127,7 @@ def _top_confusions(results, k=6):
     off = pct.copy()
     np.fill_diagonal(off, 0)
     order = np.argsort(off, axis=None)[::-1][:k]
-    return [(names[i], names[j], float(off[i, j])) for i, j in zip(*np.unravel_index(order, off.shape))
+    return [(names[i], names[j], float(off[i, j])) for i, j in zip(*np.unravel_index(order, off.shape), strict=True)
             if off[i, j] > 0]
 
 
@@ -220,7 +219,8 @@ def confusion_rows(results) -> list[dict]:
                      'paper': 'greatest', 'criterion': 'the largest off-diagonal entry is one of '
                      'its two directions', 'ours': f'largest: {names[i]}→{names[j]} {off[i, j]:.1f}',
                      'holds': bool({int(i), int(j)} == {v, b})})
-    unnamed = sorted(((float(off[i, j]), int(i), int(j)) for i, j in zip(*np.nonzero(off >= UNNAMED_CONFUSION))
+    unnamed = sorted(((float(off[i, j]), int(i), int(j))
+                      for i, j in zip(*np.nonzero(off >= UNNAMED_CONFUSION), strict=True)
                       if (int(i), int(j)) not in named), reverse=True)
     for p, i, j in unnamed[:MAX_UNNAMED]:
         rows.append({'setting': f'confusion {names[i]} → {names[j]}, {where}',
@@ -344,9 +344,11 @@ def markdown(results: dict) -> str:
     methods = tuple(m for m in s['methods'] if compared or m == 'ovo')
     for key in s['method_features']:
         for m in ('dagsvm',) + methods:
-            lines.append(f'| {_label(key)} | {m} | ' + ' | '.join(_fmt(results, key, t, m) for t in s['extra_train']) + ' |')
+            lines.append(f'| {_label(key)} | {m} | '
+                         + ' | '.join(_fmt(results, key, t, m) for t in s['extra_train']) + ' |')
     for key in s['extra_features']:
-        lines.append(f'| {_label(key)} | dagsvm | ' + ' | '.join(_fmt(results, key, t) for t in s['extra_train']) + ' |')
+        lines.append(f'| {_label(key)} | dagsvm | '
+                     + ' | '.join(_fmt(results, key, t) for t in s['extra_train']) + ' |')
     if not compared:
         lines += ['', 'The one-vs-rest and RBF-kernel classifiers and the standardisation ablation '
                   'are not in this run (`tactile reproduce --comparisons` adds them).']
@@ -388,7 +390,8 @@ def markdown(results: dict) -> str:
         for k, v in taxels:
             seen[k] = v
         lines += ['Taxels entering any measurement (mean over the splits\' Phi draws): ' +
-                  ', '.join(f'{k}: {v:.0f}/4096' for k, v in sorted(seen.items(), key=lambda kv: -int(kv[0].split(':')[1]))), '']
+                  ', '.join(f'{k}: {v:.0f}/4096'
+                            for k, v in sorted(seen.items(), key=lambda kv: -int(kv[0].split(':')[1]))), '']
     st = results.get('stage_seconds')
     if st:
         lines += ['## Time per stage', '', '| stage | seconds |', '|---|---|']

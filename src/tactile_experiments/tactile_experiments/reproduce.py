@@ -141,7 +141,7 @@ def plan(cfg: Config) -> dict:
     for key, t in (cfg.std_cells if cfg.comparisons else ()):
         add(key, t)
         add(key, t, 'std')
-    for key, trains in cells.items():
+    for trains in cells.values():
         for t in trains:
             if t not in TRAIN_SETTINGS:
                 raise ValueError(f'training size {t}% is not one of {sorted(TRAIN_SETTINGS)}')
@@ -192,7 +192,8 @@ def _train_sets(dataset, trains, n_splits_seed, split_index, perts):
 def _run_job(dataset, key, trains, cfg, C_grid, perts):
     """Every cell of one feature key, over all splits. Returns (records, stage seconds).
 
-    The Gram matrix X X^T (``exact_gram``: the same bits on any BLAS) is computed once per feature (raw: once for all splits, over every
+    The Gram matrix X X^T (``exact_gram``: the same bits on any BLAS) is computed once per feature
+    (raw: once for all splits, over every
     observation; compressed: once per split, over the largest training set, which contains the
     smaller nested ones) and sliced for each training set and C.
     """

@@ -315,7 +315,7 @@ class DiagnosticsPublisher:
         if now - since < SIM_TIME_STALL_S:
             return None
         self.sim_time_stalled = True
-        from rclpy.time_source import CLOCK_TOPIC   # '/clock', what rclpy's time source reads
+        from rclpy.time_source import CLOCK_TOPIC  # '/clock', what rclpy's time source reads
         publishers = node.count_publishers(CLOCK_TOPIC)
         why = ('no node publishes /clock' if publishers == 0 else
                f'{publishers} /clock publisher(s) matched, but they publish nothing')

@@ -145,9 +145,9 @@ def _levels(x, sizes_r, sizes_c, ir, wr, ic, wc, tmp):
             for i in range(r):                       # a = M_r @ block
                 for c in range(q):
                     a[i, c] = 0.0
-                for l in range(ir.shape[2]):
-                    src = ir[s, i, l]
-                    w = wr[s, i, l]
+                for tap in range(ir.shape[2]):
+                    src = ir[s, i, tap]
+                    w = wr[s, i, tap]
                     for c in range(q):
                         a[i, c] += w * xk[src, c]
             for c in range(q):                       # t = a.T
@@ -156,9 +156,9 @@ def _levels(x, sizes_r, sizes_c, ir, wr, ic, wc, tmp):
             for j in range(q):                       # b = M_c @ t
                 for i in range(r):
                     b[j, i] = 0.0
-                for l in range(ic.shape[2]):
-                    src = ic[s, j, l]
-                    w = wc[s, j, l]
+                for tap in range(ic.shape[2]):
+                    src = ic[s, j, tap]
+                    w = wc[s, j, tap]
                     for i in range(r):
                         b[j, i] += w * t[src, i]
             for i in range(r):                       # block = b.T

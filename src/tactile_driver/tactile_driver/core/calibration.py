@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from tactile_common.core.errors import InvalidFileError, parse_json
 
 FORMAT = 'tactile_driver.calibration'

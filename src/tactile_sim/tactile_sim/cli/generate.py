@@ -24,7 +24,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--resolutions', nargs='+', type=int, default=list(RESOLUTIONS), metavar='N',
                    help='array sides N, each simulated as its own N x N array (default: 64 32 16 8 4 2 1)')
     p.add_argument('--press-depth', type=float, default=0.010, help='press depth, metres (default: %(default)s)')
-    p.add_argument('--noise-sigma', type=float, default=0.001, help='Gaussian noise sigma per taxel, newtons (default: %(default)s)')
+    p.add_argument('--noise-sigma', type=float, default=0.001,
+                   help='Gaussian noise sigma per taxel, newtons (default: %(default)s)')
     p.add_argument('--seed', type=int, default=0, help='noise seed (default: %(default)s)')
     p.add_argument('--catalogue', default=None, metavar='YAML',
                    help='object catalogue (default: the paper\'s 16 classes); --objects then picks '

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
-from tactile_common.core.images import block_average  # noqa: F401  (re-exported: part of the dataset API)
 from tqdm import tqdm
 
+from tactile_common.core.images import block_average  # noqa: F401  (re-exported: part of the dataset API)
 from tactile_sim.core.contact import (
     ARRAY_SIZE,
     PRESS_DEPTH,

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
+
 from tactile_common.core.errors import InvalidFileError
 
 MESH_SUFFIXES = ('.ply', '.obj', '.stl')

@@ -68,7 +68,7 @@ def box_shell(length: float, width: float, height: float, sphere_radius: float) 
         if not (math.isfinite(value) and value > 0):
             raise ValueError(f'box {label} must be a positive finite length in metres, got {value!r}')
     counts = [max(round_half_away(d / sphere_radius) - 1, 1) for d in (length, width, height)]
-    xs, ys, zs = (_face_positions(d, sphere_radius, n) for d, n in zip((length, width, height), counts))
+    xs, ys, zs = (_face_positions(d, sphere_radius, n) for d, n in zip((length, width, height), counts, strict=True))
     faces = []
     for z in (zs[0], zs[-1]):
         gx, gy = np.meshgrid(xs, ys, indexing='ij')
@@ -204,7 +204,8 @@ def rounded_box(lower, upper, rounding: float, spacing: float = 0.003) -> tuple[
     upper = np.asarray(upper, dtype=np.float64) - rounding
     if np.any(upper < lower):
         raise ValueError(f'rounding {rounding!r} exceeds half the smallest box side')
-    axes = [np.linspace(lo, hi, max(math.ceil((hi - lo) / spacing), 0) + 1) for lo, hi in zip(lower, upper)]
+    axes = [np.linspace(lo, hi, max(math.ceil((hi - lo) / spacing), 0) + 1)
+            for lo, hi in zip(lower, upper, strict=True)]
     grid = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1).reshape(-1, 3)
     on_surface = np.any(np.isclose(grid, lower) | np.isclose(grid, upper), axis=1)
     centers = grid[on_surface]
@@ -262,7 +263,7 @@ def elliptic_stack(heights, semi_y, semi_x, center_xy, z_limits,
     semi_major = np.interp(layers, heights, semi_y)
     semi_minor = np.minimum(np.interp(layers, heights, semi_x), semi_major)
     all_centers, all_radii = [], []
-    for z, a, b in zip(layers, semi_major, semi_minor):
+    for z, a, b in zip(layers, semi_major, semi_minor, strict=True):
         reach = (a * a - b * b) / a
         offsets = np.linspace(-reach, reach, max(math.ceil(2 * reach / spacing), 0) + 1)
         to_sections = _axis_to_ellipse(offsets, semi_major, semi_minor)          # (layers, offsets)

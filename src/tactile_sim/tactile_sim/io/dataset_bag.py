@@ -39,8 +39,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
-from tactile_common.core.errors import InvalidFileError
 
+from tactile_common.core.errors import InvalidFileError
 from tactile_sim.core.dataset import TactileDataset
 
 FORMAT = 'tactile_sim.dataset'

@@ -67,7 +67,7 @@ def object_figure(dataset_or_images, class_names=None, path='objects.png', *, nc
     half = 128.0    # mm: the 256 mm array spans +-128 mm in x and y
     for ax in axes.ravel()[images.shape[0]:]:
         ax.set_axis_off()
-    for ax, img, name in zip(axes.ravel(), images, names):
+    for ax, img, name in zip(axes.ravel(), images, names, strict=False):
         im = ax.imshow(img, origin='upper', cmap='viridis', vmin=0.0, vmax=vmax,
                        extent=(-half, half, -half, half), interpolation='nearest')
         ax.set_title(_display_name(name), fontsize=10)

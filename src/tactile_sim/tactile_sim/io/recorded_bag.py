@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+
 from tactile_common.core.errors import InvalidFileError
 
 IMAGE_TOPIC = '/tactile/image'

@@ -31,7 +31,6 @@ from pathlib import Path
 from typing import Any
 
 from tactile_common.core.errors import InvalidFileError
-
 from tactile_tools import plugins
 
 NODE_KEYS = ('package', 'executable', 'python', 'name', 'namespace', 'parameters', 'remappings',

@@ -85,7 +85,7 @@ def render_heatmap(image: np.ndarray, *, max_cols: int = 64, max_rows: int = 32,
         top = idx[r]
         if r + 1 < idx.shape[0]:
             cells = (f'\x1b[38;5;{PALETTE[t]}m\x1b[48;5;{PALETTE[b]}m{HALF_BLOCK}'
-                     for t, b in zip(top, idx[r + 1]))
+                     for t, b in zip(top, idx[r + 1], strict=True))
         else:  # odd height: the last row's lower half stays the terminal's background
             cells = (f'\x1b[38;5;{PALETTE[t]}m\x1b[49m{HALF_BLOCK}' for t in top)
         lines.append(''.join(cells) + RESET)

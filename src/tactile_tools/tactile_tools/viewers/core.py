@@ -253,7 +253,8 @@ class ViewerState:
                 self.nodes[s.name] = s
 
     def frame(self, now_s: float | None = None) -> dict:
-        """A snapshot at ``now_s`` (system clock s): image CDRs by kind, labels, accuracy, confusion, fps, latency, nodes."""
+        """A snapshot at ``now_s`` (system clock s): image CDRs by kind, labels, accuracy, confusion, fps,
+        latency, nodes."""
         now_s = time.time() if now_s is None else now_s
         with self.lock:
             pred = self.latest.get('pred')

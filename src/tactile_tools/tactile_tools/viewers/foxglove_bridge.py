@@ -78,8 +78,9 @@ class FoxgloveSink:
 
     def publish(self, frame: dict, images: dict, stats: dict) -> None:
         """Log what changed since the last call (images, labels, pose) and the stats."""
-        from foxglove.messages import PoseInFrame, Pose, Quaternion, RawImage, Timestamp, Vector3
         import math
+
+        from foxglove.messages import Pose, PoseInFrame, Quaternion, RawImage, Timestamp, Vector3
 
         def ts(ns):
             return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)

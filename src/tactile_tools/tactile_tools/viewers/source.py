@@ -81,12 +81,12 @@ class ViewerNode(Node):
             for cdr, info in self._take(sub, 5000):
                 st.on_label(kind, cdr, info['received_timestamp'])
                 n += 1
-        for msg, info in self._take(self._pose, 10):
+        for msg, _info in self._take(self._pose, 10):
             q = msg.pose.orientation
             stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             st.on_pose(stamp, msg.pose.position.x, msg.pose.position.y, 2.0 * math.atan2(q.z, q.w))
             n += 1
-        for msg, info in self._take(self._diag, 100):
+        for msg, _info in self._take(self._diag, 100):
             out = []
             for s in msg.status:
                 level = s.level if isinstance(s.level, int) else int.from_bytes(s.level, 'little')
