@@ -129,3 +129,60 @@ def test_load_spec_tampered_and_missing(tmp_path):
         load_spec(path)
     with pytest.raises(InvalidFileError, match='nope.json: cannot read'):
         load_spec(tmp_path / 'nope.json')
+
+
+# ---- the measurement chain the spec names ----------------------------------------------------
+
+def test_a_spec_names_its_chain_after_the_checksum_and_round_trips():
+    from tactile_cs.core.chain import ChainSpec
+    op = make_operator('sbhe', m=64, seed=3)
+    chain = ChainSpec(bits=10, full_scale=0.32, sigma_y=1e-3, gain_sigma=0.05, seed=4)
+    spec = op.spec.with_chain(chain)
+    d = json.loads(spec.to_json())
+    assert list(d) == ['format', 'version', 'kind', 'n', 'm', 'block_size', 'seed', 'checksum',
+                       'chain']
+    assert d['chain'] == chain.to_dict()
+    back = MeasurementSpec.from_json(spec.to_json())
+    assert back == spec and back.chain == chain and back.chain_spec == chain
+    # the chain does not change Phi: same checksum and fingerprint as the spec without it
+    assert back.checksum == op.spec.checksum and back.fingerprint == op.spec.fingerprint
+    assert back != op.spec
+
+
+def test_an_ideal_chain_leaves_the_spec_text_as_it_was():
+    from tactile_cs.core.chain import ChainSpec
+    op = make_operator('sbhe', m=64, seed=3)
+    for ideal in (None, ChainSpec(), ChainSpec(seed=9)):
+        spec = op.spec.with_chain(ideal)
+        assert spec.chain is None and spec == op.spec and spec.to_json() == op.spec.to_json()
+        assert spec.chain_spec == ChainSpec()
+    # timing alone is named (it is the skin's), but it measures nothing differently
+    timed = op.spec.with_chain(ChainSpec(channels=4, rate_hz=1e6))
+    assert json.loads(timed.to_json())['chain']['rate_hz'] == 1e6
+
+
+@pytest.mark.parametrize('chain, match', [
+    ({'bits': 8}, 'measurement spec chain: chain: bits needs a full_scale'),
+    ({'bits': 99, 'full_scale': 1.0}, "chain field 'bits'"),
+    ({'colour': 1}, 'unknown chain field'),
+    ({'format': 'other'}, 'not a chain spec'),
+])
+def test_a_spec_with_a_bad_chain_is_refused_naming_the_field(chain, match):
+    with pytest.raises(ValueError, match=match):
+        MeasurementSpec.from_json(json.dumps(spec_dict(chain=chain)))
+
+
+def test_chain_mismatch_names_both_chains_and_their_differences():
+    from tactile_cs.core.chain import ChainSpec, chain_differences, chain_mismatch
+    a = ChainSpec(bits=8, full_scale=0.64, sigma_y=1e-3)
+    assert chain_mismatch(None, None) is None and chain_mismatch(a, a) is None
+    # the noise seed and the timing do not change what is measured
+    assert chain_mismatch(a, a.replace(seed=7, channels=4, rate_hz=1e5)) is None
+    text = chain_mismatch(None, a)
+    assert "'ideal'" in text and repr(a.describe()) in text
+    assert ChainSpec().fingerprint in text and a.fingerprint in text
+    assert chain_differences(None, a) == ['bits none vs 8', 'full_scale none vs 0.64',
+                                          'sigma_y 0 vs 0.001']
+    # with gain mismatch the seed draws the skin's gains: another seed is another skin
+    g = a.replace(gain_sigma=0.1)
+    assert chain_differences(g, g.replace(seed=1)) == ['seed 0 vs 1']

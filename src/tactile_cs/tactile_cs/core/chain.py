@@ -66,8 +66,8 @@ import numpy as np
 from tactile_common.core.errors import InvalidFileError, parse_json
 from tactile_cs.core.sbhe import MeasurementOperator, as_signal_batch
 
-__all__ = ['CHAIN_FIELDS', 'ChainOutput', 'ChainSpec', 'MeasurementChain', 'load_chain',
-           'parse_chain', 'worst_case_full_scale']
+__all__ = ['CHAIN_FIELDS', 'ChainOutput', 'ChainSpec', 'MeasurementChain', 'chain_differences',
+           'chain_mismatch', 'load_chain', 'parse_chain', 'worst_case_full_scale']
 
 FORMAT = 'tactile_cs.chain_spec'
 VERSION = 1
@@ -377,6 +377,43 @@ def load_chain(path: str | os.PathLike) -> ChainSpec:
         return ChainSpec.from_dict(obj)
     except ValueError as exc:
         raise InvalidFileError(path, str(exc)) from None
+
+
+#: the fields that change the measured values (channels and rate only time them)
+VALUE_FIELDS = ('bits', 'full_scale', 'sigma_x', 'sigma_y', 'gain_sigma')
+
+
+def chain_differences(expected: ChainSpec | None, got: ChainSpec | None) -> list[str]:
+    """How ``got`` measures differently from ``expected`` (None = the ideal chain), e.g.
+    ``['bits 8 vs none', 'sigma_y 0.001 vs 0']``, expected's value first; empty when the two give
+    measurements of the same distribution.
+
+    Compared: :data:`VALUE_FIELDS`, and ``seed`` when either chain has gain mismatch (the seed
+    then draws the skin's gains, a property of the device; otherwise it only picks the noise
+    draws). ``channels`` and ``rate_hz`` time the measurements and do not change them.
+    """
+    a, b = expected or ChainSpec(), got or ChainSpec()
+
+    def text(v):
+        return 'none' if v is None else f'{v:g}'
+    names = VALUE_FIELDS + (('seed',) if a.gain_sigma > 0 or b.gain_sigma > 0 else ())
+    return [f'{name} {text(getattr(a, name))} vs {text(getattr(b, name))}'
+            for name in names if getattr(a, name) != getattr(b, name)]
+
+
+def chain_mismatch(expected: ChainSpec | None, got: ChainSpec | None, *,
+                   expected_is: str = 'the model was trained for',
+                   got_is: str = 'the measurements come through') -> str | None:
+    """Why measurements through ``got`` must not be fed to what expects ``expected``, naming
+    both chains (:meth:`ChainSpec.describe` and fingerprint) and their differences; None when
+    :func:`chain_differences` finds none. None stands for the ideal chain."""
+    diffs = chain_differences(expected, got)
+    if not diffs:
+        return None
+    a, b = expected or ChainSpec(), got or ChainSpec()
+    return (f'measurement chain mismatch: {expected_is} the chain {a.describe()!r} '
+            f'({a.fingerprint}), {got_is} {b.describe()!r} ({b.fingerprint}) '
+            f'({", ".join(diffs)})')
 
 
 def _rng(seed: int, key: tuple) -> np.random.Generator:

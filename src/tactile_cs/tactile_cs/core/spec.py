@@ -9,6 +9,13 @@ refuse measurements taken with a different Phi. The JSON text is::
 ``checksum`` is the SHA-256 of the bytes defined by :func:`checksum_bytes_header` followed by the
 matrix data (see :func:`compute_checksum`), so it pins the matrix itself, not just its recipe: a
 spec whose seed no longer builds the recorded matrix (edited file, changed RNG) is refused.
+
+An optional last key ``"chain"`` names the skin's measurement chain
+(:class:`tactile_cs.core.chain.ChainSpec`, its ``to_dict()`` object): the ADC, noise and gains
+the measurements went through. It is omitted for the ideal chain ``y = Phi x``, so a spec without
+it (every spec written before the chain existed) is the ideal chain, and its text and checksum
+are unchanged. The chain is not part of the checksum or the fingerprint, which pin Phi: a
+consumer checks the two apart (:func:`tactile_cs.core.chain.chain_mismatch`).
 """
 
 from __future__ import annotations
@@ -119,6 +126,9 @@ class MeasurementSpec:
         Format version; only :data:`VERSION` is understood.
     checksum : str
         SHA-256 hex of the matrix data, see :func:`compute_checksum`.
+    chain : ChainSpec or None
+        The measurement chain the measurements go through; None is the ideal chain (an ideal
+        chain without timing, whatever its seed, is stored as None).
     """
 
     kind: str
@@ -128,6 +138,7 @@ class MeasurementSpec:
     seed: int
     version: int
     checksum: str
+    chain: object = None
 
     def __post_init__(self):
         validate_parameters(self.kind, self.n, self.m, self.block_size, self.seed)
@@ -136,6 +147,24 @@ class MeasurementSpec:
                              f'this build reads version {VERSION}')
         if not isinstance(self.checksum, str) or not _HEX64.fullmatch(self.checksum):
             raise ValueError(f'checksum must be 64 lowercase hex characters, got {self.checksum!r}')
+        if self.chain is not None:
+            from tactile_cs.core.chain import ChainSpec  # chain imports sbhe, which imports this
+            if not isinstance(self.chain, ChainSpec):
+                raise ValueError(f'chain must be a ChainSpec, got {type(self.chain).__name__}')
+            c = self.chain
+            if c.is_ideal and c.channels == 1 and c.rate_hz is None:
+                # one spelling of the ideal chain (its seed draws nothing)
+                object.__setattr__(self, 'chain', None)
+
+    @property
+    def chain_spec(self):
+        """The measurement chain as a ChainSpec (``ChainSpec()``, the ideal one, when None)."""
+        from tactile_cs.core.chain import ChainSpec
+        return ChainSpec() if self.chain is None else self.chain
+
+    def with_chain(self, chain) -> 'MeasurementSpec':
+        """This spec naming ``chain`` (a ChainSpec, or None for the ideal chain)."""
+        return dataclasses.replace(self, chain=chain)
 
     @property
     def fingerprint(self) -> str:
@@ -144,10 +173,14 @@ class MeasurementSpec:
         return f'{self.kind}-{self.checksum[:16]}'
 
     def to_json(self) -> str:
-        """The spec as one JSON object (keys in a fixed order, see the module docstring)."""
-        return json.dumps({'format': FORMAT, 'version': self.version, 'kind': self.kind,
-                           'n': self.n, 'm': self.m, 'block_size': self.block_size,
-                           'seed': self.seed, 'checksum': self.checksum})
+        """The spec as one JSON object (keys in a fixed order, see the module docstring;
+        ``chain`` only when it is not the ideal chain)."""
+        obj = {'format': FORMAT, 'version': self.version, 'kind': self.kind, 'n': self.n,
+               'm': self.m, 'block_size': self.block_size, 'seed': self.seed,
+               'checksum': self.checksum}
+        if self.chain is not None:
+            obj['chain'] = self.chain.to_dict()
+        return json.dumps(obj)
 
     @classmethod
     def from_json(cls, text: str) -> 'MeasurementSpec':

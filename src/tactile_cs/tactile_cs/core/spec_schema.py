@@ -22,7 +22,8 @@ SpecFormat = const(FORMAT, f'not a measurement spec: format {{input}} != {FORMAT
 
 
 class MeasurementSpecDocument(Schema):
-    """``{"format", "version", "kind", "n", "m", "block_size", "seed", "checksum"}``."""
+    """``{"format", "version", "kind", "n", "m", "block_size", "seed", "checksum"[, "chain"]}``;
+    ``chain`` (a :class:`~tactile_cs.core.chain.ChainSpec` object) is optional: absent = ideal."""
 
     format: SpecFormat
     version: int
@@ -32,6 +33,7 @@ class MeasurementSpecDocument(Schema):
     block_size: int
     seed: int
     checksum: str
+    chain: dict | None = None
 
     @model_validator(mode='after')
     def _recipe(self):
@@ -40,8 +42,16 @@ class MeasurementSpecDocument(Schema):
 
     def to_spec(self) -> MeasurementSpec:
         """The spec; its matrix is not rebuilt (:meth:`MeasurementSpec.build` checks that)."""
+        chain = None
+        if self.chain is not None:
+            from tactile_cs.core.chain import ChainSpec
+            try:
+                chain = ChainSpec.from_dict(self.chain)
+            except ValueError as exc:
+                raise ValueError(f'measurement spec chain: {exc}') from None
         return MeasurementSpec(kind=self.kind, n=self.n, m=self.m, block_size=self.block_size,
-                               seed=self.seed, version=self.version, checksum=self.checksum)
+                               seed=self.seed, version=self.version, checksum=self.checksum,
+                               chain=chain)
 
 
 def describe(found: list[Issue]) -> str:
