@@ -169,3 +169,106 @@ def test_fuzz_decoder_yields_only_frames_that_were_sent_intact(ops, junk, seed):
     for fr in out:
         assert fr.seq in sent
         np.testing.assert_array_equal(fr.data, sent[fr.seq])
+
+
+# ---- measurements as ADC counts (payload types 4 and 5) --------------------------------------
+
+def chain_output(bits=12, m=16, seed=3):
+    """A measurement chain's codes and scale for a few random presses (tactile_cs.core.chain)."""
+    from tactile_cs.core.chain import ChainSpec, MeasurementChain
+    from tactile_cs.core.sbhe import make_operator
+    op = make_operator('sbhe', n=64, m=m, block_size=16, seed=seed)
+    x = np.random.default_rng(seed).random((4, 64)) * 0.02
+    return MeasurementChain(ChainSpec(bits=bits, full_scale=0.16, sigma_y=1e-3), op).measure(x)
+
+
+@pytest.mark.parametrize('ptype, bits', [(fmt.MEASUREMENTS_I16, 12), (fmt.MEASUREMENTS_I16, 16),
+                                         (fmt.MEASUREMENTS_I32, 20), (fmt.MEASUREMENTS_I32, 1)])
+def test_adc_counts_round_trip_to_the_chains_y_in_float32(ptype, bits):
+    out = chain_output(bits)
+    wire = b''.join(encode_frame(ptype, k, 10 * k, out.counts[k], out.scale, bits)
+                    for k in range(len(out.counts)))
+    dec = FrameDecoder()
+    got = dec.feed(wire)
+    assert [f.kind for f in got] == [fmt.PAYLOAD_TYPES[ptype]] * 4
+    for f, counts, y in zip(got, out.counts, out.y, strict=True):
+        assert f.bits == bits and f.scale == out.scale          # the float64 scale, exactly
+        np.testing.assert_array_equal(f.counts[0], counts)
+        assert f.data.dtype == np.float32 and f.data.shape == (1, 16)
+        # bit for bit the float32 of the chain's y = (c + 1/2) * scale
+        assert f.data[0].tobytes() == y.astype(np.float32).tobytes()
+    assert dec.stats['frames'] == 4 and dec.rejected == 0
+
+
+def test_adc_counts_layout_bits_in_the_header_and_float64_scale_first_in_the_payload():
+    counts = np.array([-2048, -1, 0, 2047])
+    wire = encode_frame(fmt.MEASUREMENTS_I16, 9, 5, counts, 0.1, bits=12)
+    assert wire[5] == 4 and int.from_bytes(wire[10:12], 'little') == 12
+    assert np.frombuffer(wire[24:28], '<f4')[0] == 1.0            # header scale unused
+    assert int.from_bytes(wire[28:32], 'little') == 8 + 2 * 4
+    assert np.frombuffer(wire[36:44], '<f8')[0] == 0.1
+    assert wire[44:52] == counts.astype('<i2').tobytes()
+    assert int.from_bytes(wire[52:56], 'little') == zlib.crc32(wire[:52])
+
+
+def test_every_bit_flip_of_a_counts_frame_is_rejected():
+    good = encode_frame(fmt.MEASUREMENTS_I32, 0, 1, np.arange(-3, 3), 1e-4, bits=8)
+    after = encode_frame(fmt.MEASUREMENTS_I32, 1, 2, np.arange(3), 1e-4, bits=8)
+    for bit in range(8 * len(good)):
+        bad = bytearray(good)
+        bad[bit // 8] ^= 1 << (bit % 8)
+        dec = FrameDecoder()
+        assert [f.seq for f in dec.feed(bytes(bad) + after)] == [1], bit
+
+
+def forged_counts(ptype, bits, payload, seq=0):
+    """A frame with both CRCs right around whatever header bits and payload it is given."""
+    elem = 2 if ptype == fmt.MEASUREMENTS_I16 else 4
+    m = (len(payload) - 8) // elem
+    header = fmt.HEADER.pack(fmt.SYNC, 1, ptype, 1, m, bits, seq, 0, 1.0, len(payload))
+    head = header + zlib.crc32(header).to_bytes(4, 'little')
+    return head + payload + zlib.crc32(head + payload).to_bytes(4, 'little')
+
+
+@pytest.mark.parametrize('scale, counts, why', [
+    (0.5, [0, 128], 'range'), (0.5, [-129, 0], 'range'),
+    (0.0, [0, 1], 'scale'), (-1.0, [0, 1], 'scale'), (float('nan'), [0, 1], 'scale'),
+    (float('inf'), [0, 1], 'scale')])
+def test_intact_counts_outside_their_bits_or_with_a_bad_scale_are_refused(scale, counts, why):
+    payload = np.float64(scale).tobytes() + np.array(counts, '<i2').tobytes()
+    nxt = encode_frame(fmt.MEASUREMENTS_I16, 1, 0, np.array([1, 2]), 0.5, bits=8)
+    dec = FrameDecoder()
+    assert [f.seq for f in dec.feed(forged_counts(fmt.MEASUREMENTS_I16, 8, payload) + nxt)] == [1]
+    assert dec.stats[f'bad_payload.{why}'] == 1 and dec.rejected == 1
+    assert dec.stats['garbage_bytes'] == 0      # the refused frame is skipped whole
+
+
+@pytest.mark.parametrize('ptype, bits, length_delta, why', [
+    (fmt.MEASUREMENTS_I16, 0, 0, 'bits'), (fmt.MEASUREMENTS_I16, 17, 0, 'bits'),
+    (fmt.MEASUREMENTS_I32, 33, 0, 'bits'), (fmt.MEASUREMENTS_I16, 8, -8, 'size'),
+    (fmt.MEASUREMENTS_I16, 8, 2, 'size')])
+def test_counts_header_with_wrong_bits_or_length_is_refused(ptype, bits, length_delta, why):
+    payload = np.float64(0.5).tobytes() + np.zeros(4, '<i2' if ptype == 4 else '<i4').tobytes()
+    header = fmt.HEADER.pack(fmt.SYNC, 1, ptype, 1, 4, bits, 0, 0, 1.0,
+                             len(payload) + length_delta)
+    forged = header + zlib.crc32(header).to_bytes(4, 'little') + payload + b'\0' * 4
+    dec = FrameDecoder()
+    nxt = encode_frame(fmt.MEASUREMENTS_I16, 1, 0, np.array([1, 2]), 0.5, bits=8)
+    assert [f.seq for f in dec.feed(forged + nxt)] == [1]
+    assert dec.stats[f'bad_header.{why}'] == 1
+
+
+def test_counts_encoder_refuses_codes_outside_their_bits_and_bad_scales_or_bits():
+    ok = np.array([-128, 127])
+    encode_frame(fmt.MEASUREMENTS_I16, 0, 0, ok, 1.0, bits=8)
+    for kw in (dict(bits=None), dict(bits=0), dict(bits=17), dict(bits=True)):
+        with pytest.raises(ValueError, match='bits'):
+            encode_frame(fmt.MEASUREMENTS_I16, 0, 0, ok, 1.0, **kw)
+    with pytest.raises(ValueError, match='bits'):
+        encode_frame(fmt.MEASUREMENTS_I32, 0, 0, ok, 1.0, bits=33)
+    for bad in (np.array([-129, 0]), np.array([0, 128]), np.array([0.0, 1.0])):
+        with pytest.raises(ValueError, match='integers in -128..127'):
+            encode_frame(fmt.MEASUREMENTS_I16, 0, 0, bad, 1.0, bits=8)
+    for scale in (0.0, -1.0, float('nan'), float('inf')):
+        with pytest.raises(ValueError, match='scale'):
+            encode_frame(fmt.MEASUREMENTS_I16, 0, 0, ok, scale, bits=8)

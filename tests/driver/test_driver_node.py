@@ -3,6 +3,7 @@ truncation, unplug / replug (same pty path behind a link, and a new pty path), m
 mode, tare. Real nodes in-process; every wait is a deadline."""
 
 import os
+import zlib
 
 import numpy as np
 import pytest
@@ -190,6 +191,54 @@ def test_measurements_mode_publishes_what_compressor_node_would(graph, pty_skins
     # a frame whose m disagrees with the spec is dropped
     skin.write(fmt.encode_frame(fmt.MEASUREMENTS_F32, 500, 1, np.zeros(5, np.float32)))
     graph.spin_until(lambda: drv.counter.dropped['shape'] == 1, 10.0, 'the shape drop')
+
+
+@pytest.mark.parametrize('bits', [12, 20])
+def test_adc_counts_from_a_chain_publish_the_chains_measurements_bit_for_bit(graph, pty_skins,
+                                                                            bits):
+    from tactile_cs.core.chain import ChainSpec, MeasurementChain
+    frames = test_frames(6, n_side=8)
+    op = make_operator('sbhe', n=64, m=16, block_size=16, seed=4)
+    # a small full scale: the loaded rows saturate, so end codes are counted too
+    chain = ChainSpec(bits=bits, full_scale=0.08, sigma_y=1e-3, seed=2)
+    device = FakeDevice(frames, measurement_spec=op.spec, chain=chain)
+    skin = pty_skins(device)
+    probe = graph.probe({MEAS: Image, SPEC: String, '/diagnostics': DiagnosticArray})
+    drv = driver(graph, skin.path)
+    graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
+    skin.send(6, wait=True)
+    graph.spin_until(lambda: len(probe.got[MEAS]) >= 6, 10.0, '6 measurement vectors')
+    # the device's spec names its chain, and the driver latches it as it came
+    latched = MeasurementSpec.from_json(probe.got[SPEC][-1].data)
+    assert latched.chain == chain and latched.fingerprint == op.spec.fingerprint
+    want = MeasurementChain(chain, op).measure(frames.images.reshape(6, -1))
+    assert {s.payload_type for s in skin.sent} == {
+        fmt.SPEC_JSON, fmt.MEASUREMENTS_I16 if bits <= 16 else fmt.MEASUREMENTS_I32}
+    for msg, y in zip(probe.got[MEAS], want.y, strict=True):
+        assert msg.header.frame_id == op.spec.fingerprint and (msg.height, msg.width) == (1, 16)
+        assert image_to_array(msg)[0].tobytes() == y.astype(np.float32).tobytes()
+    half = 2 ** (bits - 1)
+    ends = int(np.count_nonzero((want.counts == -half) | (want.counts == half - 1)))
+    assert ends >= want.clipped.sum() > 0 and drv.end_codes == ends
+    assert drv.counter.total_dropped == 0
+
+    def reported():
+        return any(kv.get('end_codes') == str(ends) for arr in probe.got['/diagnostics']
+                   for st in arr.status if 'serial_driver_node' in st.name
+                   for kv in [{v.key: v.value for v in st.values}])
+    graph.spin_until(reported, 10.0, 'end_codes on /diagnostics')
+    # an intact counts frame with a code outside its bits is dropped and counted
+    payload = np.float64(0.5).tobytes() + np.array([0, 2 ** 11] * 8, '<i2').tobytes()
+    header = fmt.HEADER.pack(fmt.SYNC, 1, fmt.MEASUREMENTS_I16, 1, 16, 12, 99, 0, 1.0,
+                             len(payload))
+    head = header + zlib.crc32(header).to_bytes(4, 'little')
+    skin.write(head + payload + zlib.crc32(head + payload).to_bytes(4, 'little'))
+    graph.spin_until(lambda: drv.counter.dropped['bad_payload.range'] == 1, 10.0,
+                     'the bad_payload.range drop')
+    # intact codes of other bits than the spec's chain are dropped too
+    skin.write(fmt.encode_frame(fmt.MEASUREMENTS_I16, 100, 0, np.zeros(16, np.int16), 0.5, bits=8))
+    graph.spin_until(lambda: drv.counter.dropped['chain_bits'] == 1, 10.0, 'the chain_bits drop')
+    assert len(probe.got[MEAS]) == 6 and drv.end_codes == ends
 
 
 def test_bad_spec_from_the_device_is_dropped(graph, pty_skins):

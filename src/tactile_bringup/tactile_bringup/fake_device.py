@@ -1,7 +1,8 @@
 """``tactile fake-device``: a simulated tactile skin that speaks the serial frame format.
 
     tactile fake-device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
-                [--measurements M --phi-seed S] [--garbage P --bit-flips P --truncate P --drop P]
+                [--measurements M --phi-seed S [--chain SPEC]]
+                [--garbage P --bit-flips P --truncate P --drop P]
     tactile fake-device --port /dev/ttyUSB0 ...   (write to an existing serial port / pty / file)
 
 ``--pty`` opens a pseudo-terminal (``os.openpty``, raw mode) and prints its slave path on the first
@@ -12,7 +13,10 @@ again after it is "replugged" on a new pty. Frames are the simulator's (``genera
 chosen objects, a seeded subset of the paper's pose grid, sensor noise), in a seeded shuffled order,
 stamped with a device clock that starts at an arbitrary value and may run fast or slow
 (``--skew-ppm``). ``--measurements M`` makes it a compressed-sensing skin: it sends its SBHE spec
-each time a driver opens the port (and every ``--spec-every`` frames) and then y = Phi x per frame. Faults are injected
+each time a driver opens the port (and every ``--spec-every`` frames) and then y = Phi x per frame;
+``--chain bits=12,full_scale=0.64,...`` measures through that chain (``tactile_cs.core.chain``)
+instead, names it in the spec and, with ADC bits, sends the codes and their scale (int16 counts up to 16 bits, int32
+above) rather than float32. Faults are injected
 per frame with a seeded generator. When it ends (``--max-frames`` reached, the line closed, or
 Ctrl-C / SIGTERM) it prints to stderr what it sent and what it corrupted, in words and as one
 JSON line for tests to hold against the driver's /diagnostics::
@@ -106,6 +110,7 @@ class FakeDevice:
     encoding: str = 'f32'               # 'f32' newtons or 'u16' counts
     scale: float = 1e-6                 # newtons per count (u16)
     measurement_spec: object = None     # tactile_cs MeasurementSpec: send y = Phi x instead
+    chain: object = None                # tactile_cs ChainSpec: measure through it (ADC: counts)
     spec_every: int = 0                 # resend the spec every this many frames (0 = at start only)
     faults: FaultPlan = field(default_factory=FaultPlan)
     clock_start_ns: int = 1_234_567_000_000
@@ -118,6 +123,12 @@ class FakeDevice:
             raise ValueError(f"encoding must be 'f32' or 'u16', got {self.encoding!r}")
         self._rng = np.random.default_rng(np.random.SeedSequence(self.faults.seed, spawn_key=(9,)))
         self._op = self.measurement_spec.build() if self.measurement_spec is not None else None
+        self._chain = None
+        if self.chain is not None:
+            if self._op is None:
+                raise ValueError('a measurement chain needs a measurement spec (--measurements)')
+            from tactile_cs.core.chain import MeasurementChain
+            self._chain = MeasurementChain(self.chain, self._op)
         self._seq = self.seq_start
         self._t0 = None
 
@@ -130,6 +141,15 @@ class FakeDevice:
 
     def _frame_bytes(self, index: int, t_ns: int) -> tuple[int, bytes]:
         image = self.frames.images[index % len(self.frames.images)]
+        if self._chain is not None:
+            # frame index = the chain's frame: its noise draw, the same on every run
+            out = self._chain.measure(image.reshape(-1), first_frame=index)
+            if out.counts is None:
+                return fmt.MEASUREMENTS_F32, fmt.encode_frame(
+                    fmt.MEASUREMENTS_F32, self._seq, t_ns, out.y.astype(np.float32))
+            bits = self.chain.bits
+            ptype = fmt.MEASUREMENTS_I16 if bits <= 16 else fmt.MEASUREMENTS_I32
+            return ptype, fmt.encode_frame(ptype, self._seq, t_ns, out.counts, out.scale, bits)
         if self._op is not None:
             y = self._op.apply(image.reshape(-1).astype(np.float64)).astype(np.float32)
             return fmt.MEASUREMENTS_F32, fmt.encode_frame(fmt.MEASUREMENTS_F32, self._seq, t_ns, y)
@@ -141,7 +161,8 @@ class FakeDevice:
     def spec_frame(self) -> SentFrame:
         """The measurement spec as one frame (intact; specs are never fault-injected)."""
         t_ns = self.device_time_ns()
-        wire = fmt.encode_frame(fmt.SPEC_JSON, self._seq, t_ns, self.measurement_spec.to_json())
+        spec = self.measurement_spec.with_chain(self.chain)   # names the chain it measures through
+        wire = fmt.encode_frame(fmt.SPEC_JSON, self._seq, t_ns, spec.to_json())
         sent = SentFrame(self._seq, t_ns, fmt.SPEC_JSON, wire, True, None)
         self._seq += 1
         self.stats['spec'] += 1
@@ -301,6 +322,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--kind', default='sbhe')
     p.add_argument('--block-size', type=int, default=32)
     p.add_argument('--phi-seed', type=int, default=0)
+    p.add_argument('--chain', default='', metavar='SPEC',
+                   help='with --measurements: measure through this chain (bits=12,full_scale=0.64,'
+                        'sigma_y=0.001,... or a chain file; tactile_cs.core.chain); with bits '
+                        'the skin sends ADC counts and their scale (default: ideal, float32 y)')
     p.add_argument('--spec-every', type=int, default=0,
                    help='also resend the spec every K frames (0 = only when a driver opens the port)')
     p.add_argument('--skew-ppm', type=float, default=0.0, help='device clock rate error')
@@ -328,16 +353,21 @@ def main(argv=None) -> int:
         signal.signal(sig, on_signal)
     args = _parser().parse_args(argv)
     try:
-        spec = None
+        spec = chain = None
         if args.measurements:
+            from tactile_cs.core.chain import parse_chain
             from tactile_cs.core.sbhe import make_operator
             spec = make_operator(args.kind, args.resolution ** 2, args.measurements,
                                  args.block_size, args.phi_seed).spec
+            chain = parse_chain(args.chain)
+            chain = None if chain.is_ideal else chain
+        elif args.chain:
+            raise ValueError('--chain needs --measurements M')
         frames = simulate(args.objects, args.resolution, args.poses_per_object, args.seed,
                           mesh_dir=args.mesh_dir, rest_frames=args.rest_frames,
                           zero_offset=args.zero_offset)
         device = FakeDevice(frames, encoding=args.encoding, scale=args.scale,
-                            measurement_spec=spec, spec_every=args.spec_every,
+                            measurement_spec=spec, chain=chain, spec_every=args.spec_every,
                             faults=FaultPlan(args.drop, args.garbage, args.bit_flip, args.truncate,
                                              args.fault_seed), skew_ppm=args.skew_ppm)
     except (ValueError, OSError) as exc:

@@ -6,17 +6,30 @@ One frame on the wire (all integers little endian; docs/bring_your_own_skin.md s
     0      4     sync word  A5 5A C3 3C
     4      1     version    1
     5      1     payload type: 0 image float32 N, 1 image uint16 counts, 2 measurements float32,
-                               3 measurement spec (UTF-8 JSON)
+                               3 measurement spec (UTF-8 JSON), 4 measurements int16 ADC counts,
+                               5 measurements int32 ADC counts
     6      2     rows       (image: N; measurements: 1; spec: 1)
     8      2     cols       (image: N; measurements: m; spec: byte length of the JSON)
-    10     2     reserved   0
+    10     2     ADC bits b for types 4 and 5 (1..16 / 1..32); reserved 0 otherwise
     12     4     sequence number (uint32, +1 per frame, wraps)
     16     8     device timestamp, nanoseconds of the device's own clock (uint64)
     24     4     scale, float32: newtons per count for type 1 (1.0 otherwise)
-    28     4     payload length in bytes (must equal rows * cols * element size)
+    28     4     payload length in bytes (must equal rows * cols * element size; + 8 for types
+                 4 and 5)
     32     4     header CRC32 of bytes 0..31
-    36     L     payload: row-major rows x cols (float32 / uint16) or the spec text
+    36     L     payload: row-major rows x cols (float32 / uint16) or the spec text; types 4 and
+                 5: float64 scale (y units per count), then m signed counts (int16 / int32)
     36+L   4     frame CRC32 of bytes 0..36+L-1
+
+**ADC counts (types 4, 5)** carry a measurement chain's codes (``tactile_cs.core.chain``, step
+6): ``c_i`` in ``[-2**(b-1), 2**(b-1) - 1]`` and the decoded measurement is
+``y_i = (c_i + 1/2) * scale`` computed in float64 (then float32, like type 2), exactly what
+``MeasurementChain.measure`` returns as ``ChainOutput.y`` for ``ChainOutput.counts`` and
+``ChainOutput.scale``. The scale travels as float64 in the payload (the header's float32 field
+would round it, and y would then differ from the chain's in the last bit); the header's scale
+field is written 1.0 and ignored. A frame with a code outside its b bits or a scale that is not
+finite and positive passes both CRCs but is refused (``bad_payload.range``,
+``bad_payload.scale``).
 
 The header CRC lets the decoder reject a corrupted length at once instead of waiting for up to
 megabytes that never come; the frame CRC covers everything. CRC32 is ``zlib.crc32`` (IEEE 802.3,
@@ -44,9 +57,17 @@ CRC = struct.Struct('<I')
 TRAILER_SIZE = 4
 
 IMAGE_F32, IMAGE_U16, MEASUREMENTS_F32, SPEC_JSON = 0, 1, 2, 3
+MEASUREMENTS_I16, MEASUREMENTS_I32 = 4, 5
 PAYLOAD_TYPES = {IMAGE_F32: 'image_f32', IMAGE_U16: 'image_u16',
-                 MEASUREMENTS_F32: 'measurements_f32', SPEC_JSON: 'spec_json'}
-_ELEMENT = {IMAGE_F32: '<f4', IMAGE_U16: '<u2', MEASUREMENTS_F32: '<f4', SPEC_JSON: 'u1'}
+                 MEASUREMENTS_F32: 'measurements_f32', SPEC_JSON: 'spec_json',
+                 MEASUREMENTS_I16: 'measurements_i16', MEASUREMENTS_I32: 'measurements_i32'}
+_ELEMENT = {IMAGE_F32: '<f4', IMAGE_U16: '<u2', MEASUREMENTS_F32: '<f4', SPEC_JSON: 'u1',
+            MEASUREMENTS_I16: '<i2', MEASUREMENTS_I32: '<i4'}
+#: the ADC-count measurement types and the most bits each element carries
+COUNT_TYPES = {MEASUREMENTS_I16: 16, MEASUREMENTS_I32: 32}
+#: every payload type that the driver publishes as tactile/measurements
+MEASUREMENT_TYPES = (MEASUREMENTS_F32, MEASUREMENTS_I16, MEASUREMENTS_I32)
+COUNT_SCALE = struct.Struct('<d')             # the float64 scale that starts a counts payload
 #: Largest array side the decoder accepts (a 1024 x 1024 skin, 4 MiB of float32).
 MAX_SIDE = 1024
 #: Largest payload (bytes): a 1024 x 1024 float32 image; the spec JSON is far smaller.
@@ -58,7 +79,9 @@ SEQ_MOD = 2 ** 32
 @dataclass(frozen=True)
 class Frame:
     """One decoded frame. ``data`` is ``(rows, cols)`` float32 newtons for images (uint16 counts
-    already multiplied by ``scale``), ``(1, m)`` float32 for measurements, ``bytes`` for a spec."""
+    already multiplied by ``scale``), ``(1, m)`` float32 for measurements (ADC counts already
+    turned into ``(c + 1/2) * scale``), ``bytes`` for a spec. For ADC counts ``counts`` holds the
+    ``(1, m)`` int32 codes and ``bits`` their ADC resolution (None and 0 otherwise)."""
     payload_type: int
     seq: int
     device_time_ns: int
@@ -66,6 +89,8 @@ class Frame:
     cols: int
     scale: float
     data: object
+    counts: np.ndarray | None = None
+    bits: int = 0
 
     @property
     def kind(self) -> str:
@@ -76,33 +101,58 @@ def _crc(data) -> int:
     return zlib.crc32(data) & 0xFFFFFFFF
 
 
-def encode_frame(payload_type: int, seq: int, device_time_ns: int, data, scale: float = 1.0) -> bytes:
+def count_range(bits: int) -> tuple[int, int]:
+    """The codes of a ``bits``-bit ADC, ``(-2**(bits-1), 2**(bits-1) - 1)`` (the chain's)."""
+    half = 1 << (bits - 1)
+    return -half, half - 1
+
+
+def encode_frame(payload_type: int, seq: int, device_time_ns: int, data, scale: float = 1.0,
+                 bits: int | None = None) -> bytes:
     """Bytes of one frame.
 
     Args:
-        payload_type: :data:`IMAGE_F32`, :data:`IMAGE_U16`, :data:`MEASUREMENTS_F32` or
-            :data:`SPEC_JSON`.
+        payload_type: :data:`IMAGE_F32`, :data:`IMAGE_U16`, :data:`MEASUREMENTS_F32`,
+            :data:`SPEC_JSON`, :data:`MEASUREMENTS_I16` or :data:`MEASUREMENTS_I32`.
         seq: sequence number, taken modulo 2**32.
         device_time_ns: device clock, nanoseconds (0 <= t < 2**64).
         data: ``(N, N)`` array (newtons for float32; counts for uint16), ``(m,)`` / ``(1, m)``
-            measurements, or ``str``/``bytes`` spec JSON.
-        scale: newtons per count (uint16 images only).
+            measurements (integer ADC codes for the count types), or ``str``/``bytes`` spec
+            JSON.
+        scale: newtons per count (uint16 images); y units per count for the ADC count types
+            (``ChainOutput.scale``, sent as float64).
+        bits: ADC bits of the count types (1..16 for int16, 1..32 for int32): every code must
+            lie in :func:`count_range`.
     """
+    header_scale, prefix, reserved = float(scale), b'', 0
+    if payload_type in COUNT_TYPES:
+        limit = COUNT_TYPES[payload_type]
+        if bits is None or isinstance(bits, bool) or not 1 <= int(bits) <= limit:
+            raise ValueError(f'{PAYLOAD_TYPES[payload_type]} needs bits in 1..{limit}, '
+                             f'got {bits!r}')
+        scale = float(scale)
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f'ADC counts need a finite positive scale, got {scale!r}')
+        a = np.asarray(data)
+        lo, hi = count_range(int(bits))
+        if a.dtype.kind not in 'ui' or (a.size and (a.min() < lo or a.max() > hi)):
+            raise ValueError(f'{bits}-bit ADC counts must be integers in {lo}..{hi}')
+        header_scale, prefix, reserved = 1.0, COUNT_SCALE.pack(scale), int(bits)
     if payload_type == SPEC_JSON:
         payload = data.encode('utf-8') if isinstance(data, str) else bytes(data)
         rows, cols = 1, len(payload)
         if cols > MAX_SPEC_BYTES:
             raise ValueError(f'spec is {cols} bytes, more than {MAX_SPEC_BYTES}')
-    elif payload_type in (IMAGE_F32, IMAGE_U16, MEASUREMENTS_F32):
+    elif payload_type in _ELEMENT:
         a = np.asarray(data)
-        if payload_type == MEASUREMENTS_F32:
+        if payload_type in MEASUREMENT_TYPES:
             a = a.reshape(1, -1)
         if a.ndim != 2 or not (1 <= a.shape[0] <= MAX_SIDE and 1 <= a.shape[1] <= MAX_SIDE * MAX_SIDE):
             raise ValueError(f'cannot encode an array of shape {a.shape}')
         if payload_type == IMAGE_U16:
             if a.dtype.kind not in 'ui' or a.min() < 0 or a.max() > 0xFFFF:
                 raise ValueError('uint16 payload needs integer counts in 0..65535')
-        payload = np.ascontiguousarray(a, dtype=_ELEMENT[payload_type]).tobytes()
+        payload = prefix + np.ascontiguousarray(a, dtype=_ELEMENT[payload_type]).tobytes()
         rows, cols = a.shape
     else:
         raise ValueError(f'unknown payload type {payload_type}')
@@ -110,15 +160,16 @@ def encode_frame(payload_type: int, seq: int, device_time_ns: int, data, scale: 
         raise ValueError(f'payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}')
     if cols > 0xFFFF:
         raise ValueError(f'{cols} columns do not fit the 16-bit cols field')
-    header = HEADER.pack(SYNC, VERSION, payload_type, rows, cols, 0,
-                         seq % SEQ_MOD, int(device_time_ns), float(scale), len(payload))
+    header = HEADER.pack(SYNC, VERSION, payload_type, rows, cols, reserved,
+                         seq % SEQ_MOD, int(device_time_ns), header_scale, len(payload))
     head = header + CRC.pack(_crc(header))
     return head + payload + CRC.pack(_crc(head + payload))
 
 
 def header_problem(payload_type: int, version: int, rows: int, cols: int, length: int,
-                   scale: float) -> str | None:
-    """Why a header with a valid CRC is still unusable (unknown version/type, sizes), or None."""
+                   scale: float, bits: int = 0) -> str | None:
+    """Why a header with a valid CRC is still unusable (unknown version/type, sizes, ADC bits),
+    or None. ``bits`` is the header's field at offset 10."""
     if version != VERSION:
         return 'version'
     if payload_type not in PAYLOAD_TYPES:
@@ -129,10 +180,14 @@ def header_problem(payload_type: int, version: int, rows: int, cols: int, length
         return 'size'
     if payload_type in (IMAGE_F32, IMAGE_U16) and rows != cols:
         return 'size'
-    if payload_type == MEASUREMENTS_F32 and rows != 1:
+    if payload_type in MEASUREMENT_TYPES and rows != 1:
         return 'size'
-    if length != rows * cols * np.dtype(_ELEMENT[payload_type]).itemsize or length > MAX_PAYLOAD:
+    prefix = COUNT_SCALE.size if payload_type in COUNT_TYPES else 0
+    if (length != prefix + rows * cols * np.dtype(_ELEMENT[payload_type]).itemsize
+            or length > MAX_PAYLOAD):
         return 'size'
+    if payload_type in COUNT_TYPES and not 1 <= bits <= COUNT_TYPES[payload_type]:
+        return 'bits'
     if payload_type == IMAGE_U16 and not (np.isfinite(scale) and scale > 0):
         return 'scale'
     return None
@@ -149,7 +204,10 @@ class FrameDecoder:
     - ``header_crc``, ``crc``: frames whose header CRC / frame CRC did not match (bit flips).
     - ``truncated``: a frame cut short by the start of the next frame (a valid header found
       inside its claimed extent), or a partial frame left when the stream ended (:meth:`reset`).
-    - ``bad_header.<why>``: CRC-valid headers with an unsupported version, type or size.
+    - ``bad_header.<why>``: CRC-valid headers with an unsupported version, type, size or ADC
+      bits.
+    - ``bad_payload.<why>``: intact ADC-count frames with a code outside their bits
+      (``range``) or a scale that is not finite and positive (``scale``).
     - ``seq_gaps`` (events) and ``frames_missed`` (frames): jumps in the sequence number;
       ``seq_restarts``: the sequence went backwards (device reset); ``seq_repeats``: same number
       twice.
@@ -218,14 +276,14 @@ class FrameDecoder:
             if len(buf) < HEADER_SIZE:
                 return None
             header = bytes(buf[:HEADER.size])
-            (_, version, ptype, rows, cols, _, seq, t_ns, scale,
+            (_, version, ptype, rows, cols, bits, seq, t_ns, scale,
              length) = HEADER.unpack(header)
             if CRC.unpack_from(buf, HEADER.size)[0] != _crc(header):
                 # a frame cut inside its header shows as a later valid header within it
                 self.stats['truncated' if self._later_header(1, HEADER_SIZE) else 'header_crc'] += 1
                 self._reject()
                 continue
-            why = header_problem(ptype, version, rows, cols, length, scale)
+            why = header_problem(ptype, version, rows, cols, length, scale, bits)
             if why:
                 self.stats[f'bad_header.{why}'] += 1
                 self._reject()
@@ -248,7 +306,14 @@ class FrameDecoder:
                 continue
             payload = bytes(buf[HEADER_SIZE:HEADER_SIZE + length])
             self._skip(total)
-            return self._accept(ptype, seq, t_ns, rows, cols, scale, payload)
+            if ptype in COUNT_TYPES:
+                why = counts_problem(ptype, bits, payload)
+                if why:
+                    # intact but meaningless: the whole frame is skipped (its extent is known)
+                    self.stats[f'bad_payload.{why}'] += 1
+                    self.rejected += 1
+                    continue
+            return self._accept(ptype, seq, t_ns, rows, cols, scale, payload, bits)
 
     def _later_header(self, lo: int, hi: int) -> bool:
         """Is there a CRC-valid header starting at a position in ``lo .. hi - 1``?"""
@@ -263,7 +328,7 @@ class FrameDecoder:
             pos = buf.find(SYNC, pos + 1, hi)
         return False
 
-    def _accept(self, ptype, seq, t_ns, rows, cols, scale, payload) -> Frame:
+    def _accept(self, ptype, seq, t_ns, rows, cols, scale, payload, bits=0) -> Frame:
         if self._last_seq is not None:
             delta = (seq - self._last_seq) % SEQ_MOD
             if delta == 0:
@@ -277,11 +342,30 @@ class FrameDecoder:
         self.stats['frames'] += 1
         if ptype == SPEC_JSON:
             data = payload
+        elif ptype in COUNT_TYPES:
+            scale = COUNT_SCALE.unpack_from(payload)[0]
+            counts = np.frombuffer(payload, dtype=_ELEMENT[ptype],
+                                   offset=COUNT_SCALE.size).reshape(rows, cols).astype(np.int32)
+            # float64 as in MeasurementChain.measure, then the float32 of every measurement
+            y = ((counts + 0.5) * scale).astype(np.float32)
+            return Frame(ptype, seq, t_ns, rows, cols, scale, y, counts, bits)
         else:
             a = np.frombuffer(payload, dtype=_ELEMENT[ptype]).reshape(rows, cols)
             data = (a * np.float32(scale)).astype(np.float32) if ptype == IMAGE_U16 \
                 else a.astype(np.float32)  # native-endian copy, writable
         return Frame(ptype, seq, t_ns, rows, cols, float(scale), data)
+
+
+def counts_problem(ptype: int, bits: int, payload: bytes) -> str | None:
+    """Why a CRC-valid ADC-counts payload is unusable (``'scale'``, ``'range'``), or None."""
+    scale = COUNT_SCALE.unpack_from(payload)[0]
+    if not (np.isfinite(scale) and scale > 0):
+        return 'scale'
+    counts = np.frombuffer(payload, dtype=_ELEMENT[ptype], offset=COUNT_SCALE.size)
+    lo, hi = count_range(bits)
+    if counts.size and (int(counts.min()) < lo or int(counts.max()) > hi):
+        return 'range'
+    return None
 
 
 def counts_for(newtons: np.ndarray, scale: float) -> np.ndarray:

@@ -10,7 +10,11 @@ A reader thread opens ``port`` with pyserial, feeds the bytes to the frame decod
   (what you are touching, for recording training data);
 - measurement frames of a compressed-sensing skin (y = Phi x) as ``tactile/measurements``
   (1 x m 32FC1, frame_id = the spec's fingerprint, exactly like compressor_node) after the
-  device's spec frame, which is re-published latched on ``tactile/measurement_spec``.
+  device's spec frame, which is re-published latched on ``tactile/measurement_spec``. The skin
+  may send float32 values or its ADC codes with a scale (y = (c + 1/2) * scale, the convention
+  of ``tactile_cs.core.chain``): both publish the same message; codes at an end of their range
+  (a measurement that may have saturated) are counted as ``end_codes``; codes of other bits than
+  the chain the spec names are dropped as ``chain_bits``.
 
 The device may vanish and come back (USB unplugged, a new pty): the thread closes the port,
 retries with exponential back-off (``reconnect_min_s`` .. ``reconnect_max_s``) and logs once per
@@ -127,6 +131,7 @@ class SerialDriverNode(Node):
         self.state = 'connecting'
         self.reconnects = 0
         self.bytes_read = 0
+        self.end_codes = 0       # ADC codes at an end of their range (maybe saturated)
         self.spec: MeasurementSpec | None = None
         self._tare: _TareRequest | None = None
         self._lock = threading.Lock()
@@ -173,7 +178,8 @@ class SerialDriverNode(Node):
                'bytes_read': self.bytes_read,
                'garbage_bytes': s['garbage_bytes'], 'seq_gaps': s['seq_gaps'],
                'frames_missed': s['frames_missed'], 'seq_restarts': s['seq_restarts'],
-               'clock_resets': self.clock.resets, 'calibrated': self.calibration is not None}
+               'clock_resets': self.clock.resets, 'calibrated': self.calibration is not None,
+               'end_codes': self.end_codes}
         if self.clock.offset_ns is not None:
             out['clock_offset_ns'] = self.clock.offset_ns
         if self.spec is not None:
@@ -274,7 +280,7 @@ class SerialDriverNode(Node):
             return                 # nothing new: the per-chunk path stays O(1)
         self._rejected_seen = self.decoder.rejected
         for k, v in list(self.decoder.stats.items()):
-            if k in DECODER_DROPS or k.startswith('bad_header.'):
+            if k in DECODER_DROPS or k.startswith(('bad_header.', 'bad_payload.')):
                 n = v - self._mirrored.get(k, 0)
                 if n:
                     self._mirrored[k] = v
@@ -291,7 +297,7 @@ class SerialDriverNode(Node):
         self.counter.received += 1
         if frame.payload_type == fmt.SPEC_JSON:
             self._on_spec(frame)
-        elif frame.payload_type == fmt.MEASUREMENTS_F32:
+        elif frame.payload_type in fmt.MEASUREMENT_TYPES:
             self._on_measurements(frame, stamp_ns)
         else:
             self._on_image(frame, stamp_ns)
@@ -304,7 +310,8 @@ class SerialDriverNode(Node):
             return
         if self.spec is None or spec != self.spec:
             self.get_logger().info(f'device measurement spec {spec.fingerprint} (m = {spec.m}, '
-                                   f'n = {spec.n}); latched on {self._spec_pub.topic_name}')
+                                   f'n = {spec.n}, chain {spec.chain_spec.describe()!r}); '
+                                   f'latched on {self._spec_pub.topic_name}')
         self.spec = spec
         self._spec_pub.publish(String(data=spec.to_json()))
         self.counter.published += 1
@@ -319,6 +326,14 @@ class SerialDriverNode(Node):
         if not np.isfinite(frame.data).all():
             self._drop('non_finite', 'measurements contain NaN or Inf')
             return
+        if frame.counts is not None:
+            chain_bits = self.spec.chain_spec.bits
+            if chain_bits is not None and frame.bits != chain_bits:
+                self._drop('chain_bits', f'{frame.bits}-bit ADC counts, the spec '
+                           f'{self.spec.fingerprint} names a {chain_bits}-bit chain')
+                return
+            lo, hi = fmt.count_range(frame.bits)
+            self.end_codes += int(np.count_nonzero((frame.counts == lo) | (frame.counts == hi)))
         sec, nanosec = divmod(stamp_ns, 1_000_000_000)
         self._meas_out.publish(frame.data, sec, nanosec, self.spec.fingerprint)
         self.counter.published += 1
