@@ -60,11 +60,14 @@ import math
 import numbers
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tactile_common.core.errors import InvalidFileError, parse_json
-from tactile_cs.core.sbhe import MeasurementOperator, as_signal_batch
+
+if TYPE_CHECKING:   # sbhe (numba) is imported when a chain measures, not to read or compare one
+    from tactile_cs.core.sbhe import MeasurementOperator
 
 __all__ = ['CHAIN_FIELDS', 'ChainOutput', 'ChainSpec', 'MeasurementChain', 'chain_differences',
            'chain_mismatch', 'load_chain', 'parse_chain', 'worst_case_full_scale']
@@ -529,6 +532,7 @@ class MeasurementChain:
         s = self.spec
         if not _is_int(first_frame) or first_frame < 0:
             raise ValueError(f'first_frame must be an integer >= 0, got {first_frame!r}')
+        from tactile_cs.core.sbhe import as_signal_batch
         x2, single = as_signal_batch(x, self.operator.n, 'x')
         k = x2.shape[0]
         frames = range(int(first_frame), int(first_frame) + k)
