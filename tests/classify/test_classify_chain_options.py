@@ -60,12 +60,16 @@ def test_train_through_a_chain_records_it_and_the_ideal_chain_changes_nothing(da
     chain_file.write_text('bits: 6\nfull_scale: 0.32\nsigma_y: 0.002\nseed: 4\n')
     assert train_cli.main(args + ['--out', str(tmp_path / 'adc'), '--chain', str(chain_file)]) == 0
     assert 'measured through the chain 6 bit +-0.32 N' in capsys.readouterr().out
-    model, _ = load_model(tmp_path / 'adc')
+    model, features = load_model(tmp_path / 'adc')
+    # the model's measurement spec names the chain (a classifier refuses another one)
+    from tactile_cs.core.chain import ChainSpec
+    assert features.measurement.chain == ChainSpec(bits=6, full_scale=0.32, sigma_y=0.002, seed=4)
     assert model.training_['chain']['bits'] == 6
     assert model.training_['chain_fingerprint'].startswith('chain-')
     assert 0.0 <= model.training_['chain_clipped_fraction'] < 0.01
-    plain, _ = load_model(tmp_path / 'plain')
-    assert 'chain' not in plain.training_
+    plain, plain_features = load_model(tmp_path / 'plain')
+    assert 'chain' not in plain.training_ and plain_features.measurement.chain is None
+    assert plain_features.measurement.checksum == features.measurement.checksum
 
 
 def test_reproduce_through_a_chain_and_the_default_without_one(synth_small):

@@ -80,3 +80,22 @@ def test_from_json_rejects_tampering(sbhe16):
 def test_missing_resolution(synth_small):
     with pytest.raises(ValueError, match='need the 32x32 raw images'):
         make_features(type('D', (), {'raw': {64: synth_small.raw[64]}})(), FeatureSpec('raw', 32))
+
+
+def test_require_compatible_refuses_another_measurement_chain_naming_both(sbhe16):
+    from tactile_cs.core.chain import ChainSpec
+    adc = ChainSpec(bits=8, full_scale=0.64, sigma_y=1e-3)
+    ideal = FeatureSpec.compressed(sbhe16.spec)
+    chained = FeatureSpec.compressed(sbhe16.spec.with_chain(adc))
+    assert FeatureSpec.from_json(chained.to_json()) == chained
+    chained.require_compatible(sbhe16.spec.with_chain(adc.replace(seed=3)))  # noise seed only
+    for model, measured, want, got in ((ideal, sbhe16.spec.with_chain(adc), ChainSpec(), adc),
+                                       (chained, sbhe16.spec, adc, ChainSpec())):
+        with pytest.raises(ValueError, match='measurement chain mismatch') as e:
+            model.require_compatible(measured)
+        text = str(e.value)
+        assert repr(want.describe()) in text and repr(got.describe()) in text
+        assert want.fingerprint in text and got.fingerprint in text
+    with pytest.raises(ValueError, match='bits 8 vs 12'):
+        chained.require_compatible(FeatureSpec.compressed(sbhe16.spec.with_chain(
+            adc.replace(bits=12))))

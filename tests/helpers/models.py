@@ -24,10 +24,11 @@ def trained_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: int
     return str(npz)
 
 
-def tiny_model(path_stem) -> str:
+def tiny_model(path_stem, chain=None) -> str:
     """A DAGSVM on three classes of synthetic sbhe-64 (Phi seed 0) measurements, made in
     milliseconds without simulation: it loads like a real compressed model and labels every
-    frame. Returns the .npz path."""
+    frame. ``chain`` (a tactile_cs ChainSpec) is the measurement chain its spec names (None:
+    the ideal chain). Returns the .npz path."""
     from tactile_classify.core.dagsvm import DAGSVM
     from tactile_classify.core.features import FeatureSpec
     from tactile_classify.core.model_io import save_model
@@ -38,6 +39,7 @@ def tiny_model(path_stem) -> str:
     X = rng.normal(0, 1e-3, (y.size, 64))
     X[:, 0] += 0.01 * y
     op = make_operator('sbhe', n=4096, m=64, block_size=32, seed=0)
-    npz, _ = save_model(DAGSVM(C=1.0).fit(X, y), FeatureSpec.compressed(op.spec), path_stem,
+    features = FeatureSpec.compressed(op.spec.with_chain(chain))
+    npz, _ = save_model(DAGSVM(C=1.0).fit(X, y), features, path_stem,
                         class_names=CLASS_NAMES)
     return str(npz)

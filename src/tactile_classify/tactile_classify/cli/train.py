@@ -7,7 +7,8 @@ perturbation as in the paper) or a bag recorded from the live graph (``/tactile/
 ``/tactile/true_label``; no perturbation indices, so observations are split at random).
 With ``--chain`` the compressed features are measured through a skin's measurement chain
 (``bits=8,full_scale=0.64,sigma_y=0.001,...`` or a JSON / YAML file; see tactile_cs.core.chain),
-recorded in the model's training summary; the default is the ideal chain ``y = Phi x``.
+recorded in the model's training summary and named by its measurement spec (so a classifier
+refuses measurements through another chain); the default is the ideal chain ``y = Phi x``.
 C is chosen on the validation split (grid C = 2^k / mean ||x||^2, k = -15..15; features are not
 standardised unless --standardize), the model retrained on dev + val, and the
 accuracy on the held-out rest is printed and stored in the model's training summary.
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
                                  val_frac=args.val_frac, c_step=args.c_step,
                                  standardize=args.standardize, chain=args.chain)
         summary = dict(trained.summary, dataset=str(args.dataset), bag_kind=bag_kind)
-        npz, js = save_model(trained.model, spec, args.out, class_names=ds.class_names,
+        npz, js = save_model(trained.model, trained.spec, args.out, class_names=ds.class_names,
                              training=summary)
     except (ValueError, OSError) as exc:
         print(f'train: error: {exc}', file=sys.stderr)

@@ -104,8 +104,9 @@ class FeatureSpec:
     def require_compatible(self, other: 'FeatureSpec | MeasurementSpec') -> None:
         """Raise ValueError unless ``other`` produces the inputs this spec expects.
 
-        A MeasurementSpec is compared with this spec's measurement (same Phi = same checksum); the
-        message names both fingerprints.
+        A MeasurementSpec is compared with this spec's measurement: same Phi (same checksum;
+        the message names both fingerprints), then the same measurement chain
+        (:func:`tactile_cs.core.chain.chain_mismatch`, naming both chains).
         """
         if isinstance(other, MeasurementSpec):
             if self.kind != 'compressed':
@@ -115,6 +116,10 @@ class FeatureSpec:
                 raise ValueError(f'measurement matrix mismatch: model was trained on '
                                  f'{self.measurement.fingerprint}, measurements come from '
                                  f'{other.fingerprint}')
+            from tactile_cs.core.chain import chain_mismatch
+            reason = chain_mismatch(self.measurement.chain, other.chain)
+            if reason:
+                raise ValueError(reason)
             return
         if not isinstance(other, FeatureSpec):
             raise ValueError(f'expected a FeatureSpec or MeasurementSpec, got {type(other).__name__}')

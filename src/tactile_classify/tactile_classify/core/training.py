@@ -92,4 +92,6 @@ def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac:
     if chained:
         summary.update(chain=chain.to_dict(), chain_fingerprint=chain.fingerprint,
                        chain_clipped_fraction=clipped)
+        # the model's measurement spec names the chain, so a classifier can refuse another one
+        spec = FeatureSpec.compressed(spec.measurement.with_chain(chain))
     return TrainedModel(model, spec, split, best_C, test_acc, summary)

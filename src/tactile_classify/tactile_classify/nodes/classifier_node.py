@@ -5,7 +5,11 @@ node waits for the compressor's latched ``tactile/measurement_spec`` (any start 
 forever, logging every few seconds what it waits for and on which resolved topic; a positive
 ``spec_timeout_s`` gives up after that many seconds with exit code 3) and refuses to start (exit
 code 3) if its Phi is not the one the model was trained on; at runtime a foreign spec is reported
-and measurements whose frame_id is another Phi's fingerprint are dropped. For a ``raw`` /
+and measurements whose frame_id is another Phi's fingerprint are dropped. The same holds for the
+measurement chain the spec names (ADC, noise, gains; ``tactile_cs.core.chain.chain_mismatch``): a
+model trained through one chain refuses a spec of another, naming both; at runtime every
+measurement is then dropped as ``foreign_chain`` (the frame_id names Phi only) until the spec is
+the model's again. For a ``raw`` /
 ``block_average`` model it classifies ``tactile/image`` directly. The wait runs on the node's own
 timer, so the node can share one executor with the compressor (run_graph, the demo).
 
@@ -51,6 +55,7 @@ from tactile_common.ros.params import (
 )
 from tactile_common.ros.qos import LOSSLESS_QOS
 from tactile_common.ros.wire import HeaderOut
+from tactile_cs.core.chain import chain_mismatch
 from tactile_cs.core.spec import MeasurementSpec
 
 #: Exit code when the compressor's measurement spec is missing or not the model's.
@@ -101,7 +106,7 @@ class ClassifierNode(Node):
             self._check_catalogue(tuple(names))
         self._names = {c: names[int(c)] for c in self.model.classes_}
         self.counter = DropCounter()
-        self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch'
+        self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch' | 'chain_mismatch'
         self.startup_error = None         # StartupError when the first spec is not the model's
         self._sub = None
         self._label_pub = topics.LABEL.publisher(self)
@@ -185,6 +190,10 @@ class ClassifierNode(Node):
     def _status(self):
         if self.spec_state == 'mismatch':
             return ERROR, f'measurement spec is not the model\'s ({self.fingerprint})'
+        if self.spec_state == 'chain_mismatch':
+            return ERROR, (f'measurement chain is not the model\'s (model '
+                           f'{self.expected.chain_spec.describe()!r}, compressor '
+                           f'{self._got_chain.describe()!r}): dropping every measurement')
         if self.spec_state == 'waiting':   # labels nothing until the spec comes
             topic = self._spec_sub.topic_name
             return WARN, (f'waiting for the measurement spec {self.fingerprint} on {topic} '
@@ -198,6 +207,23 @@ class ClassifierNode(Node):
         except ValueError as exc:
             count = self.counter.drop('bad_spec')
             self.get_logger().error(f'ignored invalid {self._spec_sub.topic_name}: {exc} ({count} so far)')
+            return
+        chain_text = None
+        if spec.checksum == self.expected.checksum:
+            chain_text = chain_mismatch(self.expected.chain, spec.chain,
+                                        expected_is=f'the model {self.p["model_path"]} was '
+                                                    'trained through',
+                                        got_is='the compressor publishes')
+        if chain_text is not None:
+            self._got_chain = spec.chain_spec
+            if self.spec_state == 'waiting':
+                self.startup_error = StartupError(chain_text + '; refusing to start', EXIT_SPEC,
+                                                  logged=True)
+                self.get_logger().error(chain_text + '; refusing to start')
+            else:
+                self.get_logger().error(chain_text + '; every measurement will be dropped until '
+                                        "the spec is the model's")
+            self.spec_state = 'chain_mismatch'
             return
         if spec.checksum == self.expected.checksum:
             if self.spec_state != 'matched':
@@ -222,6 +248,14 @@ class ClassifierNode(Node):
     def _on_measurement(self, cdr: bytes):
         self.counter.received += 1
         try:
+            if self.spec_state == 'chain_mismatch':
+                count = self.counter.drop('foreign_chain')
+                self.get_logger().warning(
+                    f'dropped measurements through another measurement chain '
+                    f'({self._got_chain.describe()!r}; the model expects '
+                    f'{self.expected.chain_spec.describe()!r}; {count} dropped)',
+                    throttle_duration_sec=5.0)
+                return
             view = image_view(cdr)
             if view.frame_id != self.fingerprint:
                 count = self.counter.drop('foreign_phi')
