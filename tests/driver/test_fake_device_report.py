@@ -134,3 +134,33 @@ def test_its_counts_match_the_drivers_diagnostics(graph):
                   or k.startswith('dropped.bad_header.'))
     assert 0 < refused <= c['bit_flip'] + c['truncate'], (values, c)
     assert int(values['frames_missed']) <= corrupted, (values, c)   # a corrupt tail leaves no gap
+
+
+def test_the_chain_option_sends_a_spec_naming_it_then_adc_counts(tmp_path):
+    from tactile_cs.core.chain import ChainSpec, MeasurementChain
+    from tactile_cs.core.spec import MeasurementSpec
+    from tactile_driver.core import frame as fmt
+    out = tmp_path / 'wire.bin'
+    out.write_bytes(b'')
+    res = subprocess.run([str(BIN / 'tactile'), 'fake-device', '--port', str(out), *QUICK,
+                          '--measurements', '16', '--block-size', '16', '--max-frames', '3',
+                          '--rate', '1000', '--chain', 'bits=8,full_scale=0.16,sigma_y=0.001'],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    got = fmt.FrameDecoder().feed(out.read_bytes())
+    assert [f.kind for f in got] == ['spec_json'] + ['measurements_i16'] * 3
+    spec = MeasurementSpec.from_json(got[0].data.decode())
+    chain = ChainSpec(bits=8, full_scale=0.16, sigma_y=0.001)
+    assert spec.chain == chain and all(f.bits == 8 for f in got[1:])
+    chained = MeasurementChain(chain, spec.build())
+    assert all(f.scale == chained.scale for f in got[1:])
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--chain', 'bits=8,full_scale=0.16'], '--chain needs --measurements M'),
+    (['--measurements', '16', '--chain', 'bits=8'], 'bits needs a full_scale'),
+])
+def test_a_bad_chain_option_is_refused_before_simulating(tmp_path, args, message):
+    res = subprocess.run([str(BIN / 'tactile'), 'fake-device', '--port', str(tmp_path / 'x'),
+                          *QUICK, *args], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and message in res.stderr
