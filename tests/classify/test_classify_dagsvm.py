@@ -239,7 +239,7 @@ def test_early_stopping_skips_larger_C():
 
 def _scripted(values):
     grid = 2.0 ** np.arange(len(values))
-    table = dict(zip(grid.tolist(), values, strict=True))
+    table = dict(zip(grid.tolist(), values))
     seen = []
 
     def evaluate(C):

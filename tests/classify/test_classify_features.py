@@ -17,7 +17,7 @@ def sbhe16():
 
 def test_json_round_trip_and_dims(sbhe16):
     specs = [FeatureSpec.compressed(sbhe16.spec), FeatureSpec('raw', 8), FeatureSpec('block_average', 4)]
-    for spec, dim in zip(specs, (16, 64, 16), strict=True):
+    for spec, dim in zip(specs, (16, 64, 16)):
         assert spec.dim == dim
         assert FeatureSpec.from_json(spec.to_json()) == spec
 

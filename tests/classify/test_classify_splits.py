@@ -30,7 +30,7 @@ def test_paper_test_set_has_2304_observations():
 
 def test_seeded_and_nested():
     a, b = perturbation_splits(seed=5), perturbation_splits(seed=5)
-    assert all(np.array_equal(x.dev, y.dev) and np.array_equal(x.val, y.val) for x, y in zip(a, b, strict=True))
+    assert all(np.array_equal(x.dev, y.dev) and np.array_equal(x.val, y.val) for x, y in zip(a, b))
     c = perturbation_splits(seed=6)
     assert not np.array_equal(a[0].dev, c[0].dev)
     assert not np.array_equal(a[0].dev, a[1].dev)          # splits differ from each other

@@ -4,20 +4,9 @@ suite's ``graph`` fixture, tests/conftest.py)."""
 import os
 import threading
 
-import numpy as np
 import pytest
 
-from tactile_bringup.fake_device import FakeDevice, SkinFrames, open_pty, stream
-
-
-def test_frames(n_frames=12, n_side=8, seed=0):
-    """Small synthetic skin frames (no contact simulation): distinct random forces per frame."""
-    rng = np.random.default_rng(seed)
-    images = (rng.random((n_frames, n_side, n_side)) * 0.02).astype(np.float32)
-    return SkinFrames(images, [f'obj{k % 3}' for k in range(n_frames)])
-
-
-test_frames.__test__ = False
+from tactile_bringup.fake_device import FakeDevice, open_pty, stream
 
 
 class PtySkin:

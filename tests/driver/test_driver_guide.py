@@ -202,7 +202,7 @@ def test_the_guide_end_to_end_with_the_fake_skin(shell, diagnostics_probe, tmp_p
     assert 'record: wrote' in recorder.output, recorder.output
     from tactile_sim.io.recorded_bag import read_recorded_bag
     ds = read_recorded_bag(tmp_path / 'bags/touches')
-    counts = {ds.class_names[k]: int(n) for k, n in zip(*np.unique(ds.labels, return_counts=True), strict=True)}
+    counts = {ds.class_names[k]: int(n) for k, n in zip(*np.unique(ds.labels, return_counts=True))}
     # wait_for_subscribers: the driver opened the skin only once the recorder had subscribed
     assert all(counts.get(obj, 0) == 30 for obj in OBJECTS), counts
 

@@ -13,7 +13,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 
-from conftest import test_frames
+from tactile_bringup.fake_device import FakeDevice, FaultPlan
 from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 from tactile_common.ros.params import StartupError
 from tactile_cs.core.sbhe import make_operator
@@ -21,7 +21,8 @@ from tactile_cs.core.spec import MeasurementSpec
 from tactile_driver.core import frame as fmt
 from tactile_driver.core.calibration import load_calibration
 from tactile_driver.nodes.serial_driver_node import SerialDriverNode
-from tactile_bringup.fake_device import FakeDevice, FaultPlan
+
+from helpers.skin_frames import random_skin_frames
 
 pytestmark = pytest.mark.ros
 
@@ -36,7 +37,7 @@ def driver(graph, port, **kw):
 
 
 def test_clean_stream_publishes_every_frame_exactly_with_mapped_stamps(graph, pty_skins):
-    frames = test_frames(20)
+    frames = random_skin_frames(20)
     skin = pty_skins(FakeDevice(frames, skew_ppm=50.0))
     probe = graph.probe({IMAGE: Image, LABEL: Header})
     drv = driver(graph, skin.path, frame_id='left_palm', label='banana')
@@ -60,7 +61,7 @@ def test_clean_stream_publishes_every_frame_exactly_with_mapped_stamps(graph, pt
 
 
 def test_faults_never_publish_a_corrupt_frame_and_every_loss_is_counted(graph, pty_skins):
-    frames = test_frames(12)
+    frames = random_skin_frames(12)
     plan = FaultPlan(garbage=0.3, bit_flip=0.2, truncate=0.15, drop=0.1, seed=3)
     device = FakeDevice(frames, faults=plan)
     skin = pty_skins(device)
@@ -103,7 +104,7 @@ def test_faults_never_publish_a_corrupt_frame_and_every_loss_is_counted(graph, p
 
 def test_unplug_mid_frame_and_replug_on_a_new_pty_behind_the_same_link(graph, pty_skins, tmp_path):
     link = tmp_path / 'skin0'
-    frames = test_frames(10)
+    frames = random_skin_frames(10)
     first = pty_skins(FakeDevice(frames), link=link)
     probe = graph.probe({IMAGE: Image})
     drv = driver(graph, link)
@@ -130,7 +131,7 @@ def test_unplug_mid_frame_and_replug_on_a_new_pty_behind_the_same_link(graph, pt
 
 
 def test_port_parameter_switches_to_another_device_at_runtime(graph, pty_skins, tmp_path):
-    frames = test_frames(4)
+    frames = random_skin_frames(4)
     drv = driver(graph, tmp_path / 'not-there')
     graph.spin_until(lambda: drv.state == 'disconnected', 10.0, 'the open to fail')
     skin = pty_skins(FakeDevice(frames))
@@ -142,7 +143,7 @@ def test_port_parameter_switches_to_another_device_at_runtime(graph, pty_skins, 
 
 
 def test_uint16_counts_are_scaled_to_newtons(graph, pty_skins):
-    frames = test_frames(3)
+    frames = random_skin_frames(3)
     skin = pty_skins(FakeDevice(frames, encoding='u16', scale=2e-6))
     probe = graph.probe({IMAGE: Image})
     drv = driver(graph, skin.path, expected_side=8)
@@ -154,7 +155,7 @@ def test_uint16_counts_are_scaled_to_newtons(graph, pty_skins):
 
 
 def test_wrong_size_and_non_finite_frames_are_dropped_and_counted(graph, pty_skins):
-    skin = pty_skins(FakeDevice(test_frames(2)))
+    skin = pty_skins(FakeDevice(random_skin_frames(2)))
     probe = graph.probe({IMAGE: Image})
     drv = driver(graph, skin.path, expected_side=8)
     graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
@@ -169,7 +170,7 @@ def test_wrong_size_and_non_finite_frames_are_dropped_and_counted(graph, pty_ski
 
 
 def test_measurements_mode_publishes_what_compressor_node_would(graph, pty_skins):
-    frames = test_frames(8, n_side=8)
+    frames = random_skin_frames(8, n_side=8)
     op = make_operator('sbhe', n=64, m=16, block_size=16, seed=4)
     skin = pty_skins(FakeDevice(frames, measurement_spec=op.spec))
     drv = driver(graph, skin.path)
@@ -197,7 +198,7 @@ def test_measurements_mode_publishes_what_compressor_node_would(graph, pty_skins
 def test_adc_counts_from_a_chain_publish_the_chains_measurements_bit_for_bit(graph, pty_skins,
                                                                             bits):
     from tactile_cs.core.chain import ChainSpec, MeasurementChain
-    frames = test_frames(6, n_side=8)
+    frames = random_skin_frames(6, n_side=8)
     op = make_operator('sbhe', n=64, m=16, block_size=16, seed=4)
     # a small full scale: the loaded rows saturate, so end codes are counted too
     chain = ChainSpec(bits=bits, full_scale=0.08, sigma_y=1e-3, seed=2)
@@ -242,7 +243,7 @@ def test_adc_counts_from_a_chain_publish_the_chains_measurements_bit_for_bit(gra
 
 
 def test_bad_spec_from_the_device_is_dropped(graph, pty_skins):
-    skin = pty_skins(FakeDevice(test_frames(1)))
+    skin = pty_skins(FakeDevice(random_skin_frames(1)))
     drv = driver(graph, skin.path)
     graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
     skin.write(fmt.encode_frame(fmt.SPEC_JSON, 0, 1, '{"format": "nope"}'))
@@ -287,7 +288,7 @@ def test_tare_service_zeroes_the_skin_and_saves_a_calibration(graph, pty_skins, 
 
 
 def test_tare_fails_cleanly_without_frames(graph, pty_skins):
-    skin = pty_skins(FakeDevice(test_frames(1)))
+    skin = pty_skins(FakeDevice(random_skin_frames(1)))
     drv = driver(graph, skin.path, tare_frames=5, tare_timeout_s=0.3)
     graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
     res = drv._on_tare(Trigger.Request(), Trigger.Response())
@@ -306,7 +307,7 @@ def test_a_bad_calibration_file_refuses_to_start_naming_the_reason(graph, tmp_pa
 def test_calibration_of_another_size_drops_frames_as_calibration_shape(graph, pty_skins, tmp_path):
     from tactile_driver.core.calibration import Calibration, save_calibration
     path = save_calibration(Calibration.identity(4), tmp_path / 'cal.json')
-    skin = pty_skins(FakeDevice(test_frames(2)))
+    skin = pty_skins(FakeDevice(random_skin_frames(2)))
     drv = driver(graph, skin.path, calibration_path=str(path))
     graph.spin_until(lambda: drv.state == 'connected', 10.0, 'connect')
     skin.send(2, wait=True)
@@ -329,8 +330,10 @@ def test_label_only_on_touches_above_label_min_force(graph, pty_skins):
 
 
 def test_example_params_file_declares_real_parameters_with_valid_values(graph):
-    import yaml
     from pathlib import Path
+
+    import yaml
+
     from tactile_driver.nodes.serial_driver_node import PARAMS
     cfg = Path(__file__).resolve().parents[2] / 'src/tactile_bringup/config/serial_driver.yaml'
     values = yaml.safe_load(cfg.read_text())['/**']['ros__parameters']

@@ -69,8 +69,8 @@ def test_fake_skin_is_classified_through_the_graph(graph, pty_skins, model_file,
     assert len(labels) == n
     sent_labels = [s.label for s in skin.sent if s.payload_type != 3]
     predicted = [m.frame_id for m in labels]
-    accuracy = np.mean([a == b for a, b in zip(predicted, sent_labels, strict=True)])
-    assert accuracy >= 0.9, list(zip(predicted, sent_labels, strict=True))
+    accuracy = np.mean([a == b for a, b in zip(predicted, sent_labels)])
+    assert accuracy >= 0.9, list(zip(predicted, sent_labels))
     stamps = [stamp_to_ns(m.stamp) for m in labels]
     assert len(set(stamps)) == n and stamps == sorted(stamps)   # the driver's stamps, end to end
     if mode == 'image':

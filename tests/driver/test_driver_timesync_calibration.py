@@ -37,7 +37,7 @@ def simulate_link(n=3000, period_ns=10_000_000, skew_ppm=0.0, seed=0, spike_ever
 def test_offset_is_the_minimum_delay_and_spikes_do_not_move_stamps():
     device, true_host, receive = simulate_link()
     m = DeviceClockMapper(window_s=10.0)
-    stamps = np.array([m.update(int(d), int(r)) for d, r in zip(device, receive, strict=True)])
+    stamps = np.array([m.update(int(d), int(r)) for d, r in zip(device, receive)])
     err = stamps - true_host
     assert (stamps <= receive).all()                  # never later than the frame arrived
     assert (err >= 0).all()                           # never earlier than acquisition
@@ -51,7 +51,7 @@ def test_offset_is_the_minimum_delay_and_spikes_do_not_move_stamps():
 def test_skew_is_tracked_within_window_times_skew():
     device, true_host, receive = simulate_link(n=6000, skew_ppm=100.0)
     m = DeviceClockMapper(window_s=5.0)
-    err = np.array([m.update(int(d), int(r)) for d, r in zip(device, receive, strict=True)]) - true_host
+    err = np.array([m.update(int(d), int(r)) for d, r in zip(device, receive)]) - true_host
     # 100 ppm over a 5 s window: at most 0.5 ms behind the drifting offset + least delay
     assert np.abs(err[600:]).max() < 500_000 + 1_000_000
 

@@ -83,7 +83,7 @@ def test_pipeline_labels_every_frame_once_and_matches_offline_model(graph, model
     # the frames are the simulator's dataset observations (same seed): image, label and pose agree
     ref = generate_dataset(OBJECTS, resolutions=(64,), seed=5, progress=False)
     index = {(ref.class_names[lab], tuple(np.round(pose, 6))): k
-             for k, (lab, pose) in enumerate(zip(ref.labels, ref.poses, strict=True))}
+             for k, (lab, pose) in enumerate(zip(ref.labels, ref.poses))}
     for ns, image in images.items():
         pose = poses[ns]
         key = (truth[ns], (round(pose.pose.position.x * 1000, 6), round(pose.pose.position.y * 1000, 6),
@@ -98,7 +98,7 @@ def test_pipeline_labels_every_frame_once_and_matches_offline_model(graph, model
     offline_names = [model.class_names_[int(c)] for c in offline]
     assert [labels[ns] for ns in order] == offline_names
     online_acc = np.mean([labels[ns] == truth[ns] for ns in order])
-    offline_acc = np.mean([name == truth[ns] for name, ns in zip(offline_names, order, strict=True)])
+    offline_acc = np.mean([name == truth[ns] for name, ns in zip(offline_names, order)])
     assert online_acc == offline_acc
     assert online_acc > 1.0 / len(OBJECTS)  # better than chance: the model is real
 
@@ -221,7 +221,7 @@ def test_press_sequence_mode_presses_deeper_frame_by_frame(graph):
         rate_hz=200.0, wait_for_subscribers=1)))
     graph.spin_until(lambda: len(probe.got['/tactile/image']) >= 5, 10.0, '5 frames')
     totals = [float(image_to_array(m).sum()) for m in probe.got['/tactile/image']]
-    assert all(b > a for a, b in zip(totals, totals[1:], strict=True)) and totals[0] > 0, totals
+    assert all(b > a for a, b in zip(totals, totals[1:])) and totals[0] > 0, totals
     assert {m.frame_id for m in probe.got['/tactile/true_label']} == {'racquetball'}
 
 

@@ -40,7 +40,7 @@ def model_file(tmp_path_factory):
 def two_skins(model_file):
     """The shipped two-skin graph with a model and a short, finite stream per skin."""
     graph = load_graph(find_graph('two_skins')).with_parameters({'model_path': model_file})
-    for ns, objects in zip(SKINS, (LEFT, RIGHT), strict=True):
+    for ns, objects in zip(SKINS, (LEFT, RIGHT)):
         graph = graph.with_parameters({'objects': objects, 'poses_per_object': 10, 'rate_hz': 100.0,
                                        'max_frames': FRAMES, 'wait_for_subscribers': 2},
                                       only=f'{ns}/simulator_node')

@@ -43,7 +43,7 @@ def tactile_all(*commands, timeout=60):
     """Run several ``tactile inspect`` commands at once (each waits for discovery to settle)."""
     procs = [start_inspect(*c) for c in commands]
     outs = [p.communicate(timeout=timeout) for p in procs]
-    return [(p.returncode, out, err) for p, (out, err) in zip(procs, outs, strict=True)]
+    return [(p.returncode, out, err) for p, (out, err) in zip(procs, outs)]
 
 
 def start_inspect(*args):

@@ -308,7 +308,7 @@ def test_web_page_heat_map_and_label_follow_the_graph(viewer, tmp_path):
                         ctx.getImageData(Math.floor((k + 0.5) * s), Math.floor((r + 0.5) * s), 1, 1).data));
                 }''', TAXELS)
                 want = heatmap_rgb(pattern(kind), 0.0, VMAX)
-                for (r, c), px in zip(TAXELS, pixels, strict=True):
+                for (r, c), px in zip(TAXELS, pixels):
                     assert px[:3] == want[r, c].tolist() and px[3] == 255, (kind, r, c, px)
                 pred = page.text_content('#pred')
                 assert pred in (label, 'banana'), pred

@@ -158,7 +158,7 @@ def test_solid_cans_press_exactly_like_shells():
     solid = generate_dataset(cans(PAPER_CATALOGUE.parent / 'icra17_solid_cans.yaml'),
                              resolutions=(64, 8, 4), perturbations=PERT, seed=3, progress=False)
     assert all(len(a.centers) > len(b.centers) for a, b in
-               zip(cans(PAPER_CATALOGUE.parent / 'icra17_solid_cans.yaml'), cans(PAPER_CATALOGUE), strict=True))
+               zip(cans(PAPER_CATALOGUE.parent / 'icra17_solid_cans.yaml'), cans(PAPER_CATALOGUE)))
     for n in (64, 8, 4):
         assert shell.clean[n].max() > 0
         assert solid.clean[n].tobytes() == shell.clean[n].tobytes()

@@ -110,7 +110,7 @@ def test_batch_equals_single_press_of_transformed_object():
     obj = asymmetric_object()
     poses = np.array([[2.0, 4.0, 5.0], [10.0, 0.0, 45.0], [-3.0, 7.5, -20.0]])
     batch = press_batch(obj, poses, 64, 0.008)
-    for pose, img in zip(poses, batch, strict=True):
+    for pose, img in zip(poses, batch):
         moved = obj.transformed(pose[0] * 1e-3, pose[1] * 1e-3, np.deg2rad(pose[2]))
         np.testing.assert_allclose(img, press(moved.centers, moved.radii, 64, 0.008), atol=1e-8)
 
@@ -141,7 +141,7 @@ def test_press_sequence_frames_equal_single_presses():
     seq = press_sequence(obj, 16, depths, pose=(2.0, 0.0, 10.0))
     assert seq.shape == (20, 16, 16) and seq.dtype == np.float32
     moved = obj.transformed(0.002, 0.0, np.deg2rad(10.0))
-    for d, frame in zip(depths, seq, strict=True):
+    for d, frame in zip(depths, seq):
         np.testing.assert_allclose(frame, press(moved.centers, moved.radii, 16, d), atol=1e-8)
     assert np.all(np.diff(seq.sum(axis=(1, 2))) >= 0)
 

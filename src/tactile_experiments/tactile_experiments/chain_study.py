@@ -169,11 +169,11 @@ def evaluate_task(task: dict, data: StudyData) -> dict:
     dev, val, test = _split_masks(data, task)
     X, clipped, fs, chain = chain_features(data, task, op, dev | val)
     y = data.labels
-    # the Gram matrix as reproduce computes it: over the training rows in observation order,
-    # then sliced to [dev; val]
+    # the Gram matrix as reproduce computes it (exact_gram: the same bits on any BLAS): over the
+    # training rows in observation order, then sliced to [dev; val]
+    from tactile_common.core.exact import exact_gram
     rows = np.flatnonzero(dev | val)
-    Xr = X[rows]
-    K = Xr @ Xr.T
+    K = exact_gram(X[rows])
     pos = np.full(len(y), -1, dtype=np.int64)
     pos[rows] = np.arange(len(rows))
     idx = np.concatenate([np.flatnonzero(dev), np.flatnonzero(val)])
@@ -182,7 +182,7 @@ def evaluate_task(task: dict, data: StudyData) -> dict:
     model, best_C, val_scores = fit_with_validation(
         X[dev], y[dev], X[val], y[val], default_C_grid(task['C_step_log2']),
         patience=task['patience'], gram=gram, info=info)
-    pred = model.predict(X[test])
+    pred = model.predict(X[test], exact=True)
     lsb = None if chain.bits is None else MeasurementChain(chain, op).lsb
     return {**task,
             'accuracy': float(np.mean(pred == y[test])),

@@ -267,9 +267,8 @@ def saturation_C(K: np.ndarray, y_idx: np.ndarray, n_classes: int) -> float:
         the bound (float; 0.0 if some pair is unbalanced, where the argument does not apply).
     """
     counts = np.bincount(y_idx, minlength=n_classes)
-    onehot = np.zeros((len(y_idx), n_classes))
-    onehot[np.arange(len(y_idx)), y_idx] = 1.0
-    Kc = ordered_matmul(K, onehot)                    # (n, M): sum of K over each class
+    # (n, M): sum of K over each class; numpy's pairwise sum along a row has one order on any CPU
+    Kc = np.stack([K[:, y_idx == c].sum(axis=1) for c in range(n_classes)], axis=1)
     bound = np.inf
     for i, j in _pair_tables(n_classes)[0].tolist():
         if counts[i] != counts[j]:
@@ -550,13 +549,24 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
     C_abs = C_grid * unit
     K_dev = np.ascontiguousarray(K_dev)
     sat = saturation_C(K_dev, y_dev_idx, M)
-    K_val_slices = split_rows(K_val, slice_bits(a))      # split once, used for every C
+    d = X_dev.shape[1]
+    if d < a:
+        # few features: validation scores through the weights w = dual Q_dev (P x d), far fewer
+        # products than through the (b x a) kernel; Q = the rows the Gram was computed from
+        Q_dev_T = split_rows(quantise_rows((X_dev - mean) / scale).T, slice_bits(a))
+        Q_val = quantise_rows((X_val - mean) / scale)
+
+        def val_scores_of(dual):
+            return ordered_matmul(Q_val, ordered_matmul(dual, Q_dev_T).T)
+    else:
+        K_val_slices = split_rows(K_val, slice_bits(a))      # split once, used for every C
+
+        def val_scores_of(dual):
+            return ordered_matmul(K_val_slices, dual.T)
 
     def evaluate(C):
         dual, intercept, _ = fit_gram(K_dev, y_dev_idx, M, C, tol=tol, max_iter=max_iter)
-        # validation pair scores through the kernel: no weight vectors needed per C
-        scores = ordered_matmul(K_val_slices, dual.T) + intercept
-        return float(np.mean(dag_decide(scores, M) == y_val_idx))
+        return float(np.mean(dag_decide(val_scores_of(dual) + intercept, M) == y_val_idx))
 
     t0 = time.perf_counter()
     best_C, val_scores = search_C(C_abs, evaluate, patience, same_below=0.5 * sat, max_score=1.0)

@@ -18,6 +18,7 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+
 from tactile_common.core.errors import parse_json
 from tactile_common.core.images import block_average
 from tactile_cs.core.spec import MeasurementSpec

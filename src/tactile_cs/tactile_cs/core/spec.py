@@ -27,6 +27,7 @@ import os
 import re
 
 import numpy as np
+
 from tactile_common.core.errors import InvalidFileError, parse_json
 
 FORMAT = 'tactile_cs.measurement_spec'

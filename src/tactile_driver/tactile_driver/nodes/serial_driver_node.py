@@ -254,7 +254,7 @@ class SerialDriverNode(Node):
                         if frames:
                             stamps = self.clock.update_many([f.device_time_ns for f in frames],
                                                             receive_ns)
-                            for frame, stamp_ns in zip(frames, stamps):
+                            for frame, stamp_ns in zip(frames, stamps, strict=True):
                                 self._handle(frame, stamp_ns)
             except (serial.SerialException, OSError) as exc:
                 lost = exc
