@@ -11,6 +11,9 @@ recorded in the model's training summary; the default is the ideal chain ``y = P
 C is chosen on the validation split (grid C = 2^k / mean ||x||^2, k = -15..15; features are not
 standardised unless --standardize), the model retrained on dev + val, and the
 accuracy on the held-out rest is printed and stored in the model's training summary.
+With ``--calibrate pairwise_coupling`` (or ``softmax``) the model also carries a calibrator of
+class probabilities (fitted on validation scores; its calibration error on the held-out rest is
+printed): the classifier node then publishes class probabilities and one decision per press.
 """
 
 from __future__ import annotations
@@ -61,6 +64,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--catalogue', default=None, metavar='YAML',
                    help="the classes (a catalogue YAML, as for tactile generate): a recorded "
                         "bag's labels must be among them, a dataset bag's classes exactly them")
+    p.add_argument('--calibrate', choices=('none', 'pairwise_coupling', 'softmax'),
+                   default='none',
+                   help='also fit and store a calibrator of class probabilities '
+                        '(tactile_classify.core.calibration; default none)')
     return p
 
 
@@ -123,10 +130,11 @@ def main(argv=None) -> int:
             spec = FeatureSpec(args.features, args.n_side)
         trained = train_on_split(ds, spec, split_seed=args.split_seed, dev_frac=args.dev_frac,
                                  val_frac=args.val_frac, c_step=args.c_step,
-                                 standardize=args.standardize, chain=args.chain)
+                                 standardize=args.standardize, chain=args.chain,
+                                 calibrate=None if args.calibrate == 'none' else args.calibrate)
         summary = dict(trained.summary, dataset=str(args.dataset), bag_kind=bag_kind)
         npz, js = save_model(trained.model, spec, args.out, class_names=ds.class_names,
-                             training=summary)
+                             training=summary, calibrator=trained.calibrator)
     except (ValueError, OSError) as exc:
         print(f'train: error: {exc}', file=sys.stderr)
         return 2
@@ -137,6 +145,10 @@ def main(argv=None) -> int:
               f"{100 * summary['chain_clipped_fraction']:.2f}% of measurements saturated)")
     print(f'train: {spec.name}, C={trained.best_C:g}, held-out accuracy {acc} on '
           f'{summary["n_test"]} observations -> {npz}, {js}')
+    cal = summary.get('calibration')
+    if cal is not None and 'test_ece' in cal:
+        print(f"train: calibrated class probabilities ({cal['method']}): expected calibration "
+              f"error {cal['test_ece']:.3f}, NLL {cal['test_nll']:.3f} on the held-out rest")
     if summary['best_C_on_grid_edge']:
         print(f'train: warning: the chosen C={trained.best_C:g} is on the edge of the grid '
               f'({summary["C_grid"][0]:g} .. {summary["C_grid"][-1]:g})', file=sys.stderr)

@@ -35,7 +35,8 @@ from tactile_classify.core.dagsvm import _EstimatorProtocol, pair_list
 
 __all__ = ['PairwiseCouplingCalibrator', 'SoftmaxCalibrator', 'pair_scores', 'fit_sigmoid',
            'couple', 'class_margins', 'expected_calibration_error', 'reliability_curve',
-           'negative_log_likelihood']
+           'negative_log_likelihood', 'calibrator_to_dict', 'calibrator_from_dict',
+           'fit_calibrator', 'CALIBRATION_METHODS']
 
 
 def pair_scores(model, X) -> np.ndarray:
@@ -457,3 +458,68 @@ def expected_calibration_error(proba, y_idx, *, n_bins: int = 15) -> float:
     used = c['count'] > 0
     w = c['count'][used] / c['count'].sum()
     return float(np.sum(w * np.abs(c['accuracy'][used] - c['confidence'][used])))
+
+
+#: ``method`` of a calibrator stored in a model file
+CALIBRATION_METHODS = {'pairwise_coupling': PairwiseCouplingCalibrator,
+                       'softmax': SoftmaxCalibrator}
+
+
+def calibrator_to_dict(calibrator) -> dict:
+    """A fitted calibrator as JSON-ready plain values (the model file's ``calibration``):
+    ``{'method': 'pairwise_coupling', 'A': [...], 'B': [...], 'n_fit': [...], 'min_prob',
+    'beta'}`` or ``{'method': 'softmax', 'temperature', 'scale', 'aggregate'}``; the classes are
+    the model's, not repeated. Floats round-trip exactly through JSON."""
+    a = calibrator.to_arrays()
+    if isinstance(calibrator, PairwiseCouplingCalibrator):
+        return {'method': 'pairwise_coupling', 'A': a['A'].tolist(), 'B': a['B'].tolist(),
+                'n_fit': a['n_fit'].tolist(), 'min_prob': float(a['min_prob']),
+                'beta': float(a['beta'])}
+    if isinstance(calibrator, SoftmaxCalibrator):
+        return {'method': 'softmax', 'temperature': float(a['temperature']),
+                'scale': float(a['scale']), 'aggregate': str(a['aggregate'])}
+    raise ValueError(f'cannot store a {type(calibrator).__name__}')
+
+
+def calibrator_from_dict(data: dict, classes):
+    """The inverse of :func:`calibrator_to_dict` for a model of ``classes`` (its ``classes_``);
+    ValueError naming the field and the problem (wrong method, missing or unknown fields, sizes
+    that do not fit that many classes)."""
+    method = data.get('method')
+    fields = {'pairwise_coupling': {'method', 'A', 'B', 'n_fit', 'min_prob', 'beta'},
+              'softmax': {'method', 'temperature', 'scale', 'aggregate'}}
+    if method not in fields:
+        raise ValueError(f'calibration method must be one of {sorted(fields)}, got {method!r}')
+    missing, unknown = fields[method] - set(data), set(data) - fields[method]
+    if missing:
+        raise ValueError(f'calibration ({method}): missing field(s) {sorted(missing)}')
+    if unknown:
+        raise ValueError(f'calibration ({method}): unknown field(s) {sorted(unknown)}')
+    classes = np.asarray(classes)
+    if method == 'pairwise_coupling':
+        n_pairs = len(classes) * (len(classes) - 1) // 2
+        for name in ('A', 'B', 'n_fit'):
+            if np.shape(data[name]) != (n_pairs,):
+                raise ValueError(f'calibration {name} has {np.size(data[name])} entries; '
+                                 f'{len(classes)} classes need one per pair, {n_pairs}')
+        mp = float(data['min_prob'])
+        if not 0 < mp < 0.5:
+            raise ValueError(f'calibration min_prob must lie in (0, 0.5), got {mp!r}')
+        return PairwiseCouplingCalibrator.from_arrays(classes, data['A'], data['B'],
+                                                      np.asarray(data['n_fit'], dtype=np.int64),
+                                                      mp, data['beta'])
+    if data['aggregate'] not in ('margin', 'votes'):
+        raise ValueError(f"calibration aggregate must be 'margin' or 'votes', got "
+                         f"{data['aggregate']!r}")
+    return SoftmaxCalibrator.from_arrays(classes, data['temperature'], data['scale'],
+                                         data['aggregate'])
+
+
+def fit_calibrator(method: str, dev_model_scores, y_val, classes):
+    """Fit a calibrator of ``method`` ('pairwise_coupling' or 'softmax') on held-out pair scores
+    (libsvm's recipe: the scores of a model trained without the validation set, the fitted
+    sigmoids then applied to the final model's scores)."""
+    if method not in CALIBRATION_METHODS:
+        raise ValueError(f'calibration method must be one of {sorted(CALIBRATION_METHODS)}, '
+                         f'got {method!r}')
+    return CALIBRATION_METHODS[method](classes=np.asarray(classes)).fit(dev_model_scores, y_val)

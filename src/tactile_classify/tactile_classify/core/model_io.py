@@ -6,7 +6,9 @@ scale (d,) float64. It is written with fixed zip timestamps, so the same model g
 
 ``<stem>.json`` holds the format and version, class names (indexed by class index), C and the
 other hyper-parameters, the feature spec (with the measurement spec and its checksum), the sha256
-of the npz bytes and a free-form training summary.
+of the npz bytes, a free-form training summary and, optionally, ``calibration``: the fitted
+class-probability calibrator (``calibration.calibrator_to_dict``; ``load_model`` sets
+``model.calibrator_``, None for files without it).
 
 :func:`load_model` validates everything and raises :class:`InvalidFileError` naming the file and
 the problem.
@@ -46,7 +48,7 @@ def _stem(path) -> Path:
 
 
 def save_model(model: DAGSVM, feature_spec: FeatureSpec, path_stem, *, class_names=None,
-               training: dict | None = None) -> tuple[Path, Path]:
+               training: dict | None = None, calibrator=None) -> tuple[Path, Path]:
     """Write ``<stem>.npz`` and ``<stem>.json``.
 
     Args:
@@ -56,6 +58,8 @@ def save_model(model: DAGSVM, feature_spec: FeatureSpec, path_stem, *, class_nam
         class_names: name of each class index (sequence indexed by label, covering every index in
             ``classes_``); default: the indices as strings.
         training: JSON-serialisable summary (dataset meta, split, validation scores...).
+        calibrator: optional fitted calibrator of the model's pair scores (``calibration.py``),
+            over the model's classes.
     Returns:
         (npz path, json path).
     """
@@ -73,6 +77,13 @@ def save_model(model: DAGSVM, feature_spec: FeatureSpec, path_stem, *, class_nam
         if len(class_names) <= classes.max():
             raise ValueError(f'{len(class_names)} class names do not cover class index {classes.max()}')
         names = [str(n) for n in class_names]
+    calibration = None
+    if calibrator is not None:
+        from tactile_classify.core.calibration import calibrator_to_dict
+        if not np.array_equal(np.asarray(calibrator.classes_), classes):
+            raise ValueError(f'calibrator classes {np.asarray(calibrator.classes_).tolist()} are '
+                             f'not the model classes {classes.tolist()}')
+        calibration = calibrator_to_dict(calibrator)
     stem = _stem(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     arrays = {'coef': model.coef_, 'intercept': model.intercept_, 'pairs': model.pairs_,
@@ -89,6 +100,8 @@ def save_model(model: DAGSVM, feature_spec: FeatureSpec, path_stem, *, class_nam
             'C': float(model.C), 'standardize': bool(model.standardize), 'tol': float(model.tol),
             'max_iter': int(model.max_iter), 'feature_spec': feature_spec.to_dict(),
             'npz_sha256': hashlib.sha256(data).hexdigest(), 'training': training or {}}
+    if calibration is not None:
+        meta['calibration'] = calibration
     npz_path, json_path = stem.with_suffix('.npz'), stem.with_suffix('.json')
     npz_path.write_bytes(data)
     json_path.write_text(json.dumps(meta, indent=1, sort_keys=True) + '\n', encoding='utf-8')
@@ -183,7 +196,8 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
         path: the stem, or either file of the pair.
     Returns:
         (fitted DAGSVM, FeatureSpec). The model also carries ``class_names_`` (tuple of str indexed
-        by class index) and ``training_`` (the JSON training summary dict).
+        by class index), ``training_`` (the JSON training summary dict) and ``calibrator_`` (the
+        class-probability calibrator, or None).
     Raises:
         InvalidFileError: naming the file and the problem.
     """
@@ -226,4 +240,11 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
                                max_iter=meta.max_iter)
     model.class_names_ = tuple(meta.class_names)
     model.training_ = meta.training
+    model.calibrator_ = None
+    if meta.calibration is not None:
+        from tactile_classify.core.calibration import calibrator_from_dict
+        try:
+            model.calibrator_ = calibrator_from_dict(meta.calibration.to_dict(), model.classes_)
+        except (ValueError, TypeError) as exc:
+            raise InvalidFileError(json_path, str(exc)) from None
     return model, spec

@@ -37,9 +37,30 @@ def _max_iter(value: int) -> int:
     return value
 
 
+class CalibrationDocument(Schema):
+    """Optional class-probability calibration (``calibration.calibrator_to_dict``):
+    ``pairwise_coupling`` (A, B, n_fit per pair; min_prob; beta) or ``softmax`` (temperature,
+    scale, aggregate). Sizes against the model's classes are checked when the model is built."""
+
+    method: Annotated[str, Field(pattern=r'^(pairwise_coupling|softmax)$'),
+                      on_error("must be 'pairwise_coupling' or 'softmax', got {input}")]
+    A: list[float] | None = None
+    B: list[float] | None = None
+    n_fit: list[int] | None = None
+    min_prob: PositiveNumber | None = None
+    beta: PositiveNumber | None = None
+    temperature: PositiveNumber | None = None
+    scale: PositiveNumber | None = None
+    aggregate: str | None = None
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in self.model_dump().items() if v is not None}
+
+
 class ModelDocument(Schema):
     """The model metadata: class names (indexed by class index), hyper-parameters, the feature
-    spec, the sha256 of the ``.npz`` and a free-form training summary."""
+    spec, the sha256 of the ``.npz``, a free-form training summary and, optionally, the
+    calibration of class probabilities (files without it load as before)."""
 
     format: ModelFormat
     format_version: ModelVersion
@@ -51,6 +72,7 @@ class ModelDocument(Schema):
     feature_spec: FeatureSpecDocument
     npz_sha256: Sha256
     training: dict[str, Any]
+    calibration: CalibrationDocument | None = None
 
 
 def describe(found: list[Issue]) -> str:

@@ -19,6 +19,7 @@ class TrainedModel:
     best_C: float
     test_accuracy: float | None
     summary: dict              # JSON-ready training summary stored beside the model
+    calibrator: object | None = None   # class-probability calibrator (calibrate=...), or None
 
 
 def chain_features(dataset, spec: FeatureSpec, chain, operator=None) -> tuple[np.ndarray, float]:
@@ -51,7 +52,8 @@ def chain_features(dataset, spec: FeatureSpec, chain, operator=None) -> tuple[np
 
 def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac: float = 0.40,
                    val_frac: float = 0.20, c_step: int = 2, operator=None,
-                   standardize: bool = False, chain=None) -> TrainedModel:
+                   standardize: bool = False, chain=None,
+                   calibrate: str | None = None) -> TrainedModel:
     """Fit a DAGSVM with C chosen on the validation set, retrained on development + validation.
 
     Observations are split by perturbation (as the paper does) when every observation has a
@@ -65,6 +67,10 @@ def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac:
             protocol; True is the ablation).
         chain: optional tactile_cs ChainSpec: measure the compressed features through this
             skin measurement chain (noise, gains, ADC); None or the ideal chain: ``Phi x``.
+        calibrate: None, or a calibration method ('pairwise_coupling', 'softmax'): fitted on the
+            validation scores of a development-only DAGSVM at the chosen C (libsvm's recipe, as
+            ``partial.DepthBinnedClassifier``); its expected calibration error and negative
+            log-likelihood on the test set (the final model's scores) go to the summary.
     """
     chained = chain is not None and not chain.is_ideal
     if chained:
@@ -89,7 +95,26 @@ def train_on_split(dataset, spec: FeatureSpec, *, split_seed: int = 0, dev_frac:
                'best_C_on_grid_edge': bool(best_C in (C_grid.min(), C_grid.max())),
                'val_scores': [None if np.isnan(v) else float(v) for v in val_scores],
                'test_accuracy': test_acc, 'dataset_meta': getattr(dataset, 'meta', {})}
+    calibrator = None
+    if calibrate is not None:
+        from tactile_classify.core.calibration import (
+            expected_calibration_error,
+            fit_calibrator,
+            negative_log_likelihood,
+            pair_scores,
+        )
+        dev_model = DAGSVM(C=best_C, standardize=standardize).fit(X[dev], y[dev])
+        calibrator = fit_calibrator(calibrate, pair_scores(dev_model, X[val]), y[val],
+                                    model.classes_)
+        cal = {'method': calibrate, 'fitted_on': 'validation scores of the development-only '
+                                                 'model at the chosen C'}
+        if test.any():
+            proba = calibrator.predict_proba(pair_scores(model, X[test]))
+            y_idx = np.searchsorted(model.classes_, y[test])
+            cal.update(test_ece=expected_calibration_error(proba, y_idx),
+                       test_nll=negative_log_likelihood(proba, y_idx))
+        summary['calibration'] = cal
     if chained:
         summary.update(chain=chain.to_dict(), chain_fingerprint=chain.fingerprint,
                        chain_clipped_fraction=clipped)
-    return TrainedModel(model, spec, split, best_C, test_acc, summary)
+    return TrainedModel(model, spec, split, best_C, test_acc, summary, calibrator)
