@@ -41,3 +41,28 @@ def tiny_model(path_stem) -> str:
     npz, _ = save_model(DAGSVM(C=1.0).fit(X, y), FeatureSpec.compressed(op.spec), path_stem,
                         class_names=CLASS_NAMES)
     return str(npz)
+
+
+def calibrated_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: int = 0) -> str:
+    """As :func:`trained_model`, with a pairwise-coupling calibrator of class probabilities:
+    the DAGSVM is fitted on every other pose of every 12th, the calibrator on the scores of the
+    poses in between (held out). Returns the .npz path."""
+    from tactile_classify.core.calibration import PairwiseCouplingCalibrator, pair_scores
+    from tactile_classify.core.dagsvm import DAGSVM
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import save_model
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.dataset import generate_dataset
+    from tactile_sim.core.objects import CLASS_NAMES
+    ds = generate_dataset(list(objects), resolutions=(64,), perturbations=np.arange(0, 360, 12),
+                          seed=seed, progress=False)
+    op = make_operator('sbhe', n=4096, m=m, block_size=32, seed=phi_seed)
+    X = op.apply(ds.raw[64].reshape(len(ds), -1))
+    y = np.array([CLASS_NAMES.index(ds.class_names[k]) for k in ds.labels])
+    fit = np.arange(len(y)) % 2 == 0
+    model = DAGSVM(C=0.05).fit(X[fit], y[fit])
+    calibrator = PairwiseCouplingCalibrator(classes=model.classes_).fit(
+        pair_scores(model, X[~fit]), y[~fit])
+    npz, _ = save_model(model, FeatureSpec.compressed(op.spec), f'{directory}/sbhe{m}_calibrated',
+                        class_names=CLASS_NAMES, calibrator=calibrator)
+    return str(npz)

@@ -14,10 +14,15 @@
     mesh_dir: ''            # '' = built-in stand-ins for the YCB objects
     catalogue: ''           # object catalogue YAML; '' = the paper's 16 classes
     rate_hz: 100.0          # frames per second (runtime-settable)
-    mode: poses             # poses | press_sequence
+    mode: poses             # poses | press_sequence | press_in_time
     poses_per_object: 0     # 0 = all 360 perturbations of the paper's grid
     perturbations: [-1]     # explicit pose indices 0..359 (e.g. a test split); [-1] = unset
     press_steps: 100        # press_sequence mode: frames per press
+    press_duration_s: 0.1   # press_in_time: s from the object's top to press_depth
+    press_hold_s: 0.02      # press_in_time: s held at press_depth
+    press_release_s: 0.02   # press_in_time: s back to the object's top
+    press_approach_s: 0.01  # press_in_time: s of noise-only frames before the object's top
+    press_shape: linear     # press_in_time: linear | smooth (minimum jerk)
     max_frames: 0           # 0 = cycle forever
     wait_for_subscribers: 0 # hold the first frame until tactile/image has this many subscribers
     frame_id: ''            # '' = from the namespace: tactile_skin at /, left/tactile_skin under /left

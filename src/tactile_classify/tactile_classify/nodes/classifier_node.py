@@ -10,13 +10,20 @@ and measurements whose frame_id is another Phi's fingerprint are dropped. For a 
 timer, so the node can share one executor with the compressor (run_graph, the demo).
 
 Publishes ``tactile/label`` (``std_msgs/Header``: the source frame's acquisition stamp, frame_id =
-predicted class id) and ``/diagnostics``.
+predicted class id) and ``/diagnostics``. A model that carries a calibrator (``tactile train
+--calibrate``) also gives ``tactile/class_probabilities`` per frame (``sensor_msgs/Image`` 32FC1
+1 x M, columns in the model's class order, named by its frame_id) and, with a ``decision_rule``,
+one ``tactile/decision`` per press (``std_msgs/String`` JSON): presses are the simulator's
+``tactile/true_press`` (press id, contact onset); frames before the onset are not fed to the rule,
+and the decision's time is measured from the onset.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import time
+from collections import OrderedDict
 from dataclasses import replace
 
 import numpy as np
@@ -50,7 +57,7 @@ from tactile_common.ros.params import (
     force_limits_problem,
 )
 from tactile_common.ros.qos import LOSSLESS_QOS
-from tactile_common.ros.wire import HeaderOut
+from tactile_common.ros.wire import HeaderOut, ImageOut
 from tactile_cs.core.spec import MeasurementSpec
 
 #: Exit code when the compressor's measurement spec is missing or not the model's.
@@ -59,6 +66,9 @@ WAIT_CHECK_PERIOD_S = 0.1
 WAIT_LOG_PERIOD_S = 5.0   # how often a waiting classifier says what it waits for
 FULL_SIDE = 64  # block_average models average the full 64 x 64 image
 SPEC_FIELDS = ('kind', 'n', 'm', 'block_size', 'seed', 'version', 'checksum')
+DECISION_RULES = ('consecutive', 'sequential', 'none')
+#: press truths kept for frames still on their way (a frame's truth usually comes first)
+MAX_PENDING_PRESS_TRUTHS = 10000
 
 PARAMS = (
     Param('model_path', '', 'Model to load (the .npz or .json written by train/save_model). Required.',
@@ -70,6 +80,19 @@ PARAMS = (
     Param('spec_timeout_s', 0.0, 'Compressed models: seconds to wait at startup for the latched '
           'tactile/measurement_spec before giving up with exit code 3; 0 = wait forever (the '
           'compressor may start later).', range=(0.0, 1e6), read_only=True),
+    Param('decision_rule', 'consecutive', "Models with a calibrator: one decision per press "
+          "(tactile/decision) by 'consecutive' (the same class with probability >= "
+          "decision_threshold on decision_frames frames in a row) or 'sequential' (the posterior "
+          "of the press's accumulated evidence reaches decision_threshold); 'none': no decisions.",
+          choices=DECISION_RULES, read_only=True),
+    Param('decision_threshold', 0.9, 'Probability a decision needs (a higher one: later, more '
+          'often right).', range=(0.01, 1.0), read_only=True),
+    Param('decision_frames', 3, "Rule 'consecutive': frames in a row over the threshold; rule "
+          "'sequential': frames since contact onset before it may decide.", range=(1, 100000),
+          read_only=True),
+    Param('evidence_weight', 1.0, "Rule 'sequential': weight of each frame's log-probabilities "
+          '(1: frames taken as independent; below 1 tempers the evidence of correlated frames).',
+          range=(1e-6, 1.0), read_only=True),
 ) + tuple(replace(p, read_only=True) for p in FORCE_LIMIT_PARAMS) + INPUT_HEALTH_PARAMS + (
     RELIABLE_INPUT_PARAM,)  # raw models read /tactile/image
 
@@ -101,6 +124,11 @@ class ClassifierNode(Node):
             self._check_catalogue(tuple(names))
         self._names = {c: names[int(c)] for c in self.model.classes_}
         self.counter = DropCounter()
+        self.calibrator = getattr(self.model, 'calibrator_', None)
+        self._proba_pub = self._decision_pub = self._press_sub = self._stream = None
+        self.decisions = 0
+        if self.calibrator is not None:
+            self._setup_probabilities()
         self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch'
         self.startup_error = None         # StartupError when the first spec is not the model's
         self._sub = None
@@ -109,6 +137,7 @@ class ClassifierNode(Node):
         self._diag = DiagnosticsPublisher(self, self.counter, status_fn=self._status,
                                           extra_fn=lambda: {'model': self.p['model_path'],
                                                             'spec_state': self.spec_state,
+                                                            'decisions': self.decisions,
                                                             'input': self._input_topic,
                                                             'output': self._label_pub.topic_name})
         kind = self.features.kind
@@ -139,6 +168,80 @@ class ClassifierNode(Node):
                                    f'{self._label_pub.topic_name}')
         else:
             raise StartupError(f'model {self.p["model_path"]}: unsupported feature kind {kind!r}')
+        if self.calibrator is None:
+            self.get_logger().info('the model has no calibrator (tactile train --calibrate): '
+                                   'labels only, no class probabilities or decisions')
+        else:
+            self.get_logger().info(
+                f'class probabilities ({type(self.calibrator).__name__}) on '
+                f'{self._proba_pub.topic_name}' + (
+                    '' if self._decision_pub is None else
+                    f'; one decision per press of {self._press_sub.topic_name} '
+                    f"({self.p['decision_rule']}, threshold {self.p['decision_threshold']:g}) on "
+                    f'{self._decision_pub.topic_name}'))
+
+    def _setup_probabilities(self):
+        """Probabilities per frame; a decision rule and the press truths, unless 'none'."""
+        from tactile_classify.core.calibration import pair_scores
+        from tactile_classify.core.early import ConsecutiveRule, SequentialRule
+        self._pair_scores = pair_scores
+        self._class_order = ','.join(self._names[c] for c in self.calibrator.classes_)
+        self._proba_pub = topics.PROBABILITIES.publisher(self)
+        self._proba_out = ImageOut(self._proba_pub)
+        p = self.p
+        rule = p['decision_rule']
+        if rule == 'none':
+            return
+        if rule == 'consecutive':
+            self._rule = ConsecutiveRule(threshold=p['decision_threshold'], k=p['decision_frames'])
+        else:
+            self._rule = SequentialRule(threshold=p['decision_threshold'],
+                                        weight=p['evidence_weight'],
+                                        min_frames=p['decision_frames'])
+        self._stream = self._rule.stream()
+        self._press_truths: OrderedDict[int, tuple[int, int]] = OrderedDict()
+        self._press = None            # (press id, onset ns) of the press being decided
+        self._decision_pub = topics.DECISION.publisher(self)
+        self._press_sub = topics.TRUE_PRESS.subscription(self, self._on_press_truth)
+
+    def _on_press_truth(self, msg):
+        try:
+            press_id = int(msg.source)
+        except ValueError:
+            self.counter.drop('bad_press_truth')
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        onset = msg.time_ref.sec * 1_000_000_000 + msg.time_ref.nanosec
+        truths = self._press_truths
+        truths[stamp] = (press_id, onset)
+        if len(truths) > MAX_PENDING_PRESS_TRUTHS:
+            truths.popitem(last=False)
+
+    def _decide(self, proba: np.ndarray, sec: int, nanosec: int):
+        """Feed one frame's probabilities to the press's rule; publish its decision once."""
+        stamp = sec * 1_000_000_000 + nanosec
+        truth = self._press_truths.pop(stamp, None)
+        if truth is not None and (self._press is None or truth[0] != self._press[0]):
+            self._press = truth
+            self._stream.reset()
+        if self._press is None:
+            return
+        press_id, onset = self._press
+        if onset == 0 or stamp < onset:   # no contact (yet): nothing to decide on
+            return
+        d = self._stream.update(proba, (stamp - onset) / 1e9)
+        if d is None:
+            return
+        name = self._names[self.calibrator.classes_[d.label]]
+        msg = String()
+        msg.data = json.dumps({
+            'press': press_id, 'class': name, 'confidence': round(d.confidence, 6),
+            'time_since_onset_s': d.time, 'frames': d.frame + 1, 'rule': self.p['decision_rule'],
+            'threshold': self.p['decision_threshold'],
+            'stamp': {'sec': sec, 'nanosec': nanosec},
+            'onset': {'sec': onset // 1_000_000_000, 'nanosec': onset % 1_000_000_000}})
+        self._decision_pub.publish(msg)
+        self.decisions += 1
 
     def _input_qos(self):
         return LOSSLESS_QOS if self.p['reliable_input'] else None
@@ -253,6 +356,11 @@ class ClassifierNode(Node):
         label = self.model.predict(features)[0]
         self._label_out.publish(sec, nanosec, self._names[label])
         self.counter.published += 1
+        if self.calibrator is not None:
+            proba = self.calibrator.predict_proba(self._pair_scores(self.model, features))
+            self._proba_out.publish(proba.astype(np.float32), sec, nanosec, self._class_order)
+            if self._stream is not None:
+                self._decide(proba[0], sec, nanosec)
 
 
 def main(args=None):

@@ -9,10 +9,16 @@ End-to-end loss by stamp: a frame whose truth arrived but whose label never did 
 (lost or dropped anywhere between the simulator and here); truths and labels that never reached
 the monitor itself are counted from the publishers' sequence numbers (``lost_truths``,
 ``lost_labels``; see :class:`tactile_common.ros.diagnostics.InputMonitor`).
+
+With ``decisions=True`` it also matches the classifier's per-press ``tactile/decision`` to the
+press's true class (``tactile/true_press`` gives each frame's press id, ``tactile/true_label``
+its class): ``on_decision(PressDecision)`` per decision, and the report's press counts, accuracy
+and decision times.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 
@@ -32,6 +38,22 @@ class LabelRecord:
     predictions: list = field(default_factory=list)   # [(class id, receive time ns), ...]
 
 
+@dataclass(frozen=True)
+class PressDecision:
+    """One press's decision beside its truth (``truth`` None if no frame of the press was
+    matched to its true class)."""
+
+    press: int
+    truth: str | None
+    decided: str
+    confidence: float
+    time_since_onset_s: float
+
+    @property
+    def correct(self) -> bool:
+        return self.truth == self.decided
+
+
 @dataclass
 class LabelReport:
     """Summary of a run: counts, accuracy, throughput and latency."""
@@ -45,6 +67,18 @@ class LabelReport:
     latency_ms: np.ndarray  # (labelled,) receive - stamp of the first prediction, milliseconds
     lost_truths: int = 0    # truths published but never received here (sequence gaps)
     lost_labels: int = 0    # labels published but never received here (sequence gaps)
+    presses: int = 0        # presses seen on tactile/true_press (decisions=True)
+    decisions: list = field(default_factory=list)   # PressDecision per decided press
+
+    @property
+    def press_accuracy(self) -> float:
+        """Correct decisions / presses seen (an undecided press counts as wrong)."""
+        return sum(d.correct for d in self.decisions) / self.presses if self.presses else float('nan')
+
+    @property
+    def decision_time_median_ms(self) -> float:
+        t = [d.time_since_onset_s * 1000 for d in self.decisions]
+        return float(np.median(t)) if t else float('nan')
 
     @property
     def missing(self) -> int:
@@ -64,14 +98,18 @@ class LabelReport:
                 'duplicates': self.duplicates, 'orphans': self.orphans, 'correct': self.correct,
                 'accuracy': self.accuracy, 'frames_per_s': self.frames_per_s,
                 'latency_p50_ms': self.latency_percentile(50),
-                'latency_p99_ms': self.latency_percentile(99)}
+                'latency_p99_ms': self.latency_percentile(99),
+                **({'presses': self.presses, 'decided': len(self.decisions),
+                    'press_accuracy': self.press_accuracy,
+                    'decision_time_median_ms': self.decision_time_median_ms}
+                   if self.presses else {})}
 
 
 class LabelMonitor(Node):
     """Collects predictions and truths; ``on_match(stamp_ns, truth, predicted, latency_ms)`` is
     called once per frame, when both have arrived."""
 
-    def __init__(self, on_match=None, **kwargs):
+    def __init__(self, on_match=None, *, decisions: bool = False, on_decision=None, **kwargs):
         super().__init__('label_monitor', **kwargs)
         self.records: dict[int, LabelRecord] = {}
         self.matched = 0   # frames with truth and at least one prediction (kept O(1) per message)
@@ -80,6 +118,41 @@ class LabelMonitor(Node):
         # raw: two 1 kHz Header streams per skin, read from their CDR bytes (no message objects)
         self._label_sub = topics.LABEL.subscription(self, self._on_label, raw=True)
         self._truth_sub = topics.TRUE_LABEL.subscription(self, self._on_truth, raw=True)
+        self._on_decision = on_decision
+        self.decisions: list[PressDecision] = []
+        self._press_class: dict[int, str] = {}      # press id -> true class
+        self._press_pending: dict[int, int] = {}    # frame stamp -> press id, truth not yet here
+        if decisions:
+            self._press_sub = topics.TRUE_PRESS.subscription(self, self._on_press)
+            self._decision_sub = topics.DECISION.subscription(self, self._on_decision_msg)
+
+    def _on_press(self, msg):
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        try:
+            press = int(msg.source)
+        except ValueError:
+            self.counter.drop('bad_press_truth')
+            return
+        if press in self._press_class:
+            return
+        record = self.records.get(stamp)
+        if record is not None and record.truth is not None:
+            self._press_class[press] = record.truth
+        else:
+            self._press_pending[stamp] = press
+
+    def _on_decision_msg(self, msg):
+        try:
+            d = json.loads(msg.data)
+            press = int(d['press'])
+            decision = PressDecision(press, self._press_class.get(press), str(d['class']),
+                                     float(d['confidence']), float(d['time_since_onset_s']))
+        except (ValueError, KeyError, TypeError):
+            self.counter.drop('bad_decision')
+            return
+        self.decisions.append(decision)
+        if self._on_decision is not None:
+            self._on_decision(decision)
 
     def _record(self, cdr: bytes):
         header = read_header(cdr)
@@ -96,6 +169,10 @@ class LabelMonitor(Node):
     def _on_truth(self, cdr: bytes):
         stamp, name, record = self._record(cdr)
         record.truth = name
+        if self._press_pending:
+            press = self._press_pending.pop(stamp, None)
+            if press is not None:
+                self._press_class.setdefault(press, name)
         if record.predictions:
             self._matched(stamp, record)
 
@@ -118,4 +195,7 @@ class LabelMonitor(Node):
             correct=sum(r.predictions[0][0] == r.truth for r in labelled.values()),
             frames_per_s=(len(stamps) - 1) / span_s if span_s > 0 else float('nan'),
             latency_ms=latency, lost_truths=self._truth_sub.monitor.total_lost,
-            lost_labels=self._label_sub.monitor.total_lost)
+            lost_labels=self._label_sub.monitor.total_lost,
+            presses=len(self._press_class) + len(set(self._press_pending.values())
+                                                 - set(self._press_class)),
+            decisions=list(self.decisions))

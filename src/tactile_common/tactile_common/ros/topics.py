@@ -8,7 +8,8 @@ qualified name. Nodes and tools import the :class:`Topic` constants instead of s
 
 QoS per REP 2003: publishers reliable (volatile, depth 100 to absorb a subscriber's stall at
 1 kHz); sensor-stream subscribers best effort; the measurement spec is latched (reliable +
-transient local, depth 1) on both sides so a late joiner gets it.
+transient local, depth 1) on both sides so a late joiner gets it. Per-press decisions are events,
+not a stream: reliable on both sides (a lost decision is a lost answer), depth 100.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, TimeReference
 from std_msgs.msg import Header, String
 
 from tactile_common.ros.diagnostics import InputMonitor
@@ -28,7 +29,12 @@ from tactile_common.ros.middleware.fastdds import (
     qos_events_allowed,
 )
 from tactile_common.ros.middleware.rclpy_events import MessageInfoCallback
-from tactile_common.ros.qos import LATCHED_QOS, PUBLISHER_QOS, SENSOR_SUBSCRIBER_QOS
+from tactile_common.ros.qos import (
+    LATCHED_QOS,
+    PUBLISHER_QOS,
+    RELIABLE_SUBSCRIBER_QOS,
+    SENSOR_SUBSCRIBER_QOS,
+)
 from tactile_common.stop_signals import STOP_REQUESTED
 
 
@@ -102,6 +108,17 @@ MEASUREMENT_SPEC = Topic('tactile/measurement_spec', String, LATCHED_QOS, LATCHE
                          'the measurement matrix recipe as checksummed JSON (latched)')
 LABEL = _stream('tactile/label', Header,
                 "predicted class: the source frame's stamp, frame_id = class name")
+TRUE_PRESS = _stream('tactile/true_press', TimeReference,
+                     "press truth of a simulated frame (mode press_in_time): header = the frame's "
+                     "stamp and skin frame, time_ref = the press's contact-onset stamp (0 = the "
+                     "press never touches), source = press id (decimal, counts up from 0)")
+PROBABILITIES = _stream('tactile/class_probabilities', Image,
+                        "calibrated class probabilities of a frame, 32FC1 1 x M summing to 1; the "
+                        "source frame's stamp; frame_id = the M class ids of the columns, joined "
+                        "by ',' (the model's class order)")
+DECISION = Topic('tactile/decision', String, PUBLISHER_QOS, RELIABLE_SUBSCRIBER_QOS,
+                 'one decision per press, JSON: press (id), class, confidence, time_since_onset_s, '
+                 'frames, rule, stamp and onset ({sec, nanosec}: the deciding frame, the onset)')
 RECOVERED = _stream('tactile/recovered', Image,
                     'image recovered from the measurements, 32FC1 N x N newtons; stamp copied')
 DIAGNOSTICS = _stream('/diagnostics', DiagnosticArray,
@@ -126,5 +143,6 @@ def frame_id_problem(value: str) -> str | None:
 
 
 #: Every topic of the contract, in graph order.
-ALL = (IMAGE, TRUE_LABEL, TRUE_POSE, MEASUREMENTS, MEASUREMENT_SPEC, LABEL, RECOVERED, DIAGNOSTICS)
+ALL = (IMAGE, TRUE_LABEL, TRUE_POSE, TRUE_PRESS, MEASUREMENTS, MEASUREMENT_SPEC, LABEL,
+       PROBABILITIES, DECISION, RECOVERED, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL}

@@ -1,8 +1,15 @@
 """simulator_node: publishes simulated tactile images (the skin's raw taxel readings).
 
-All frames are simulated once at startup (``generate_dataset`` / ``press_sequence``, noise
-seeded) and converted to messages; the timer callback only stamps and publishes them, so 1 kHz
-is sustainable.
+All frames are simulated once at startup (``generate_dataset`` / ``press_sequence`` /
+``generate_press_dataset``, noise seeded) and converted to messages; the timer callback only
+stamps and publishes them, so 1 kHz is sustainable.
+
+Mode ``press_in_time`` plays presses as they happen (``tactile_sim.core.press``): approach,
+contact onset, deepening to ``press_depth`` over ``press_duration_s``, hold, release, one frame
+per ``1 / rate_hz`` (the schedule is sampled at the startup ``rate_hz``). It also publishes
+``tactile/true_press`` (``sensor_msgs/TimeReference``) per frame: the press id and the press's
+contact-onset stamp, which lies on the press's nominal timeline (its first frame's stamp plus
+the onset's schedule time since that frame).
 
 Publishes ``tactile/image`` (``sensor_msgs/Image`` 32FC1 N x N newtons), ``tactile/true_label``
 (``std_msgs/Header``, frame_id = class id) and ``tactile/true_pose`` (``geometry_msgs/PoseStamped``),
@@ -15,13 +22,14 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.time import Time
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import Image, TimeReference
 from std_msgs.msg import Header
 
 from tactile_common.core.cdr import StampedTemplate
@@ -36,7 +44,10 @@ from tactile_common.ros.node_main import run_node
 from tactile_common.ros.params import Param, StartupError, declare, install_validator
 from tactile_sim.core.objects import CLASS_NAMES
 
-MODES = ('poses', 'press_sequence')
+MODES = ('poses', 'press_sequence', 'press_in_time')
+PRESS_SHAPES = ('linear', 'smooth')
+#: Mode press_in_time keeps every frame in memory: refuse more than this many bytes of frames.
+MAX_PRESS_FRAME_BYTES = 2 ** 30
 INT_MAX = 2 ** 63 - 1
 #: A late timer publishes the missed frames in a burst up to this much backlog; beyond, skips.
 MAX_BACKLOG_S = 0.05
@@ -69,15 +80,30 @@ PARAMS = (
     Param('mesh_dir', '', "Directory with the YCB .ply meshes; '' = built-in stand-ins.", read_only=True),
     Param('rate_hz', 100.0, 'Publishing rate, frames per second (runtime-settable).', range=(0.01, 10000.0)),
     Param('mode', 'poses', "'poses': every object x pose perturbation in a seeded shuffled order; "
-          "'press_sequence': each object pressed frame by frame at increasing depth.",
+          "'press_sequence': each object pressed frame by frame at increasing depth; "
+          "'press_in_time': every object x pose as a press in time (approach, contact onset, "
+          'deepening, hold, release) in a seeded shuffled order, with tactile/true_press.',
           choices=MODES, read_only=True),
-    Param('poses_per_object', 0, "Mode 'poses': number of perturbations of the paper's 360-pose grid "
-          'per object (seeded subset); 0 = all 360.', range=(0, 360), read_only=True),
-    Param('perturbations', [-1], "Mode 'poses': explicit indices 0..359 into the paper's pose grid "
-          '(dx outer, dy, rotation inner), e.g. the test set of a split; [-1] = not set, use '
-          'poses_per_object.', check=_pose_indices_problem, read_only=True),
+    Param('poses_per_object', 0, "Modes 'poses' and 'press_in_time': number of perturbations of "
+          "the paper's 360-pose grid per object (seeded subset); 0 = all 360.", range=(0, 360),
+          read_only=True),
+    Param('perturbations', [-1], "Modes 'poses' and 'press_in_time': explicit indices 0..359 into "
+          "the paper's pose grid (dx outer, dy, rotation inner), e.g. the test set of a split; "
+          '[-1] = not set, use poses_per_object.', check=_pose_indices_problem, read_only=True),
     Param('press_steps', 100, "Mode 'press_sequence': frames per press, depths press_depth/steps .. "
           'press_depth.', range=(1, 100000), read_only=True),
+    Param('press_duration_s', 0.1, "Mode 'press_in_time': seconds from the array's rest layer at "
+          "the object's top to press_depth (10 mm over 0.1 s: a careful robot approach); frames "
+          'are sampled at the startup rate_hz.', range=(0.001, 10.0), read_only=True),
+    Param('press_hold_s', 0.02, "Mode 'press_in_time': seconds held at press_depth.",
+          range=(0.0, 10.0), read_only=True),
+    Param('press_release_s', 0.02, "Mode 'press_in_time': seconds from press_depth back to the "
+          "object's top.", range=(0.0, 10.0), read_only=True),
+    Param('press_approach_s', 0.01, "Mode 'press_in_time': seconds of frames before the array "
+          "reaches the object's top (noise only).", range=(0.0, 10.0), read_only=True),
+    Param('press_shape', 'linear', "Mode 'press_in_time': depth over time, 'linear' (constant "
+          "speed, as the paper's 0.01 m/s) or 'smooth' (minimum jerk).", choices=PRESS_SHAPES,
+          read_only=True),
     Param('max_frames', 0, 'Stop publishing after this many frames; 0 = cycle forever.',
           range=(0, INT_MAX), read_only=True),
     Param('wait_for_subscribers', 0, 'Hold the first frame until /tactile/image has this many '
@@ -121,24 +147,82 @@ def _load_objects(p: dict, names):
     return [load_object(n, mesh_dir) for n in names]
 
 
+def _perturbations(p: dict):
+    """The pose indices of modes 'poses' and 'press_in_time' (None: all 360)."""
+    k = p['poses_per_object']
+    if list(p['perturbations']) != [-1]:
+        return np.asarray(p['perturbations'], dtype=np.int64)
+    if 0 < k < 360:
+        rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(1,)))
+        return np.sort(rng.choice(360, size=k, replace=False))
+    return None
+
+
+def _publish_order(p: dict, count: int) -> np.ndarray:
+    return np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(2,))).permutation(count)
+
+
+def press_profile(p: dict):
+    """The :class:`~tactile_sim.core.press.PressProfile` of the node parameters ``p``."""
+    from tactile_sim.core.press import PressProfile
+    return PressProfile(depth=p['press_depth'], press_s=p['press_duration_s'],
+                        hold_s=p['press_hold_s'], release_s=p['press_release_s'],
+                        approach_s=p['press_approach_s'], shape=p['press_shape'])
+
+
+@dataclass(frozen=True)
+class PressFrames:
+    """Mode press_in_time, in publishing order: frame f belongs to press ``press[f]`` (index
+    into the presses), ``first[f]`` says it is that press's first frame; ``onset_after_s[s]`` is
+    press s's contact onset in seconds after its first frame (``inf``: never touches)."""
+
+    press: np.ndarray
+    first: np.ndarray
+    onset_after_s: np.ndarray
+    frames_per_press: int
+
+
+def simulate_presses(p: dict):
+    """Mode press_in_time: ``(frames (F, N, N) float32, labels (F,), poses (F, 3), class_names,
+    PressFrames)``, presses in a seeded shuffled order."""
+    from tactile_sim.core.press import generate_press_dataset, press_schedule
+    n = p['resolution']
+    names = tuple(p['objects'])
+    pert = _perturbations(p)
+    schedule = press_schedule(press_profile(p), p['rate_hz'])
+    n_press = len(names) * (360 if pert is None else len(pert))
+    size = n_press * len(schedule) * n * n * 4
+    if size > MAX_PRESS_FRAME_BYTES:
+        raise ValueError(f'mode press_in_time: {n_press} presses x {len(schedule)} frames of '
+                         f'{n}x{n} would take {size / 2 ** 30:.1f} GiB (limit '
+                         f'{MAX_PRESS_FRAME_BYTES / 2 ** 30:g} GiB); choose fewer poses with '
+                         'poses_per_object or perturbations, or a lower rate_hz')
+    ds = generate_press_dataset(_load_objects(p, names), schedule, n_side=n, perturbations=pert,
+                                noise_sigma=p['noise_sigma'], seed=p['seed'],
+                                mesh_dir=p['mesh_dir'] or None, progress=False)
+    order = _publish_order(p, len(ds))
+    f_per = len(schedule)
+    frames = ds.frames[order].reshape(-1, n, n)
+    press = np.repeat(np.arange(len(ds)), f_per)
+    first = np.tile(np.arange(f_per) == 0, len(ds))
+    onset = ds.onset_time[order] - schedule.times[0]
+    info = PressFrames(press, first, onset, f_per)
+    return (frames, np.repeat(ds.labels[order], f_per), np.repeat(ds.poses[order], f_per, axis=0),
+            ds.class_names, info)
+
+
 def simulate_frames(p: dict):
     """Precompute ``(frames (F, N, N) float32, labels (F,), poses (F, 3) mm/deg, class_names)``
-    in publishing order from the node parameters ``p``."""
+    in publishing order from the node parameters ``p`` (modes poses and press_sequence)."""
     from tactile_sim.core.dataset import add_noise, generate_dataset, press_sequence
     n, mesh_dir = p['resolution'], (p['mesh_dir'] or None)
     names = tuple(p['objects'])
     if p['mode'] == 'poses':
-        k = p['poses_per_object']
-        pert = None
-        if list(p['perturbations']) != [-1]:
-            pert = np.asarray(p['perturbations'], dtype=np.int64)
-        elif 0 < k < 360:
-            rng = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(1,)))
-            pert = np.sort(rng.choice(360, size=k, replace=False))
+        pert = _perturbations(p)
         ds = generate_dataset(_load_objects(p, names), resolutions=(n,), press_depth=p['press_depth'],
                               noise_sigma=p['noise_sigma'], seed=p['seed'], mesh_dir=mesh_dir,
                               perturbations=pert, progress=False)
-        order = np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(2,))).permutation(len(ds))
+        order = _publish_order(p, len(ds))
         return ds.raw[n][order], ds.labels[order], ds.poses[order], ds.class_names
     steps = p['press_steps']
     depths = p['press_depth'] * np.arange(1, steps + 1) / steps
@@ -174,8 +258,12 @@ class SimulatorNode(Node):
     def __init__(self, **kwargs):
         super().__init__('simulator_node', **kwargs)
         self.p = declare(self, PARAMS, cross_check=objects_problem)
+        self.presses = None   # PressFrames in mode press_in_time
         try:
-            frames, labels, poses, class_names = simulate_frames(self.p)
+            if self.p['mode'] == 'press_in_time':
+                frames, labels, poses, class_names, self.presses = simulate_presses(self.p)
+            else:
+                frames, labels, poses, class_names = simulate_frames(self.p)
         except (ValueError, OSError) as exc:
             raise StartupError(f'cannot simulate the frames: {exc}') from None
         # One message triple per frame, serialised once: the timer only writes the stamp into
@@ -194,6 +282,11 @@ class SimulatorNode(Node):
         self._image_pub = topics.IMAGE.publisher(self)
         self._label_pub = topics.TRUE_LABEL.publisher(self)
         self._pose_pub = topics.TRUE_POSE.publisher(self)
+        self._press_pub = None
+        self.press_id = -1            # id of the press being published (counts up from 0)
+        self._onset = (0, 0)          # its contact-onset stamp (sec, nanosec); (0, 0): none
+        if self.presses is not None:
+            self._press_pub = topics.TRUE_PRESS.publisher(self)
         self._diag = DiagnosticsPublisher(self, self.counter, hardware_id=frame_id,
                                           extra_fn=lambda: {'frames_cached': len(self._messages),
                                                             'rate_hz': self.p['rate_hz'],
@@ -209,6 +302,12 @@ class SimulatorNode(Node):
             f'{self.p["rate_hz"]:g} Hz: {len(self._messages)} '
             f"precomputed frames (mode {self.p['mode']}, {len(set(labels))} object(s), "
             f"seed {self.p['seed']}), max_frames {self.p['max_frames'] or 'unlimited'}")
+        if self.presses is not None:
+            self.get_logger().info(
+                f'press_in_time: {len(self._messages) // self.presses.frames_per_press} presses '
+                f'of {self.presses.frames_per_press} frames ({self.p["press_depth"] * 1000:g} mm '
+                f'over {self.p["press_duration_s"] * 1000:g} ms); press ids and contact onsets on '
+                f'{self._press_pub.topic_name}')
 
     def _on_params_set(self, parameters):
         for param in parameters:
@@ -265,10 +364,29 @@ class SimulatorNode(Node):
             sec, nanosec = divmod(now_ns, 1_000_000_000)
             now_ns = 0
             self._k += 1
+            if self._press_pub is not None:   # before the image: consumers see the press first
+                self._publish_press(k, sec, nanosec)
             publish_image(image.with_stamp(sec, nanosec))
             publish_label(label.with_stamp(sec, nanosec))
             publish_pose(pose.with_stamp(sec, nanosec))
             self.counter.published += 1
+
+    def _publish_press(self, k: int, sec: int, nanosec: int):
+        presses = self.presses
+        if presses.first[k]:
+            self.press_id += 1
+            after = presses.onset_after_s[presses.press[k]]
+            if math.isfinite(after):
+                self._onset = divmod(sec * 1_000_000_000 + nanosec + round(after * 1e9),
+                                     1_000_000_000)
+            else:
+                self._onset = (0, 0)
+        msg = TimeReference()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        msg.header.frame_id = self.frame_id
+        msg.time_ref.sec, msg.time_ref.nanosec = self._onset
+        msg.source = str(max(self.press_id, 0))
+        self._press_pub.publish(msg)
 
 
 def main(args=None):
