@@ -8,6 +8,12 @@
    held-out test perturbations (fresh sensor noise) through it.
 3. Prints each prediction beside the truth, then accuracy, frames per second and latency
    (p50/p99 from the raw frame's acquisition stamp to its label).
+
+With ``--press`` the touches are presses in time (the simulator's ``press_in_time`` mode:
+approach, contact onset, deepening over ``--press-duration-ms``, hold, release), the model
+carries calibrated class probabilities (pairwise coupling, cached separately), and the demo
+prints one line per press (true class, decided class, confidence, time from contact onset to
+the decision) and a summary (presses decided correctly, median decision time).
 """
 
 from __future__ import annotations
@@ -46,7 +52,19 @@ def parse_args(argv):
                         'SingleThreadedExecutor')
     p.add_argument('--touches-per-object', type=int, default=20,
                    help='held-out test touches streamed per object (default 20)')
-    p.add_argument('--rate', type=float, default=100.0, help='simulator frames per second (default 100)')
+    p.add_argument('--rate', type=float, default=None,
+                   help='simulator frames per second (default 100; with --press 1000)')
+    p.add_argument('--press', action='store_true',
+                   help='presses in time with one decision per press (see above)')
+    p.add_argument('--press-duration-ms', type=float, default=100.0,
+                   help='--press: milliseconds from contact to the full 10 mm depth (default 100)')
+    p.add_argument('--decision-rule', choices=('consecutive', 'sequential'), default='consecutive',
+                   help='--press: the classifier\'s decision rule (default consecutive)')
+    p.add_argument('--decision-threshold', type=float, default=0.9,
+                   help='--press: probability a decision needs (default 0.9)')
+    p.add_argument('--decision-frames', type=int, default=3,
+                   help='--press: frames in a row over the threshold (consecutive) or before '
+                        'deciding (sequential) (default 3)')
     p.add_argument('--m', type=int, default=64, help='SBHE measurements per frame (default 64)')
     p.add_argument('--seed', type=int, default=0,
                    help='seed of the dataset, the split, the SBHE matrix and the stream noise (default 0)')
@@ -63,8 +81,14 @@ def parse_args(argv):
     p.add_argument('--json', type=Path, default=None, help='also write the summary as JSON here')
     p.add_argument('--quiet', action='store_true', help='print only the summary')
     args = p.parse_args(argv)
+    if args.rate is None:
+        args.rate = 1000.0 if args.press else 100.0
     if args.touches_per_object < 1 or args.rate <= 0 or args.m < 1:
         p.error('--touches-per-object, --rate and --m must be positive')
+    if not 1.0 <= args.press_duration_ms <= 10000.0:
+        p.error('--press-duration-ms must lie in 1 .. 10000')
+    if not 0.01 <= args.decision_threshold <= 1.0 or args.decision_frames < 1:
+        p.error('--decision-threshold must lie in 0.01 .. 1 and --decision-frames be positive')
     return args
 
 
@@ -100,11 +124,16 @@ def prepare(args, log) -> DemoSetup:
     split = perturbation_splits(n_splits=1, seed=args.seed)[0]
     objects = demo_objects(args)
     # 'libsvm-nostd': the paper's protocol (no standardisation); older cached models were standardised
-    setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}_libsvm-nostd.json',
+    calibrate = 'pairwise_coupling' if getattr(args, 'press', False) else None
+    cal_tag = '_cal-coupling' if calibrate else ''
+    setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}_libsvm-nostd'
+                                                  f'{cal_tag}.json',
                       test_perturbations=split.test.tolist(), phi_seed=args.seed, m=args.m)
     if setup.model_path.exists():
         try:
-            load_model(setup.model_path)
+            cached, _ = load_model(setup.model_path)
+            if calibrate and cached.calibrator_ is None:
+                raise ValueError('it has no calibrator')
             log(f'reusing model {setup.model_path}')
             return setup
         except ValueError as exc:
@@ -129,11 +158,12 @@ def prepare(args, log) -> DemoSetup:
     operator = make_operator('sbhe', n=4096, m=args.m, block_size=32, seed=setup.phi_seed)
     log(f'training DAGSVM on compressed m = {args.m} ({operator.spec.fingerprint}) ...')
     trained = train_on_split(dataset, FeatureSpec.compressed(operator.spec), split_seed=args.seed,
-                             operator=operator, standardize=False)
+                             operator=operator, standardize=False, calibrate=calibrate)
     if not np.array_equal(trained.split.test, split.test):
         raise RuntimeError('the training split differs from the streamed test split')
     save_model(trained.model, trained.spec, setup.model_path.with_suffix(''),
-               class_names=dataset.class_names, training=dict(trained.summary, dataset=str(bag)))
+               class_names=dataset.class_names, training=dict(trained.summary, dataset=str(bag)),
+               calibrator=trained.calibrator)
     log(f'saved model {setup.model_path} (C = {trained.best_C:g}, held-out accuracy '
         f'{trained.test_accuracy:.1%} on {trained.summary["n_test"]} observations)')
     return setup
@@ -161,7 +191,33 @@ def demo_graph(args, setup: DemoSetup):
     if args.catalogue:  # the classifier refuses a model of other classes than the catalogue's
         graph = graph.with_parameters({'catalogue': str(Path(args.catalogue).resolve())},
                                       only='classifier_node')
+    if getattr(args, 'press', False):
+        profile = demo_press_profile(args)
+        touches = n_objects * min(args.touches_per_object, len(setup.test_perturbations))
+        graph = graph.with_parameters(
+            {'mode': 'press_in_time', 'press_depth': profile.depth,
+             'press_duration_s': profile.press_s, 'press_hold_s': profile.hold_s,
+             'press_release_s': profile.release_s, 'press_approach_s': profile.approach_s,
+             'max_frames': touches * press_frames(args)}, only='simulator_node')
+        graph = graph.with_parameters(
+            {'decision_rule': args.decision_rule,
+             'decision_threshold': float(args.decision_threshold),
+             'decision_frames': int(args.decision_frames)}, only='classifier_node')
     return graph
+
+
+def demo_press_profile(args):
+    """The press of ``--press``: the paper's 10 mm over ``--press-duration-ms``, the
+    simulator's default approach, hold and release."""
+    from tactile_sim.core.press import PressProfile
+    return PressProfile(depth=0.010, press_s=args.press_duration_ms / 1000.0, hold_s=0.02,
+                        release_s=0.02, approach_s=0.01)
+
+
+def press_frames(args) -> int:
+    """Frames of one press at ``--rate`` (as the simulator samples it)."""
+    from tactile_sim.core.press import press_schedule
+    return len(press_schedule(demo_press_profile(args), float(args.rate)))
 
 
 def _printer(quiet: bool):
@@ -174,6 +230,19 @@ def _printer(quiet: bool):
             print(f'{count[0]:5d}  truth {truth:<13} predicted {predicted:<13} {mark}  '
                   f'{latency_ms:6.2f} ms', flush=True)
     return on_match
+
+
+def _press_printer(quiet: bool):
+    count = [0]
+
+    def on_decision(d):
+        count[0] += 1
+        if not quiet:
+            mark = 'ok' if d.correct else 'XX'
+            print(f'press {count[0]:4d}  truth {d.truth or "?":<13} decided {d.decided:<13} {mark}  '
+                  f'confidence {d.confidence:.3f}  {d.time_since_onset_s * 1000:6.1f} ms after '
+                  'contact onset', flush=True)
+    return on_decision
 
 
 def wait_for_label_path(executor, classifier, monitor, timeout_s: float = 20.0):
@@ -221,7 +290,8 @@ def _wait(spin_once, ready, check, timeout_s: float, what: str):
         spin_once()
 
 
-def run_in_process(graph, expected: int, on_match, timeout_s: float, executor_kind='events'):
+def run_in_process(graph, expected: int, on_match, timeout_s: float, executor_kind='events',
+                   monitor_kwargs=None):
     """The graph composed in this process (tactile_tools.run_graph.ComposedGraph) on one
     executor, with the LabelMonitor beside it."""
     from tactile_tools.run_graph import ComposedGraph
@@ -230,10 +300,11 @@ def run_in_process(graph, expected: int, on_match, timeout_s: float, executor_ki
         composed = ComposedGraph(context, executor, workdir)
         return composed, composed.close
     return _run_graph(graph, expected, on_match, timeout_s, executor_kind, start_graph, 20.0,
-                      "the classifier to accept the compressor's measurement spec")
+                      "the classifier to accept the compressor's measurement spec",
+                      monitor_kwargs)
 
 
-def run_processes(graph, expected: int, on_match, timeout_s: float):
+def run_processes(graph, expected: int, on_match, timeout_s: float, monitor_kwargs=None):
     """One process per node (tactile_tools.run_graph.ProcessGraph); the LabelMonitor here."""
     from tactile_tools.run_graph import ProcessGraph
 
@@ -243,11 +314,12 @@ def run_processes(graph, expected: int, on_match, timeout_s: float):
     # cross-process discovery can stall for ~3 s; wait for the graph, not a fixed time.
     # ('events': the monitor takes two messages per frame)
     return _run_graph(graph, expected, on_match, timeout_s, 'events', start_graph, 30.0,
-                      'compressor_node / classifier_node to come up (see their log above)')
+                      'compressor_node / classifier_node to come up (see their log above)',
+                      monitor_kwargs)
 
 
 def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, start_graph,
-               ready_timeout_s: float, ready_what: str):
+               ready_timeout_s: float, ready_what: str, monitor_kwargs=None):
     """Start the graph's non-simulator nodes with ``start_graph(context, executor, workdir) ->
     (runner, close)``, wait until the label path is up, start the simulators, and spin the
     LabelMonitor until every expected frame is labelled (or the stream stops); -> its report."""
@@ -259,7 +331,7 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
     first, sims = _split(graph)
     with ros_context(own=True) as context, tempfile.TemporaryDirectory(prefix='demo_') as workdir:
         executor = make_executor(executor_kind, context)
-        monitor = LabelMonitor(on_match=on_match, context=context)
+        monitor = LabelMonitor(on_match=on_match, context=context, **(monitor_kwargs or {}))
         executor.add_node(monitor)
         runner, close = start_graph(context, executor, workdir)
         spin_once = lambda: executor.spin_once(timeout_sec=0.05)  # noqa: E731
@@ -269,6 +341,8 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
                   ready_what)
             runner.start(sims)
             _spin_until_done(spin_once, runner.check, monitor, expected, timeout_s)
+            if monitor_kwargs and monitor_kwargs.get('decisions'):
+                _drain_decisions(spin_once, monitor)
             return monitor.report()
         except NodeFailure as exc:
             raise RuntimeError(str(exc)) from None
@@ -294,6 +368,15 @@ def _spin_until_done(spin_once, check, monitor, expected: int, timeout_s: float)
         elif count > 0 and time.monotonic() - last_change > 2.0:
             return
 
+
+def _drain_decisions(spin_once, monitor, quiet_s: float = 0.5):
+    """A press's decision follows its frame's label: spin until no decision came for
+    ``quiet_s`` (the last press may decide on its last frame)."""
+    last, since = len(monitor.decisions), time.monotonic()
+    while time.monotonic() - since < quiet_s and not STOP_REQUESTED.is_set():
+        spin_once()
+        if len(monitor.decisions) != last:
+            last, since = len(monitor.decisions), time.monotonic()
 
 
 def main(argv=None):
@@ -330,14 +413,23 @@ def _demo(argv, streaming):
                    if n.executable == 'simulator_node')
     mode = (f'{len(graph.nodes)} processes' if args.processes
             else f'one process, one {args.executor} executor')
-    log(f'streaming {expected} held-out touches at {args.rate:g} Hz ({mode})')
+    if args.press:
+        per = press_frames(args)
+        log(f'streaming {expected // per} held-out presses of {per} frames '
+            f'({args.press_duration_ms:g} ms to 10 mm) at {args.rate:g} Hz ({mode})')
+        on_match = None
+        monitor_kwargs = {'decisions': True, 'on_decision': _press_printer(args.quiet)}
+    else:
+        log(f'streaming {expected} held-out touches at {args.rate:g} Hz ({mode})')
+        on_match, monitor_kwargs = _printer(args.quiet), None
     timeout_s = 60.0 + 3.0 * expected / args.rate
     streaming[0] = True
     try:
         if args.processes:
-            report = run_processes(graph, expected, _printer(args.quiet), timeout_s)
+            report = run_processes(graph, expected, on_match, timeout_s, monitor_kwargs)
         else:
-            report = run_in_process(graph, expected, _printer(args.quiet), timeout_s, args.executor)
+            report = run_in_process(graph, expected, on_match, timeout_s, args.executor,
+                                    monitor_kwargs)
     except RuntimeError as exc:
         log(f'error: {exc}')
         return 1
@@ -353,12 +445,28 @@ def _demo(argv, streaming):
           f"{summary['frames_per_s']:.1f} frames/s, latency p50 {summary['latency_p50_ms']:.2f} ms, "
           f"p99 {summary['latency_p99_ms']:.2f} ms (frame stamp -> label), "
           f"total {summary['wall_s']:.1f} s")
+    if args.press:
+        print(press_summary(report, expected // press_frames(args)))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + '\n')
     if STOP_REQUESTED.is_set():
         log(f'interrupted after {report.labelled} of {expected} touches')
         return EXIT_INTERRUPTED
     return 0 if report.labelled == expected and report.duplicates == 0 else 1
+
+
+def press_summary(report, presses: int) -> str:
+    """The ``--press`` summary line: presses decided correctly (of those streamed: an undecided
+    press counts as wrong), median and 90th percentile decision time after contact onset."""
+    decided = report.decisions
+    correct = sum(d.correct for d in decided)
+    times = np.array([d.time_since_onset_s * 1000 for d in decided])
+    median = f'{np.median(times):.1f} ms' if times.size else 'n/a'
+    p90 = f'{np.percentile(times, 90):.1f} ms' if times.size else 'n/a'
+    accuracy = correct / presses if presses else float('nan')
+    return (f'presses: accuracy {accuracy:.1%} ({correct}/{presses} decided correctly), '
+            f'{len(decided)} decided, {presses - len(decided)} undecided; decision time after '
+            f'contact onset: median {median}, p90 {p90}')
 
 
 if __name__ == '__main__':

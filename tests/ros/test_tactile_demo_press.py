@@ -1,0 +1,75 @@
+"""`tactile demo --press`: presses in time through the demo graph, one decision line per press and
+a press summary; the graph it runs passes only declared parameters and keeps the label topic."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tactile_bringup import demo
+from tactile_classify.nodes import classifier_node
+from tactile_sim.nodes import simulator_node
+
+CATALOGUE = '''format: tactile_sim.catalogue
+version: 1
+classes:
+  - {name: cracker_box, box: {size: [0.158, 0.060, 0.006], sphere_radius: 0.0015}}
+  - {name: racquetball, ball: {radius: 0.0285}}
+  - {name: gravy_can, can: {diameter: 0.0873, height: 0.0460, sphere_radius: 0.005}}
+'''
+
+
+@pytest.mark.pure
+def test_press_demo_graph_sets_press_in_time_and_the_decision_rule_with_declared_parameters():
+    args = demo.parse_args(['--press', '--touches-per-object', '2', '--decision-threshold', '0.8'])
+    assert args.rate == 1000.0
+    setup = demo.DemoSetup(model_path=Path('m.json'), test_perturbations=[1, 2, 3], phi_seed=0,
+                           m=64)
+    nodes = {n.executable: dict(n.parameters) for n in demo.demo_graph(args, setup).nodes}
+    sim, clf = nodes['simulator_node'], nodes['classifier_node']
+    assert sim['mode'] == 'press_in_time' and sim['press_duration_s'] == pytest.approx(0.1)
+    assert sim['max_frames'] == 16 * 2 * demo.press_frames(args) and sim['rate_hz'] == 1000.0
+    assert clf['decision_rule'] == 'consecutive' and clf['decision_threshold'] == 0.8
+    declared = {'simulator_node': {p.name for p in simulator_node.PARAMS},
+                'classifier_node': {p.name for p in classifier_node.PARAMS}}
+    for name in declared:
+        assert set(nodes[name]) <= declared[name], sorted(set(nodes[name]) - declared[name])
+    # without --press the demo is as before: poses mode, no decision parameters
+    plain = {n.executable: dict(n.parameters)
+             for n in demo.demo_graph(demo.parse_args([]), setup).nodes}
+    assert plain['simulator_node'].get('mode', 'poses') == 'poses'
+    assert 'decision_rule' not in plain['classifier_node']
+    assert demo.parse_args([]).rate == 100.0
+
+
+@pytest.mark.processes
+@pytest.mark.timeout(300)
+def test_press_demo_decides_each_press_once_and_prints_the_press_summary(tmp_path):
+    (tmp_path / 'three.yaml').write_text(CATALOGUE)
+    res = subprocess.run(
+        [sys.executable, '-m', 'tactile_tools.cli.main', 'demo', '--press', '--catalogue',
+         str(tmp_path / 'three.yaml'), '--touches-per-object', '2', '--press-duration-ms', '50',
+         '--cache-dir', str(tmp_path / 'cache'), '--json', str(tmp_path / 'summary.json')],
+        capture_output=True, text=True, timeout=280, env=dict(os.environ), cwd=tmp_path)
+    assert res.returncode == 0, res.stdout + res.stderr
+    presses = 3 * 2
+    frames = presses * demo.press_frames(demo.parse_args(['--press', '--press-duration-ms', '50']))
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['labelled'] == summary['expected_frames'] == frames
+    assert summary['presses'] == presses and 1 <= summary['decided'] <= presses
+    lines = re.findall(r'^press +\d+ +truth (\S+) +decided (\S+) +(ok|XX) +confidence ([0-9.]+) +'
+                       r'([0-9.]+) ms after contact onset$', res.stdout, re.MULTILINE)
+    assert len(lines) == summary['decided'], res.stdout
+    names = {'cracker_box', 'racquetball', 'gravy_can'}
+    for truth, decided, mark, confidence, _ in lines:
+        assert {truth, decided} <= names and (mark == 'ok') == (truth == decided)
+        assert float(confidence) >= 0.9
+    correct = sum(mark == 'ok' for *_, mark, _, _ in lines)
+    assert f'presses: accuracy {correct / presses:.1%} ({correct}/{presses} decided correctly)' \
+        in res.stdout, res.stdout
+    model = next((tmp_path / 'cache').glob('model_*_cal-coupling.json'))
+    assert json.loads(model.read_text())['calibration']['method'] == 'pairwise_coupling'
