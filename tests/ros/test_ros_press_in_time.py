@@ -97,6 +97,19 @@ def test_press_in_time_publishes_each_frames_press_id_and_contact_onset(graph):
     assert not sim.counter.dropped
 
 
+def test_press_in_time_holds_the_first_frame_until_the_press_truth_has_its_subscribers(graph):
+    images = graph.probe({'/tactile/image': Image}, name='images')
+    sim = simulator(graph, [0], wait_for_subscribers=1, wait_for_press_subscribers=1)
+    graph.spin_until(lambda: sim._image_pub.get_subscription_count() >= 1, 10.0, 'the image probe')
+    graph.spin_for(0.3)
+    assert images.got['/tactile/image'] == [] and sim.counter.published == 0
+    truths = graph.probe({'/tactile/true_press': TimeReference}, name='truths')
+    graph.spin_until(lambda: len(truths.got['/tactile/true_press']) >= 5, 10.0, '5 press truths')
+    first = min(stamp_to_ns(m.header.stamp) for m in images.got['/tactile/image'])
+    assert first == min(stamp_to_ns(m.header.stamp) for m in truths.got['/tactile/true_press'])
+    assert truths.got['/tactile/true_press'][0].source == '0'
+
+
 def test_poses_mode_publishes_no_press_truth(graph):
     probe = graph.probe({'/tactile/image': Image, '/tactile/true_press': TimeReference})
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(

@@ -25,4 +25,5 @@
     press_shape: linear     # press_in_time: linear | smooth (minimum jerk)
     max_frames: 0           # 0 = cycle forever
     wait_for_subscribers: 0 # hold the first frame until tactile/image has this many subscribers
+    wait_for_press_subscribers: 0  # press_in_time: also until tactile/true_press has this many
     frame_id: ''            # '' = from the namespace: tactile_skin at /, left/tactile_skin under /left

@@ -198,7 +198,9 @@ def demo_graph(args, setup: DemoSetup):
             {'mode': 'press_in_time', 'press_depth': profile.depth,
              'press_duration_s': profile.press_s, 'press_hold_s': profile.hold_s,
              'press_release_s': profile.release_s, 'press_approach_s': profile.approach_s,
-             'max_frames': touches * press_frames(args)}, only='simulator_node')
+             'max_frames': touches * press_frames(args),
+             # the classifier and the demo's monitor: no press truth is lost to discovery
+             'wait_for_press_subscribers': 2}, only='simulator_node')
         graph = graph.with_parameters(
             {'decision_rule': args.decision_rule,
              'decision_threshold': float(args.decision_threshold),

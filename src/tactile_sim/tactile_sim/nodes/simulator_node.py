@@ -108,6 +108,10 @@ PARAMS = (
           range=(0, INT_MAX), read_only=True),
     Param('wait_for_subscribers', 0, 'Hold the first frame until /tactile/image has this many '
           'subscriptions (0 = start at once).', range=(0, 10000), read_only=True),
+    Param('wait_for_press_subscribers', 0, "Mode 'press_in_time': also hold the first frame "
+          'until /tactile/true_press has this many subscriptions (e.g. 2: the classifier and a '
+          "monitor in other processes, so discovery loses no press's truth); 0 = do not wait.",
+          range=(0, 10000), read_only=True),
     Param('frame_id', '', "frame_id of the published images and poses (the skin frame); '' = "
           "derived from the node's namespace: 'tactile_skin' at /, 'left/tactile_skin' under /left.",
           check=topics.frame_id_problem, read_only=True),
@@ -277,7 +281,8 @@ class SimulatorNode(Node):
         del frames
         self._index = 0
         self._t0_ns = self._k = None
-        self._started = self.p['wait_for_subscribers'] == 0
+        self._started = self.p['wait_for_subscribers'] == 0 and (
+            self.p['mode'] != 'press_in_time' or self.p['wait_for_press_subscribers'] == 0)
         self.counter = DropCounter()
         self._image_pub = topics.IMAGE.publisher(self)
         self._label_pub = topics.TRUE_LABEL.publisher(self)
@@ -330,6 +335,11 @@ class SimulatorNode(Node):
             wanted = self.p['wait_for_subscribers']
             if self._image_pub.get_subscription_count() < wanted:
                 self.get_logger().info(f'waiting for {wanted} subscriber(s) on {self._image_pub.topic_name}',
+                                       throttle_duration_sec=5.0)
+                return
+            wanted = self.p['wait_for_press_subscribers']
+            if self._press_pub is not None and self._press_pub.get_subscription_count() < wanted:
+                self.get_logger().info(f'waiting for {wanted} subscriber(s) on {self._press_pub.topic_name}',
                                        throttle_duration_sec=5.0)
                 return
             self._started = True
