@@ -1,5 +1,5 @@
-"""``tactile train --namespace``: one skin of a recording of several skins (each skin's topics
-under its namespace stay separable)."""
+"""``tactile train``: one skin of a recording of several skins (``--namespace``; each skin's topics
+under its namespace stay separable) and the calibrator of ``--calibrate``."""
 
 import json
 
@@ -36,7 +36,7 @@ def two_skin_bag(path, n_per_class=40):
         conns = {(ns, kind): w.add_connection(f'{ns}/tactile/{kind}', msgtype, typestore=TS)
                  for ns in skins for kind, msgtype in (('image', IMAGE), ('true_label', HEADER))}
         t = 10**9
-        for k in range(n_per_class):
+        for _k in range(n_per_class):
             for ns, names in skins.items():
                 for c, name in enumerate(names):
                     a = np.abs(rng.normal(0, 0.001, (64, 64))).astype(np.float32)
@@ -63,3 +63,31 @@ def test_train_without_the_namespace_names_the_topics_it_looked_for(tmp_path, ca
     assert train.main(['--dataset', str(bag), '--out', str(tmp_path / 'm')]) == 2
     err = capsys.readouterr().err
     assert '/tactile/image' in err and '--namespace' in err and '/left/tactile/image' in err
+
+
+@pytest.mark.parametrize('method', ['pairwise_coupling', 'softmax'])
+def test_train_calibrate_stores_a_calibrator_and_prints_its_calibration_error(tmp_path, capsys,
+                                                                              method):
+    from tactile_classify.core.model_io import load_model
+    bag = two_skin_bag(tmp_path / 'two_skins')
+    out = tmp_path / 'model'
+    assert train.main(['--dataset', str(bag), '--out', str(out), '--m', '16', '--namespace',
+                       '/left', '--calibrate', method]) == 0, capsys.readouterr().err
+    printed = capsys.readouterr().out
+    meta = json.loads(out.with_suffix('.json').read_text())
+    assert meta['calibration']['method'] == method
+    cal = meta['training']['calibration']
+    assert cal['method'] == method and 0.0 <= cal['test_ece'] <= 1.0 and cal['test_nll'] >= 0.0
+    assert f"expected calibration error {cal['test_ece']:.3f}" in printed
+    model, _ = load_model(out)
+    assert type(model.calibrator_).__name__ == {'pairwise_coupling': 'PairwiseCouplingCalibrator',
+                                                'softmax': 'SoftmaxCalibrator'}[method]
+
+
+def test_train_without_calibrate_writes_no_calibration(tmp_path, capsys):
+    bag = two_skin_bag(tmp_path / 'two_skins', n_per_class=10)
+    out = tmp_path / 'model'
+    assert train.main(['--dataset', str(bag), '--out', str(out), '--m', '16', '--namespace',
+                       '/left']) == 0, capsys.readouterr().err
+    meta = json.loads(out.with_suffix('.json').read_text())
+    assert 'calibration' not in meta and 'calibration' not in meta['training']
