@@ -200,3 +200,55 @@ def test_bad_press_truth_is_dropped_and_counted(graph, model_file):
 def rclpy_node(graph, name):
     from rclpy.node import Node
     return Node(name, context=graph.ctx)
+
+
+def test_sequential_rule_decides_each_press_once_and_the_monitor_matches_its_true_class(
+        graph, model_file):
+    from tactile_classify.nodes.label_monitor import LabelMonitor
+    perturbations = [31]
+    n_presses = len(OBJECTS) * len(perturbations)
+    frames = n_presses * len(press_schedule(PROFILE, RATE))
+    probe = graph.probe({'/tactile/decision': String, '/tactile/true_label': Header,
+                         '/tactile/true_press': TimeReference})
+    monitor = graph.add(LabelMonitor(context=graph.ctx, decisions=True))
+    comp = graph.add(CompressorNode(context=graph.ctx))
+    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(
+        model_path=model_file, decision_rule='sequential', decision_threshold=0.99,
+        decision_frames=3)))
+    graph.spin_until(lambda: clf.spec_state == 'matched'
+                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
+                     'the classifier to accept the spec')
+    simulator(graph, perturbations)
+    graph.spin_until(lambda: len(monitor.decisions) >= n_presses and monitor.matched >= frames,
+                     30.0, f'{n_presses} decisions at the monitor')
+    graph.spin_for(0.3)
+    decisions = [json.loads(m.data) for m in probe.got['/tactile/decision']]
+    assert sorted(d['press'] for d in decisions) == list(range(n_presses)), decisions
+    assert all(d['rule'] == 'sequential' and d['frames'] >= 3 and d['confidence'] >= 0.99
+               for d in decisions)
+    truth = by_stamp(probe.got['/tactile/true_label'], lambda m: m.stamp)
+    press_class = {int(m.source): truth[stamp_to_ns(m.header.stamp)].frame_id
+                   for m in probe.got['/tactile/true_press']}
+    assert sorted(press_class.values()) == sorted(OBJECTS)
+    assert [(d.press, d.truth, d.decided) for d in monitor.decisions] == \
+        [(d['press'], press_class[d['press']], d['class']) for d in decisions]
+    report = monitor.report()
+    assert report.presses == n_presses and len(report.decisions) == n_presses
+    assert report.press_accuracy == sum(d.correct for d in monitor.decisions) / n_presses
+
+
+def test_monitor_drops_and_counts_a_decision_that_is_not_a_decision(graph):
+    from rclpy.node import Node
+
+    from tactile_classify.nodes.label_monitor import LabelMonitor
+    monitor = graph.add(LabelMonitor(context=graph.ctx, decisions=True))
+    node = graph.add(Node('bad_decision', context=graph.ctx))
+    pub = node.create_publisher(String, '/tactile/decision', PUBLISHER_QOS)
+    graph.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0, 'the monitor to subscribe')
+    for text in ('not json', '{"press": "x", "class": "cup"}', '[1]'):
+        pub.publish(String(data=text))
+    pub.publish(String(data=json.dumps({'press': 0, 'class': 'cup', 'confidence': 0.95,
+                                        'time_since_onset_s': 0.01})))
+    graph.spin_until(lambda: len(monitor.decisions) == 1, 10.0, 'the good decision')
+    assert monitor.counter.dropped['bad_decision'] == 3
+    assert monitor.decisions[0].decided == 'cup' and monitor.decisions[0].truth is None
