@@ -245,10 +245,10 @@ def test_monitor_drops_and_counts_a_decision_that_is_not_a_decision(graph):
     node = graph.add(Node('bad_decision', context=graph.ctx))
     pub = node.create_publisher(String, '/tactile/decision', PUBLISHER_QOS)
     graph.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0, 'the monitor to subscribe')
-    for text in ('not json', '{"press": "x", "class": "cup"}', '[1]'):
+    for text in ('not json', '{"press": "x", "class": "cup"}', '[1]', '[' * 100000):
         pub.publish(String(data=text))
     pub.publish(String(data=json.dumps({'press': 0, 'class': 'cup', 'confidence': 0.95,
                                         'time_since_onset_s': 0.01})))
     graph.spin_until(lambda: len(monitor.decisions) == 1, 10.0, 'the good decision')
-    assert monitor.counter.dropped['bad_decision'] == 3
+    assert monitor.counter.dropped['bad_decision'] == 4
     assert monitor.decisions[0].decided == 'cup' and monitor.decisions[0].truth is None

@@ -208,7 +208,10 @@ class ClassifierNode(Node):
         try:
             press_id = int(msg.source)
         except ValueError:
-            self.counter.drop('bad_press_truth')
+            count = self.counter.drop('bad_press_truth')
+            self.get_logger().warning(
+                f'dropped {self._press_sub.topic_name}: source {msg.source[:40]!r} is not a press '
+                f'id ({count} dropped)', throttle_duration_sec=5.0)
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         onset = msg.time_ref.sec * 1_000_000_000 + msg.time_ref.nanosec

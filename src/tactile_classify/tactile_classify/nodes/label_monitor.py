@@ -131,7 +131,9 @@ class LabelMonitor(Node):
         try:
             press = int(msg.source)
         except ValueError:
-            self.counter.drop('bad_press_truth')
+            count = self.counter.drop('bad_press_truth')
+            self.get_logger().warning(f'dropped a press truth: source {msg.source[:40]!r} is not '
+                                      f'a press id ({count} dropped)', throttle_duration_sec=5.0)
             return
         if press in self._press_class:
             return
@@ -147,8 +149,11 @@ class LabelMonitor(Node):
             press = int(d['press'])
             decision = PressDecision(press, self._press_class.get(press), str(d['class']),
                                      float(d['confidence']), float(d['time_since_onset_s']))
-        except (ValueError, KeyError, TypeError):
-            self.counter.drop('bad_decision')
+        except (ValueError, KeyError, TypeError, RecursionError) as exc:
+            count = self.counter.drop('bad_decision')
+            self.get_logger().warning(f'dropped a decision that is not one ({type(exc).__name__}: '
+                                      f'{str(exc)[:80]}; {count} dropped)',
+                                      throttle_duration_sec=5.0)
             return
         self.decisions.append(decision)
         if self._on_decision is not None:
