@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, TimeReference
 from std_msgs.msg import Header, String
@@ -252,3 +253,26 @@ def test_monitor_drops_and_counts_a_decision_that_is_not_a_decision(graph):
     graph.spin_until(lambda: len(monitor.decisions) == 1, 10.0, 'the good decision')
     assert monitor.counter.dropped['bad_decision'] == 4
     assert monitor.decisions[0].decided == 'cup' and monitor.decisions[0].truth is None
+
+
+def test_calibrated_classifier_is_healthy_without_press_truths_in_poses_mode(graph, model_file):
+    from helpers.graph import DiagnosticsProbe
+    diag = DiagnosticsProbe(graph.probe({}, name='diag'))
+    probe = graph.probe({'/tactile/label': Header, '/tactile/class_probabilities': Image})
+    comp = graph.add(CompressorNode(context=graph.ctx))
+    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(
+        model_path=model_file, stale_timeout_s=0.3)))
+    graph.spin_until(lambda: clf.spec_state == 'matched'
+                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
+                     'the classifier to accept the spec')
+    graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(
+        objects=OBJECTS, poses_per_object=20, rate_hz=50.0, wait_for_subscribers=1)))
+    graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 40, 20.0, '40 labels')
+    graph.spin_until(lambda: (diag.latest('/classifier_node') is not None
+                              and float(diag.values('/classifier_node').get(
+                                  'silent_s./tactile/measurements', 'inf')) < 0.3), 10.0,
+                     'a classifier status while frames flow')
+    status = diag.latest('/classifier_node')
+    assert status.level == DiagnosticStatus.OK and status.message == 'ok', status.message
+    assert not any(kv.key.endswith('true_press') for kv in status.values)
+    assert len(probe.got['/tactile/class_probabilities']) >= 40 and clf.decisions == 0

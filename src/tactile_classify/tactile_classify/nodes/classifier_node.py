@@ -202,7 +202,10 @@ class ClassifierNode(Node):
         self._press_truths: OrderedDict[int, tuple[int, int]] = OrderedDict()
         self._press = None            # (press id, onset ns) of the press being decided
         self._decision_pub = topics.DECISION.publisher(self)
-        self._press_sub = topics.TRUE_PRESS.subscription(self, self._on_press_truth)
+        # the press truth is optional (a skin streams no truth): its silence is no health
+        # problem, so its monitor stays out of the node's inputs
+        self._press_sub = topics.TRUE_PRESS.subscription(self, self._on_press_truth,
+                                                         counter=DropCounter())
 
     def _on_press_truth(self, msg):
         try:
