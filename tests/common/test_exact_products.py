@@ -133,3 +133,13 @@ def test_training_gives_the_same_bits_under_every_blas_kernel_and_thread_count()
     assert len({s['arch'] for s in seen}) >= 2, seen       # the kernels really changed
     assert len({s['plain'] for s in seen}) >= 2, seen      # and a plain BLAS product shows it
     assert len({s['digest'] for s in seen}) == 1, seen
+
+
+@pytest.mark.pure
+def test_two_slices_keep_about_twice_the_slice_bits():
+    rng = np.random.default_rng(6)
+    A, B = rng.normal(size=(30, 4096)), rng.normal(size=(4096, 8))
+    bound = np.abs(A) @ np.abs(B) * 2.0 ** (-2 * slice_bits(4096) + 2)
+    assert np.all(np.abs(ordered_matmul(A, B, n_slices=2) - A @ B) <= bound)
+    np.testing.assert_array_equal(ordered_matmul(split_rows(A, slice_bits(4096), 2), B, n_slices=2),
+                                  ordered_matmul(A, B, n_slices=2))

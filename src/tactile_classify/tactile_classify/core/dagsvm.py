@@ -553,16 +553,17 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
     if d < a:
         # few features: validation scores through the weights w = dual Q_dev (P x d), far fewer
         # products than through the (b x a) kernel; Q = the rows the Gram was computed from
-        Q_dev_T = split_rows(quantise_rows((X_dev - mean) / scale).T, slice_bits(a))
+        # (two slices: these scores only feed the DAG's decisions)
+        Q_dev_T = split_rows(quantise_rows((X_dev - mean) / scale).T, slice_bits(a), 2)
         Q_val = quantise_rows((X_val - mean) / scale)
 
         def val_scores_of(dual):
-            return ordered_matmul(Q_val, ordered_matmul(dual, Q_dev_T).T)
+            return ordered_matmul(Q_val, ordered_matmul(dual, Q_dev_T, n_slices=2).T, n_slices=2)
     else:
-        K_val_slices = split_rows(K_val, slice_bits(a))      # split once, used for every C
+        K_val_slices = split_rows(K_val, slice_bits(a), 2)      # split once, used for every C
 
         def val_scores_of(dual):
-            return ordered_matmul(K_val_slices, dual.T)
+            return ordered_matmul(K_val_slices, dual.T, n_slices=2)
 
     def evaluate(C):
         dual, intercept, _ = fit_gram(K_dev, y_dev_idx, M, C, tol=tol, max_iter=max_iter)

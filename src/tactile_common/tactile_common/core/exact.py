@@ -99,32 +99,35 @@ def quantise_rows(X) -> np.ndarray:
     return s.parts[0] * s.units[0][:, None]
 
 
-def _as_slices(A, bits: int) -> Slices:
+def _as_slices(A, bits: int, n_slices: int = N_SLICES) -> Slices:
     if isinstance(A, Slices):
         if A.bits > bits:
             raise ValueError(f'slices of {A.bits} bits are too wide for this product '
                              f'({bits} bits per slice at most)')
         return A
-    return split_rows(A, bits)
+    return split_rows(A, bits, n_slices)
 
 
-def ordered_matmul(A, B) -> np.ndarray:
+def ordered_matmul(A, B, *, n_slices: int = N_SLICES) -> np.ndarray:
     """A (n, d) @ B (d, m) -> (n, m) float64, the same bits on every BLAS and CPU.
 
     A may be given as ``split_rows(A, slice_bits(d))`` and B as ``split_rows(B.T,
-    slice_bits(d))`` (a ``Slices``) to reuse the split over many products. Accurate to a few
-    float64 ulps of ``sum_k |A[r, k]| |B[k, c]|`` (the same bound as a BLAS dot product).
+    slice_bits(d))`` (a ``Slices``) to reuse the split over many products. With the default three
+    slices it is accurate to a few float64 ulps of ``sum_k |A[r, k]| |B[k, c]|`` (the same bound
+    as a BLAS dot product), in up to 6 GEMMs; ``n_slices=2`` keeps about 2^-(2 bits) of it
+    (~1e-12 for d = 4096) in 3 GEMMs, for products that only feed decisions or float32 outputs.
     """
     d = (A.shape[1] if isinstance(A, Slices) else np.shape(A)[1])
     bits = slice_bits(d)
-    sa = _as_slices(A, bits)
-    sb = _as_slices(B, bits) if isinstance(B, Slices) else _as_slices(np.asarray(B).T, bits)
+    sa = _as_slices(A, bits, n_slices)
+    sb = (_as_slices(B, bits, n_slices) if isinstance(B, Slices)
+          else _as_slices(np.asarray(B).T, bits, n_slices))
     if sb.shape[1] != d:
         raise ValueError(f'inner dimensions differ: {d} and {sb.shape[1]}')
     out = np.zeros((sa.shape[0], sb.shape[0]))
     # smallest terms first (i + j descending), each level in a fixed (i, j) order
     levels = len(sa.parts) + len(sb.parts) - 2
-    for level in range(min(levels, N_SLICES - 1), -1, -1):
+    for level in range(min(levels, n_slices - 1), -1, -1):
         for i in range(len(sa.parts)):
             j = level - i
             if 0 <= j < len(sb.parts):

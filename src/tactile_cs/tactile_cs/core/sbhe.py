@@ -185,18 +185,23 @@ class MeasurementOperator:
         return f'MeasurementOperator({self.spec.fingerprint}, m={self.m}, n={self.n})'
 
     # -- internal, no validation: 2-D C-contiguous float32/float64 input -------------------
-    @functools.cached_property
-    def _dense_slices(self):
-        # Phi's rows split once for ordered_matmul (the columns of the product's right operand)
-        from tactile_common.core.exact import slice_bits, split_rows
-        return split_rows(self._dense, slice_bits(self.n))
+    def _dense_slices(self, n_slices: int):
+        # Phi's rows split once per precision for ordered_matmul (the product's right operand)
+        cache = self.__dict__.setdefault('_dense_split', {})
+        if n_slices not in cache:
+            from tactile_common.core.exact import slice_bits, split_rows
+            cache[n_slices] = split_rows(self._dense, slice_bits(self.n), n_slices)
+        return cache[n_slices]
 
     def _forward(self, x: np.ndarray) -> np.ndarray:
         if self._dense is not None:
             # the same measurements on any BLAS and CPU (a BLAS product's last bits vary with its
             # kernel and threads), so features trained on one machine are those of another
             from tactile_common.core.exact import ordered_matmul
-            y = ordered_matmul(x.astype(np.float64, copy=False), self._dense_slices)
+            # float32 input: two slices (~1e-12 relative) are far below its precision
+            n_slices = 2 if x.dtype == np.float32 else 3
+            y = ordered_matmul(x.astype(np.float64, copy=False), self._dense_slices(n_slices),
+                               n_slices=n_slices)
             return y.astype(x.dtype, copy=False)
         out = np.empty((x.shape[0], self.m), dtype=x.dtype)
         if self.m <= _ROWS_PATH_MAX_M:
