@@ -27,10 +27,13 @@ declare -A cmd=(
     --rounds 2 --baseline HEAD --baseline-env TACTILE_FASTDDS_PROFILE=off"
   [node_cost_async_publishing_ab]="benchmarks/bench_node_cost.py --scenarios chain --seconds 10
     --rounds 2 --baseline HEAD --baseline-env RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS"
+  [node_cost_single_executor_ab]="benchmarks/bench_node_cost.py --scenarios chain --seconds 10
+    --rounds 2 --baseline HEAD --baseline-env TACTILE_EXECUTOR=single"
 )
 runs_of() { case "$1" in *_ab) echo 1 ;; *) echo "1 2" ;; esac; }
 order=(bench_sbhe bench_classifier bench_serial_driver bench_simulator bench_recovery node_cost
-       bench_skins soak bench_reproduce node_cost_fastdds_profile_ab node_cost_async_publishing_ab)
+       bench_skins soak bench_reproduce node_cost_fastdds_profile_ab node_cost_async_publishing_ab
+       node_cost_single_executor_ab)
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=("${order[@]}")
 for name in "${names[@]}"; do

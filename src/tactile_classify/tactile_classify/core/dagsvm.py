@@ -364,7 +364,9 @@ class DAGSVM(_EstimatorProtocol):
         Xs = quantise_rows((X - mean) / scale if self.standardize else X)
         dual, intercept, n_iter = fit_gram(exact_gram(Xs), y_idx.astype(np.int64), len(classes),
                                            C, tol=self.tol, max_iter=self.max_iter)
-        self._set_model(classes, ordered_matmul(dual, Xs), intercept, mean, scale, n_iter)
+        # (two slices: ~1e-12 relative, far below what the solver's tolerance leaves in w)
+        self._set_model(classes, ordered_matmul(dual, Xs, n_slices=2), intercept, mean, scale,
+                        n_iter)
         return self
 
     def _set_model(self, classes, coef, intercept, mean, scale, n_iter=None):
@@ -405,6 +407,8 @@ class DAGSVM(_EstimatorProtocol):
         W = self.coef_ / self.scale_
         self._W = np.ascontiguousarray(W)
         self._WT = np.ascontiguousarray(W.T)       # (d, P): X @ _WT is one contiguous GEMV
+        # W in two error-free slices for exact scores (enough for a decision's sign)
+        self._W_slices = split_rows(self._W, slice_bits(self._W.shape[1]), 2)
         self._b = self.intercept_ - ordered_matmul(W, self.mean_[:, None])[:, 0]
         self._M = M
         # plain float arrays of the right width skip sklearn's validation (a model fitted on a
@@ -415,8 +419,9 @@ class DAGSVM(_EstimatorProtocol):
     def _pair_scores(self, X, exact: bool = False) -> np.ndarray:
         """(k, d) -> (k, P) pair scores in ``pairs_`` order; > 0 favours the lower class.
 
-        ``exact``: the same bits on any CPU and BLAS (``ordered_matmul``, a few BLAS products more);
-        else one BLAS product (the node's per-frame path), which may differ in the last bits."""
+        ``exact``: the same bits on any CPU and BLAS: X rounded per row to the fixed-point grid
+        training uses (``quantise_rows``) times W in two error-free slices, two exact BLAS
+        products; else one BLAS product (the node's per-frame path), whose last bits may differ."""
         if (not exact and getattr(self, '_fast', False) and type(X) is np.ndarray and X.ndim == 2
                 and X.shape[1] == self.n_features_in_ and X.dtype.kind == 'f' and X.shape[0]):
             # fast path for plain float arrays (the node's single frame): the checks that matter
@@ -430,7 +435,7 @@ class DAGSVM(_EstimatorProtocol):
         check_is_fitted(self, '_W')
         X = sklearn_compat.validate_data(self, X, reset=False, dtype=np.float64)
         if exact:
-            return ordered_matmul(X, self._WT) + self._b
+            return ordered_matmul(quantise_rows(X), self._W_slices, n_slices=2) + self._b
         return X @ self._W.T + self._b
 
     def predict(self, X, exact: bool = False) -> np.ndarray:
@@ -587,7 +592,8 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
         dual, intercept, n_iter = fit_gram(np.ascontiguousarray(gram), y_all_idx, M, best_C,
                                            tol=tol, max_iter=max_iter)
         final.n_features_in_ = X_all.shape[1]
-        final._set_model(final_classes, ordered_matmul(dual, quantise_rows(X_all)), intercept,
+        final._set_model(final_classes, ordered_matmul(dual, quantise_rows(X_all), n_slices=2),
+                         intercept,
                          np.zeros(X_all.shape[1]),
                          np.ones(X_all.shape[1]), n_iter)
     t['final'] += time.perf_counter() - t0

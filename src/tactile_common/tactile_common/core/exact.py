@@ -79,12 +79,13 @@ def split_rows(A, bits: int, n_slices: int = N_SLICES) -> Slices:
     parts, units = [], []
     for i in range(n_slices):
         unit = np.ldexp(1.0, e - bits * (i + 1))
-        S = np.rint(R / unit[:, None])
+        S = R * np.ldexp(1.0, bits * (i + 1) - e)[:, None]     # R / unit: exact (powers of two)
+        np.rint(S, out=S)
         if S.any():
             parts.append(S)
             units.append(unit)
             R -= S * unit[:, None]                 # exact: S * unit is R rounded to the unit
-        if not R.any():
+        if i + 1 < n_slices and not R.any():
             break
     if not parts:
         parts, units = [np.zeros_like(R)], [np.ones(R.shape[0])]
