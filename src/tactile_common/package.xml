@@ -16,6 +16,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <!-- Python: rosdep keys (ros/rosdistro, or rosdep/tactile.yaml at the repository root) -->
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>
   <exec_depend>python3-pydantic-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -13,7 +13,7 @@ setup(
     ],
     # third-party pip names, unpinned (the pins: requirements/); ROS and tactile packages are
     # package.xml's (rosdep / colcon), not pip's
-    install_requires=['setuptools', 'numpy', 'pydantic'],
+    install_requires=['setuptools', 'numpy', 'numba', 'pydantic'],
     extras_require={
         'test': ['pytest'],
     },

@@ -143,3 +143,20 @@ def test_two_slices_keep_about_twice_the_slice_bits():
     assert np.all(np.abs(ordered_matmul(A, B, n_slices=2) - A @ B) <= bound)
     np.testing.assert_array_equal(ordered_matmul(split_rows(A, slice_bits(4096), 2), B, n_slices=2),
                                   ordered_matmul(A, B, n_slices=2))
+
+
+@pytest.mark.pure
+def test_the_compiled_split_of_large_matrices_gives_the_numpy_split_bit_for_bit(monkeypatch):
+    import tactile_common.core.exact as exact
+    rng = np.random.default_rng(8)
+    A = _rows_of_mixed_scale(rng, 64, 1100)
+    A[5] = 0.0
+    for n_slices in (1, 2, 3):
+        monkeypatch.setattr(exact, '_KERNEL_MIN_SIZE', 1 << 62)
+        small = split_rows(A, slice_bits(1100), n_slices)
+        monkeypatch.setattr(exact, '_KERNEL_MIN_SIZE', 1)
+        large = split_rows(A, slice_bits(1100), n_slices)
+        assert len(small.parts) == len(large.parts) == n_slices
+        for p, q, u, v in zip(small.parts, large.parts, small.units, large.units, strict=True):
+            np.testing.assert_array_equal(p, q)
+            np.testing.assert_array_equal(u, v)

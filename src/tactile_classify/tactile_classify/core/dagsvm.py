@@ -435,7 +435,8 @@ class DAGSVM(_EstimatorProtocol):
         check_is_fitted(self, '_W')
         X = sklearn_compat.validate_data(self, X, reset=False, dtype=np.float64)
         if exact:
-            return ordered_matmul(quantise_rows(X), self._W_slices, n_slices=2) + self._b
+            rows = split_rows(X, slice_bits(X.shape[1]), n_slices=1)   # = quantise_rows(X)
+            return ordered_matmul(rows, self._W_slices, n_slices=2) + self._b
         return X @ self._W.T + self._b
 
     def predict(self, X, exact: bool = False) -> np.ndarray:
@@ -560,7 +561,7 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
         # products than through the (b x a) kernel; Q = the rows the Gram was computed from
         # (two slices: these scores only feed the DAG's decisions)
         Q_dev_T = split_rows(quantise_rows((X_dev - mean) / scale).T, slice_bits(a), 2)
-        Q_val = quantise_rows((X_val - mean) / scale)
+        Q_val = split_rows((X_val - mean) / scale, slice_bits(d), n_slices=1)   # quantised rows
 
         def val_scores_of(dual):
             return ordered_matmul(Q_val, ordered_matmul(dual, Q_dev_T, n_slices=2).T, n_slices=2)

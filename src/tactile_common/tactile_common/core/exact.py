@@ -76,6 +76,8 @@ def split_rows(A, bits: int, n_slices: int = N_SLICES) -> Slices:
     if not np.all(np.isfinite(R)):
         raise ValueError('split_rows: the matrix contains NaN or infinite values')
     e = _row_exponents(R)
+    if R.size >= _KERNEL_MIN_SIZE:
+        return _split_large(R, e, bits, n_slices)
     parts, units = [], []
     for i in range(n_slices):
         unit = np.ldexp(1.0, e - bits * (i + 1))
@@ -90,6 +92,40 @@ def split_rows(A, bits: int, n_slices: int = N_SLICES) -> Slices:
     if not parts:
         parts, units = [np.zeros_like(R)], [np.ones(R.shape[0])]
     return Slices(tuple(parts), tuple(units), bits)
+
+
+# above this many entries one compiled pass per row beats numpy's six passes per slice; both
+# compute the same bits (every step is exact: products by powers of two, rint, exact subtraction)
+_KERNEL_MIN_SIZE = 1 << 16
+_kernel = None
+
+
+def _split_large(R: np.ndarray, e: np.ndarray, bits: int, n_slices: int) -> Slices:
+    global _kernel
+    if _kernel is None:
+        import numba  # only here: the nodes' model loading never splits large matrices
+
+        @numba.njit(cache=True, nogil=True)
+        def kernel(R, inv, unit, parts, nonzero):
+            for r in range(R.shape[0]):
+                for i in range(parts.shape[0]):
+                    for j in range(R.shape[1]):
+                        s = np.rint(R[r, j] * inv[i, r])
+                        parts[i, r, j] = s
+                        if s != 0.0:
+                            nonzero[i] = True
+                        R[r, j] -= s * unit[i, r]
+        _kernel = kernel
+    shifts = bits * np.arange(1, n_slices + 1)[:, None]
+    unit = np.ldexp(1.0, e[None, :] - shifts)
+    inv = np.ldexp(1.0, shifts - e[None, :])
+    parts = np.empty((n_slices,) + R.shape)
+    nonzero = np.zeros(n_slices, dtype=np.bool_)
+    _kernel(R, inv, unit, parts, nonzero)
+    keep = [i for i in range(n_slices) if nonzero[i]]
+    if not keep:
+        return Slices((np.zeros_like(R),), (np.ones(R.shape[0]),), bits)
+    return Slices(tuple(parts[i] for i in keep), tuple(unit[i] for i in keep), bits)
 
 
 def quantise_rows(X) -> np.ndarray:
