@@ -26,6 +26,10 @@ def _load(run_dir: Path) -> dict:
     return json.loads((run_dir / 'results.json').read_text(encoding='utf-8'))
 
 
+def _load_fixture(name: str) -> dict:
+    return json.loads((FIXTURES / name).read_text(encoding='utf-8'))
+
+
 def _write_fixture(results: dict, name: str) -> None:
     from tactile_experiments.report import trim_results
     (FIXTURES / name).write_text(json.dumps(trim_results(results), indent=1, sort_keys=True) + '\n',
@@ -56,6 +60,10 @@ def main(argv=None) -> int:
         shutil.copy(Path(run_dir) / 'results.md', ROOT / 'docs' / 'reproduction' / f'results_{slug}.md')
         _write_fixture(res, f'results_fixture_{slug}.json')
         variants[names[slug]] = res
+    for name, slug in report.SIMULATION_ABLATIONS:
+        # an ablation not rerun keeps its committed run (its block names that run's commit)
+        if name not in variants and (FIXTURES / f'results_fixture_{slug}.json').exists():
+            variants[name] = _load_fixture(f'results_fixture_{slug}.json')
     for doc in ('README.md', 'docs/classification.md'):
         path = ROOT / doc
         text = report.replace_block(path.read_text(encoding='utf-8'), report.summary_markdown(base),
