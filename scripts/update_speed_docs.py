@@ -130,10 +130,13 @@ def _skins_cell(results, mode):
     for r in results['runs']:
         if r['mode'] != mode:
             continue
-        # the slowest skin's rate; slots its simulator skipped (behind its clock) are lost frames
+        # the slowest skin's rate; slots a composed simulator skipped (behind its clock) are
+        # frames never made; truths a monitor missed are frames it cannot check
+        skipped = r.get('simulator_overrun_slots')
         cells.append(f"k = {r['k']}: {min(r['rate_per_skin_hz']):.0f} Hz, {r['unlabelled']} "
-                     f"unlabelled, {r['simulator_overrun_slots']} skipped, "
-                     f"p99 {r['latency_p99_ms']:.1f} ms")
+                     f"unlabelled, {r['missing_truth']} truths missing, "
+                     + (f'{skipped} slots skipped, ' if skipped is not None else '')
+                     + f"p99 {r['latency_p99_ms']:.1f} ms")
     return '; '.join(cells)
 
 
@@ -165,16 +168,18 @@ def row_serial_driver(runs):
              f"{_both([b / 1e3 for b in m64], '{:,.1f}')} kB/s")]
 
 
-#: (results file, command that makes it, formatter) in table order
+#: (results file, command that makes it, formatter) in table order; scripts/run_benchmarks.sh runs
+#: the same commands
 ROWS = (
     ('bench_simulator', 'benchmarks/bench_simulator.py', row_simulator),
     ('bench_sbhe', 'benchmarks/bench_sbhe.py', row_sbhe),
     ('bench_recovery', 'benchmarks/bench_recovery.py', row_recovery),
     ('bench_classifier', 'benchmarks/bench_classifier.py', row_classifier),
-    ('bench_reproduce', 'benchmarks/bench_reproduce.py --full', row_reproduce),
-    ('soak', 'benchmarks/soak.py', row_soak),
+    ('bench_reproduce', 'benchmarks/bench_reproduce.py --full --solvers libsvm', row_reproduce),
+    ('soak', 'benchmarks/soak.py --frames 60000 --report-every 20000', row_soak),
     ('node_cost', 'benchmarks/bench_node_cost.py --seconds 20', row_node_cost),
-    ('bench_skins', 'benchmarks/bench_skins.py --seconds 20', row_skins),
+    ('bench_skins', 'benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20',
+     row_skins),
     ('bench_serial_driver', 'benchmarks/bench_serial_driver.py', row_serial_driver),
 )
 
