@@ -1,7 +1,7 @@
 """When ``tactile inspect`` has discovered the graph: every participant the host's discovery ports
 count is seen and the graph is quiet (no waiting out a 3 s stall that did not happen), a counted
-participant not seen yet keeps it waiting, and without a count the graph must be unchanged for
-the settle period, as before."""
+participant not seen yet keeps it waiting (twice the settle period at most), and without a count
+the graph must be unchanged for the settle period."""
 
 from __future__ import annotations
 
@@ -64,7 +64,14 @@ def test_a_counted_participant_not_seen_yet_keeps_it_waiting():
     assert settled and '/late' in result.nodes          # not the graph as of 0.1 s
     graph = FakeGraph({'aaa': ('me', 0.0), 'bbb': ('cam', 0.0)})     # the third never shows
     result, settled, took = settle(graph, lambda: 3, settle_s=1.0, deadline_s=60.0)
-    assert settled and took >= 1.0 and result.nodes == ('/cam',)   # the settle period, as before
+    assert settled and took >= 2.0 and result.nodes == ('/cam',)   # twice the settle period
+
+
+def test_a_stalled_discovery_does_not_pass_for_an_empty_graph():
+    # the other participants' endpoints arrive after a stall longer than the settle period
+    graph = FakeGraph({'aaa': ('me', 0.0), 'bbb': ('cam', 1.5)})
+    result, settled, _ = settle(graph, lambda: 2, settle_s=1.0, deadline_s=60.0)
+    assert settled and result.nodes == ('/cam',)
 
 
 @pytest.mark.parametrize('count', [None, lambda: None, lambda: 0])

@@ -308,11 +308,12 @@ def test_hz_says_when_a_topic_goes_silent(graph):
     hz = start_inspect('hz', f'{NS}/burst', '--window', '2', '--duration', '8', '--timeout', '20')
     # hz waits for a publisher: make one that publishes at 50 Hz only once hz is subscribed
     wait_for(lambda: pub.get_subscription_count() > 0, 20, 'hz to subscribe')
+    # published from this thread (rclpy's publish is thread-safe), not from a timer added to a
+    # running executor
     t_end = time.monotonic() + 3.0
-    timer = graph.call(lambda n: n.create_timer(0.02, lambda: pub.publish(String(data='x'))))
     while time.monotonic() < t_end:
-        time.sleep(0.05)
-    graph.call(lambda n: n.destroy_timer(timer))
+        pub.publish(String(data='x'))
+        time.sleep(0.02)
     out, err = hz.communicate(timeout=30)
     assert hz.returncode == 0, err
     lines = out.splitlines()

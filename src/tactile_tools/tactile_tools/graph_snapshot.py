@@ -110,7 +110,8 @@ def wait_settled(node, spin_once, *, settle_s: float = DEFAULT_SETTLE_S, deadlin
 
     Complete: at least ``participant_count()`` participants seen (this node's included) and the
     graph unchanged for ``quiet_s``; or, without a count (``participant_count`` None or giving
-    None or 0; ``'auto'``: :func:`local_participant_count`), unchanged for ``settle_s``.
+    None or 0; ``'auto'``: :func:`local_participant_count`), unchanged for ``settle_s``; or, with
+    a count not met, unchanged for ``2 * settle_s``.
     """
     if participant_count == 'auto':
         participant_count = local_participant_count(node)
@@ -125,13 +126,16 @@ def wait_settled(node, spin_once, *, settle_s: float = DEFAULT_SETTLE_S, deadlin
             graph, changed_at = new, now
         quiet = now - changed_at
         if not new.problems and len(new.nodes) >= min_nodes:
-            if quiet >= settle_s:
-                return new, True
+            expected = None
             if quiet >= quiet_s and participant_count is not None:
                 expected = participant_count()
                 # 0: not even this process's participant is counted: the count is blind here
                 if expected and len(new.participants) >= expected:
                     return new, True
+            # no count: the settle period decides; a count not met (a participant without
+            # endpoints, or discovery stalled, which takes ~3 s at times) needs twice as long
+            if quiet >= (2 * settle_s if expected else settle_s):
+                return new, True
         if now - start >= deadline_s:
             return new, False
 
