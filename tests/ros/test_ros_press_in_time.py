@@ -53,6 +53,18 @@ def by_stamp(msgs, stamp=lambda m: m.header.stamp):
     return {stamp_to_ns(stamp(m)): m for m in msgs}
 
 
+
+def start_compressor_and_classifier(graph, model_file, **overrides):
+    """A compressor and a classifier of ``model_file`` (with parameter ``overrides``), once the
+    classifier has accepted the spec and the compressor sees it."""
+    comp = graph.add(CompressorNode(context=graph.ctx))
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   parameter_overrides=params(model_path=model_file, **overrides)))
+    graph.spin_until(lambda: clf.spec_state == 'matched'
+                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
+                     'the classifier to accept the spec')
+    return clf
+
 def test_press_in_time_publishes_each_frames_press_id_and_contact_onset(graph):
     perturbations = [0, 100]
     per_press = len(press_schedule(PROFILE, RATE))
@@ -130,13 +142,8 @@ def test_calibrated_classifier_publishes_probabilities_per_frame_and_one_decisio
     probe = graph.probe({'/tactile/label': Header, '/tactile/class_probabilities': Image,
                          '/tactile/decision': String, '/tactile/true_press': TimeReference,
                          '/tactile/true_label': Header})
-    comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(
-        model_path=model_file, decision_rule='consecutive', decision_threshold=0.6,
-        decision_frames=2)))
-    graph.spin_until(lambda: clf.spec_state == 'matched'
-                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
-                     'the classifier to accept the spec')
+    clf = start_compressor_and_classifier(graph, model_file, decision_rule='consecutive',
+                                          decision_threshold=0.6, decision_frames=2)
     simulator(graph, perturbations)
     got = probe.got
     graph.spin_until(lambda: len(got['/tactile/label']) >= frames
@@ -212,13 +219,8 @@ def test_sequential_rule_decides_each_press_once_and_the_monitor_matches_its_tru
     probe = graph.probe({'/tactile/decision': String, '/tactile/true_label': Header,
                          '/tactile/true_press': TimeReference})
     monitor = graph.add(LabelMonitor(context=graph.ctx, decisions=True))
-    comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(
-        model_path=model_file, decision_rule='sequential', decision_threshold=0.99,
-        decision_frames=3)))
-    graph.spin_until(lambda: clf.spec_state == 'matched'
-                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
-                     'the classifier to accept the spec')
+    start_compressor_and_classifier(graph, model_file, decision_rule='sequential',
+                                    decision_threshold=0.99, decision_frames=3)
     simulator(graph, perturbations)
     graph.spin_until(lambda: len(monitor.decisions) >= n_presses and monitor.matched >= frames,
                      30.0, f'{n_presses} decisions at the monitor')
@@ -259,12 +261,7 @@ def test_calibrated_classifier_is_healthy_without_press_truths_in_poses_mode(gra
     from helpers.graph import DiagnosticsProbe
     diag = DiagnosticsProbe(graph.probe({}, name='diag'))
     probe = graph.probe({'/tactile/label': Header, '/tactile/class_probabilities': Image})
-    comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(
-        model_path=model_file, stale_timeout_s=0.3)))
-    graph.spin_until(lambda: clf.spec_state == 'matched'
-                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
-                     'the classifier to accept the spec')
+    clf = start_compressor_and_classifier(graph, model_file, stale_timeout_s=0.3)
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(
         objects=OBJECTS, poses_per_object=20, rate_hz=50.0, wait_for_subscribers=1)))
     graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 40, 20.0, '40 labels')
