@@ -26,9 +26,9 @@ pulls in scipy, ~1-2 s): the classifier node imports this module, and its start-
 
 Training and offline scoring give the same bits on any CPU, BLAS kernel and thread count: the Gram
 is that of the features rounded per row to a fixed-point grid (``exact_gram``: an exact integer
-GEMM), and every other product (weights, validation and test scores, class sums) is an
-``ordered_matmul`` (error-free slices, summed in a fixed order). Only ``predict`` without
-``exact`` (the node's per-frame path) is a plain BLAS product.
+GEMM), every other product (weights, validation and test scores) is an ``ordered_matmul``
+(error-free slices, summed in a fixed order) and class sums are numpy's pairwise sums. Only
+``predict`` without ``exact`` (the node's per-frame path) is a plain BLAS product.
 ``DAGSVM`` implements scikit-learn's estimator protocol itself (``get_params`` / ``set_params`` /
 ``__sklearn_tags__``) and imports libsvm and the validation helpers when it fits or validates;
 ``sklearn_compat`` gives it the same validation and tags on scikit-learn 1.4 (Ubuntu 24.04's).
@@ -407,8 +407,7 @@ class DAGSVM(_EstimatorProtocol):
         W = self.coef_ / self.scale_
         self._W = np.ascontiguousarray(W)
         self._WT = np.ascontiguousarray(W.T)       # (d, P): X @ _WT is one contiguous GEMV
-        # W in two error-free slices for exact scores (enough for a decision's sign)
-        self._W_slices = split_rows(self._W, slice_bits(self._W.shape[1]), 2)
+        self._W_slices = None                      # split on the first exact score, not at load
         self._b = self.intercept_ - ordered_matmul(W, self.mean_[:, None])[:, 0]
         self._M = M
         # plain float arrays of the right width skip sklearn's validation (a model fitted on a
@@ -435,6 +434,9 @@ class DAGSVM(_EstimatorProtocol):
         check_is_fitted(self, '_W')
         X = sklearn_compat.validate_data(self, X, reset=False, dtype=np.float64)
         if exact:
+            if self._W_slices is None:
+                # W in two error-free slices (enough for a decision's sign)
+                self._W_slices = split_rows(self._W, slice_bits(self._W.shape[1]), 2)
             rows = split_rows(X, slice_bits(X.shape[1]), n_slices=1)   # = quantise_rows(X)
             return ordered_matmul(rows, self._W_slices, n_slices=2) + self._b
         return X @ self._W.T + self._b
