@@ -510,6 +510,10 @@ def _play(reader, args, node, stop: StopRequest) -> int:
                     f'{args.wait_subscribers:g} s, publishing anyway')
         streams = [t for t, p in player.publishers.items() if t not in player.latched]
         if not args.no_loss_report:
+            # a subscriber's other endpoints (its label publisher) are discovered a moment after
+            # the subscription itself: let the graph settle before choosing what to report on
+            from tactile_tools.graph_snapshot import wait_settled
+            wait_settled(node, time.sleep, settle_s=0.5, deadline_s=2.0, participant_count=None)
             if any(best_effort_subscribers(node, t) for t in streams):
                 report = LossReport(node, streams)
             e2e = EndToEnd(node, streams)
