@@ -25,8 +25,9 @@ OWN_TOPICS = ('/rosout', '/parameter_events')
 #: count, the graph must be unchanged this long.
 DEFAULT_SETTLE_S = 3.5
 #: With every local participant seen, the graph must be unchanged this long (a participant's
-#: endpoints and node names arrive in a burst of discovery messages just after it is seen).
-QUIET_S = 0.25
+#: endpoints and node names arrive in a burst of discovery messages just after it is seen; on a
+#: busy 2-core machine 0.25 s missed one of three nodes of a participant once)
+QUIET_S = 1.0
 
 
 def _fqn(namespace: str, name: str) -> str:
