@@ -84,7 +84,11 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
     import rclpy
 
     from tactile_classify.nodes.label_monitor import LabelMonitor
-    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_period
+    from tactile_common.ros.middleware.rclpy_events import (
+        make_executor,
+        release_executor,
+        spin_period,
+    )
     from tactile_tools.run_graph import ComposedGraph, ProcessGraph
 
     frames = int(rate * seconds)
@@ -161,8 +165,8 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
             runner.close()
         else:
             runner.stop()
+        release_executor(executor)           # before the monitors are destroyed
         for mon in monitors:
-            executor.remove_node(mon)
             mon.destroy_node()
         context.try_shutdown()
         logfile.close()

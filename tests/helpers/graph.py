@@ -19,7 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from tactile_common.ros.middleware.rclpy_events import make_executor
+from tactile_common.ros.middleware.rclpy_events import make_executor, release_executor
 from tactile_common.ros.qos import LATCHED_QOS
 
 from helpers.processes import process_output, stacks_of
@@ -97,9 +97,10 @@ class RosGraph:
         return node
 
     def close(self):
-        for node in list(self.nodes):
-            self.remove(node)
-        self.executor.shutdown()
+        release_executor(self.executor)      # before the nodes are destroyed
+        for node in self.nodes:
+            node.destroy_node()
+        self.nodes.clear()
         self.ctx.try_shutdown()
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from tactile_common.ros.env import apply_ros_defaults
-from tactile_common.ros.middleware.rclpy_events import make_executor
+from tactile_common.ros.middleware.rclpy_events import make_executor, release_executor
 from tactile_common.ros.session import StopRequest, ros_context
 from tactile_common.stop_signals import EXIT_INTERRUPTED, STOP_REQUESTED
 
@@ -350,7 +350,7 @@ def _run_graph(graph, expected: int, on_match, timeout_s: float, executor_kind, 
             raise RuntimeError(str(exc)) from None
         finally:
             close()
-            executor.remove_node(monitor)
+            release_executor(executor)       # before the monitor is destroyed
             monitor.destroy_node()
 
 

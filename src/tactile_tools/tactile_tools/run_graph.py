@@ -26,12 +26,15 @@ import tempfile
 import time
 
 from tactile_common.ros.session import StopRequest, ros_context
+from tactile_common.stop_signals import STACK_DUMP_SIGNAL, enable_stack_dump
 from tactile_tools.core.graph import Graph, NodeSpec, find_graph, load_graph, params_yaml
 from tactile_tools.pipes import say
 
 PROG = 'tactile run'
 #: Seconds a stopped process gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
+#: Seconds a child that did not stop gets to write its stack dump before it is killed.
+DUMP_WAIT_S = 1.0
 
 
 class NodeFailure(RuntimeError):
@@ -277,11 +280,21 @@ class ProcessGraph:
             try:
                 codes[spec.fqn] = proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                log(f'{spec.fqn} did not exit within {timeout_s:g} s of SIGINT: killed '
-                    '(its stderr has a stack dump if it got that far)')
+                log(f'{spec.fqn} did not exit within {timeout_s:g} s of SIGINT: its threads\' '
+                    'stacks follow, then it is killed')
+                _dump_stacks(proc)
                 proc.kill()
                 codes[spec.fqn] = proc.wait()
         return codes
+
+
+def _dump_stacks(proc: subprocess.Popen, wait_s: float = DUMP_WAIT_S) -> None:
+    # faulthandler answers SIGUSR1 from C, so even a child stuck in the middleware says where
+    try:
+        proc.send_signal(STACK_DUMP_SIGNAL)
+        proc.wait(timeout=wait_s)
+    except (ProcessLookupError, subprocess.TimeoutExpired):
+        pass
 
 
 def log(text: str) -> None:
@@ -289,7 +302,11 @@ def log(text: str) -> None:
 
 
 def run_composed(graph: Graph, stop: StopRequest, executor_kind: str = 'events') -> int:
-    from tactile_common.ros.middleware.rclpy_events import make_executor, spin_until
+    from tactile_common.ros.middleware.rclpy_events import (
+        make_executor,
+        release_executor,
+        spin_until,
+    )
     with ros_context(own=True) as context, \
             tempfile.TemporaryDirectory(prefix='run_graph_') as workdir:
         executor = make_executor(executor_kind, context)
@@ -313,8 +330,8 @@ def run_composed(graph: Graph, stop: StopRequest, executor_kind: str = 'events')
         except KeyboardInterrupt:   # a second Ctrl-C during startup
             pass
         finally:
+            release_executor(executor)       # before the nodes are destroyed
             composed.close()
-            executor.shutdown()
     log(f'stopped ({stop.signal or "shutdown"}){failures.summary()}')
     return 0
 
@@ -373,6 +390,7 @@ def run_one(entry: str, args) -> int:
     like a node executable (:func:`tactile_common.ros.node_main.run_node`); a process still alive
     half the runner's kill timeout after its stop signal dumps its threads' stacks."""
     from tactile_common.ros.node_main import run_node
+    enable_stack_dump()
     return run_node(lambda: import_entry(entry)(), entry.rpartition(':')[2], args,
                     stop_dump_s=STOP_TIMEOUT_S / 2)
 

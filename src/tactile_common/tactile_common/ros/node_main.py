@@ -8,7 +8,7 @@ import sys
 from typing import TYPE_CHECKING, Callable
 
 from tactile_common.ros.diagnostics import report_startup_failure
-from tactile_common.ros.middleware.rclpy_events import make_executor, spin_until
+from tactile_common.ros.middleware.rclpy_events import make_executor, release_executor, spin_until
 from tactile_common.ros.params import StartupError, format_params, wants_help
 from tactile_common.ros.session import StopRequest, ros_context
 
@@ -68,8 +68,9 @@ def run_node(make_node: Callable[[], 'Node'], name: str, args=None,
                     stop.interruptible = False     # no KeyboardInterrupt in the middle of it
                     if TEARDOWN_DUMP_S > 0:
                         faulthandler.dump_traceback_later(TEARDOWN_DUMP_S, exit=False)
-                    if executor is not None and node is not None:
-                        executor.remove_node(node)
+                    if executor is not None:
+                        release_executor(executor)
+                        executor = None
                     if node is not None:
                         node.destroy_node()
         except StartupError as exc:

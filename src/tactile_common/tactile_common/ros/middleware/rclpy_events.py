@@ -67,6 +67,18 @@ def spin_period(executor, period_s: float = SPIN_PERIOD_S) -> Callable[[], None]
     return lambda: executor.spin_once(timeout_sec=period_s)
 
 
+def release_executor(executor) -> None:
+    """Shut ``executor`` down now, while its nodes and their context still live.
+
+    The EventsExecutor lets go of a removed node's entities only on its next spin, and of the
+    rest in its destructor: after the nodes were destroyed and the context shut down, that
+    destructor can deadlock (a node process then hangs after its clean-up, deaf to signals).
+    ``shutdown()`` releases every entity at once; call it before ``destroy_node`` and before
+    the context shuts down. Harmless for the Python executors.
+    """
+    executor.shutdown()
+
+
 class MessageInfoCallback:
     """A subscription callback that gets the message info: ``on_message(msg, info)``, or with
     ``on_info``, ``on_info(info)`` then ``on_message(msg)`` (one call less per message than a
@@ -102,6 +114,15 @@ class MessageInfoCallback:
 
 
 WORKAROUNDS = (
+    Workaround(
+        name='executor shut down before its nodes',
+        problem='An EventsExecutor that is only dropped after its nodes were destroyed and the '
+                'context shut down releases their entities in its destructor, which can '
+                'deadlock: the process hangs after its clean-up and ignores SIGINT.',
+        upstream='rclpy EventsExecutor (ros2/rclpy#1391); no issue filed',
+        applies_to='rclpy 7.1.6 (rclpy.experimental.EventsExecutor)',
+        switch='none: shutting an executor down first is correct for every executor',
+        where='rclpy_events.release_executor'),
     Workaround(
         name='spin_once loop',
         problem="EventsExecutor.spin() does not return to Python: its caller never sees a stop "
