@@ -7,10 +7,13 @@ A catalogue lists the classes, in label order::
     classes:
       - name: mug                       # class id (labels, datasets, models use it)
         display: coffee mug             # optional, for figures
-        mesh: meshes/mug.ply            # PLY / OBJ / STL in metres; relative to --mesh-dir, else to this file
-        sphere_radius: auto             # mesh rule: auto = 2 x mean nearest-neighbour vertex distance, or metres
-        rotation: [[x, 90]]             # optional: R = R_x(90 deg) ... (listed factors multiplied left to right),
-                                        # applied after centring on the vertex centroid; puts the pressed face up
+        mesh: meshes/mug.ply            # PLY / OBJ / STL in metres; relative to --mesh-dir,
+                                        # else to this file
+        sphere_radius: auto             # mesh rule: auto = 2 x mean nearest-neighbour vertex
+                                        # distance, or metres
+        rotation: [[x, 90]]             # optional: R = R_x(90 deg) ... (listed factors multiplied
+                                        # left to right), applied after centring on the vertex
+                                        # centroid; puts the pressed face up
       - name: cracker_box
         box: {size: [0.158, 0.060, 0.006], sphere_radius: 0.0015}     # L x W x H shell, metres
       - name: racquetball
@@ -21,7 +24,8 @@ A catalogue lists the classes, in label order::
       - name: pen
         cylinder: {radius: 0.005, length: 0.14}                        # string of spheres along x
       - name: toy
-        union:                                                         # parts, each with an offset (m)
+        union:                                                         # parts, each with an
+                                                                       # offset (m)
           - {ball: {radius: 0.02}, offset: [0, 0, 0.03]}
           - {box: {size: [0.05, 0.05, 0.01], sphere_radius: 0.0015}}
 
@@ -137,7 +141,8 @@ def _primitive(key, spec):
     from tactile_sim.core import shapes
     if key == 'box':
         length, width, height = spec['size']
-        return shapes.box_shell(float(length), float(width), float(height), float(spec['sphere_radius']))
+        return shapes.box_shell(float(length), float(width), float(height),
+                                float(spec['sphere_radius']))
     if key == 'ball':
         return shapes.ball(float(spec['radius']))
     if key == 'can':

@@ -5,7 +5,8 @@ sphere of radius ``R = pitch / 2`` on a spring of stiffness ``k``; the array sta
 taxels just tangent to the object's top ``T`` and moves down by the press depth ``p``. For taxel
 ``j`` at planar position ``(x_j, y_j)``,
 
-    g_j     = max over spheres o with rho_jo < r_o + R (strict) of z_o + sqrt((r_o + R)^2 - rho_jo^2)
+    g_j     = max over spheres o with rho_jo < r_o + R (strict)
+              of z_o + sqrt((r_o + R)^2 - rho_jo^2)
     delta_j = min(travel, max(0, p - (T + R - g_j)))          force_j = k * delta_j
 
 (``g_j`` is the upper envelope of the spheres inflated by ``R``; no candidate -> no contact).
@@ -42,9 +43,11 @@ def _check_n_side(n_side) -> int:
     return int(n_side)
 
 
-def _check_params(n_side, press_depth, array_size, travel, stiffness) -> tuple[int, float, float, float, float]:
+def _check_params(n_side, press_depth, array_size, travel, stiffness) -> tuple[int, float, float,
+                                                                               float, float]:
     n = _check_n_side(n_side)
-    values = {'press_depth': press_depth, 'array_size': array_size, 'travel': travel, 'stiffness': stiffness}
+    values = {'press_depth': press_depth, 'array_size': array_size, 'travel': travel,
+              'stiffness': stiffness}
     for name, v in values.items():
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
             raise ValueError(f'{name} must be a finite number, got {v!r}')
@@ -118,9 +121,11 @@ def _clearance_one(cx, cy, cz, rad, ct, st, dx, dy, n, pitch, half, top, g):
 
 @numba.njit(cache=True, parallel=True)
 def _clearance_many(cx, cy, cz, rad, cos_t, sin_t, dx, dy, n, pitch, half, top, out):
-    """:func:`_clearance_one` for ``(P,)`` poses in parallel; ``out`` ``(P, n, n)``, one image per pose."""
+    """:func:`_clearance_one` for ``(P,)`` poses in parallel; ``out`` ``(P, n, n)``, one image per
+    pose."""
     for p in numba.prange(out.shape[0]):
-        _clearance_one(cx, cy, cz, rad, cos_t[p], sin_t[p], dx[p], dy[p], n, pitch, half, top, out[p])
+        _clearance_one(cx, cy, cz, rad, cos_t[p], sin_t[p], dx[p], dy[p], n, pitch, half, top,
+                       out[p])
 
 
 def _taxel_radius(n: int, array_size: float, taxel_radius) -> float:
@@ -129,17 +134,20 @@ def _taxel_radius(n: int, array_size: float, taxel_radius) -> float:
         return 0.5 * array_size / n
     if isinstance(taxel_radius, bool) or not isinstance(taxel_radius, numbers.Real) \
             or not math.isfinite(taxel_radius) or taxel_radius <= 0:
-        raise ValueError(f'taxel_radius must be a positive number of metres or None, got {taxel_radius!r}')
+        raise ValueError('taxel_radius must be a positive number of metres or None, got '
+                         f'{taxel_radius!r}')
     return float(taxel_radius)
 
 
 def _clearance(c, r, top, poses_m_rad: np.ndarray, n: int, array_size: float,
                taxel_radius=None) -> np.ndarray:
-    """``(P, n, n)`` float64 clearance ``T + R - g`` for poses ``(P, 3)`` = (dx m, dy m, rot rad)."""
+    """``(P, n, n)`` float64 clearance ``T + R - g`` for poses ``(P, 3)`` = (dx m, dy m, rot
+    rad)."""
     pitch = array_size / n
     half = _taxel_radius(n, array_size, taxel_radius)
     out = np.empty((poses_m_rad.shape[0], n, n), dtype=np.float64)
-    cols = (np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), np.ascontiguousarray(c[:, 2]), r)
+    cols = (np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]),
+            np.ascontiguousarray(c[:, 2]), r)
     cos_t, sin_t = cos_sin(poses_m_rad[:, 2])          # libm: the same bits on any CPU
     dx, dy = np.ascontiguousarray(poses_m_rad[:, 0]), np.ascontiguousarray(poses_m_rad[:, 1])
     if poses_m_rad.shape[0] == 1:
@@ -157,7 +165,8 @@ def _forces(clearance: np.ndarray, depth: float, travel: float, stiffness: float
     return (stiffness * delta).astype(np.float32)
 
 
-def press(centers, radii, n_side: int, press_depth: float = PRESS_DEPTH, *, array_size: float = ARRAY_SIZE,
+def press(centers, radii, n_side: int, press_depth: float = PRESS_DEPTH, *,
+          array_size: float = ARRAY_SIZE,
           travel: float = TRAVEL, stiffness: float = 1.0) -> np.ndarray:
     """One press of an ``n_side x n_side`` array onto spheres, as taxel forces.
 
@@ -212,7 +221,8 @@ def press_batch(obj: SphereObject, poses, n_side: int, press_depth: float = PRES
     return _forces(_clearance(c, r, top, si, n, size, taxel_radius), depth, trav, k)
 
 
-def press_sequence(obj: SphereObject, n_side: int, depths, *, pose=(0.0, 0.0, 0.0), array_size: float = ARRAY_SIZE,
+def press_sequence(obj: SphereObject, n_side: int, depths, *, pose=(0.0, 0.0, 0.0),
+                   array_size: float = ARRAY_SIZE,
                    travel: float = TRAVEL, stiffness: float = 1.0) -> np.ndarray:
     """Frames of one press at increasing depths (ICRA17.m records 0.1 mm steps up to 10 mm).
 

@@ -27,7 +27,8 @@ from tactile_sim.core.contact import (
 from tactile_sim.core.spheres import SphereObject
 
 __all__ = ['RESOLUTIONS', 'DATASET_VERSION', 'ICRA17_DEPTHS', 'TactileDataset', 'perturbation_grid',
-           'generate_dataset', 'add_noise', 'block_average', 'press_sequence', 'scaled_press_depths']
+           'generate_dataset', 'add_noise', 'block_average', 'press_sequence',
+           'scaled_press_depths']
 
 RESOLUTIONS = (64, 32, 16, 8, 4, 2, 1)
 DATASET_VERSION = 1
@@ -35,8 +36,8 @@ DATASET_VERSION = 1
 ICRA17_DEPTHS = np.arange(1, 101) / 10_000.0
 
 
-def scaled_press_depths(resolutions=RESOLUTIONS, depth: float = PRESS_DEPTH, reference_side: int = 64,
-                        travel: float = TRAVEL) -> dict[int, float]:
+def scaled_press_depths(resolutions=RESOLUTIONS, depth: float = PRESS_DEPTH,
+                        reference_side: int = 64, travel: float = TRAVEL) -> dict[int, float]:
     """Press depth proportional to the taxel pitch (an ablation of the paper's single 10 mm).
 
     Args:
@@ -56,8 +57,8 @@ def perturbation_grid() -> np.ndarray:
         ``(360, 3)`` float64 ``(dx_mm, dy_mm, rot_deg)``: offsets 0..10 mm step 2 along x and y,
         rotations 0..45 deg step 5 about the array normal; order dx outer, dy, rot inner.
     """
-    dx, dy, rot = np.meshgrid(np.arange(0.0, 11.0, 2.0), np.arange(0.0, 11.0, 2.0), np.arange(0.0, 46.0, 5.0),
-                              indexing='ij')
+    dx, dy, rot = np.meshgrid(np.arange(0.0, 11.0, 2.0), np.arange(0.0, 11.0, 2.0),
+                              np.arange(0.0, 46.0, 5.0), indexing='ij')
     return np.column_stack([dx.ravel(), dy.ravel(), rot.ravel()])
 
 
@@ -91,14 +92,16 @@ class TactileDataset:
         self.poses = np.asarray(self.poses, dtype=np.float64)
         self.perturbation = np.asarray(self.perturbation, dtype=np.int64)
         k = self.labels.shape[0]
-        if self.labels.shape != (k,) or self.poses.shape != (k, 3) or self.perturbation.shape != (k,):
+        if (self.labels.shape != (k,) or self.poses.shape != (k, 3)
+            or self.perturbation.shape != (k,)):
             raise ValueError(f'inconsistent observation arrays: labels {self.labels.shape}, '
                              f'poses {self.poses.shape}, perturbation {self.perturbation.shape}')
         if k and (self.labels.min() < 0 or self.labels.max() >= len(self.class_names)):
             raise ValueError(f'labels must lie in [0, {len(self.class_names)}), '
                              f'got range [{self.labels.min()}, {self.labels.max()}]')
         if set(self.raw) != set(self.clean):
-            raise ValueError(f'raw and clean resolutions differ: {sorted(self.raw)} vs {sorted(self.clean)}')
+            raise ValueError(f'raw and clean resolutions differ: {sorted(self.raw)} vs '
+                             f'{sorted(self.clean)}')
         for images in (self.raw, self.clean):
             for n, a in images.items():
                 if a.dtype != np.float32 or a.shape != (k, n, n):
@@ -127,7 +130,8 @@ def add_noise(clean: np.ndarray, sigma: float, force_range, rng: np.random.Gener
         float32 array of ``clean``'s shape.
     """
     lo, hi = _check_range(force_range)
-    if isinstance(sigma, bool) or not isinstance(sigma, numbers.Real) or not np.isfinite(sigma) or sigma < 0:
+    if (isinstance(sigma, bool) or not isinstance(sigma, numbers.Real) or not np.isfinite(sigma)
+            or sigma < 0):
         raise ValueError(f'noise sigma must be a finite number >= 0 N, got {sigma!r}')
     c = np.asarray(clean, dtype=np.float64)
     return np.clip(c + rng.normal(0.0, float(sigma), size=c.shape), lo, hi).astype(np.float32)
@@ -163,12 +167,14 @@ def _resolve_perturbations(perturbations) -> tuple[np.ndarray, np.ndarray, bool]
     p = np.asarray(perturbations)
     if p.ndim == 1 and p.size and np.issubdtype(p.dtype, np.integer):
         if p.min() < 0 or p.max() >= len(grid):
-            raise ValueError(f'perturbation indices must lie in [0, {len(grid)}), got {p.min()}..{p.max()}')
+            raise ValueError(f'perturbation indices must lie in [0, {len(grid)}), got '
+                             f'{p.min()}..{p.max()}')
         return grid[p], p.astype(np.int64), True
     if p.ndim == 2 and p.shape[1] == 3 and p.shape[0] and np.isfinite(p.astype(np.float64)).all():
         return p.astype(np.float64), np.arange(p.shape[0], dtype=np.int64), False
-    raise ValueError('perturbations must be None, a non-empty 1-D array of indices into perturbation_grid(), '
-                     f'or finite (P, 3) poses (dx_mm, dy_mm, rot_deg); got shape {p.shape} dtype {p.dtype}')
+    raise ValueError('perturbations must be None, a non-empty 1-D array of indices into '
+                     'perturbation_grid(), or finite (P, 3) poses (dx_mm, dy_mm, rot_deg); got '
+                     f'shape {p.shape} dtype {p.dtype}')
 
 
 def _resolve_objects(objects, mesh_dir) -> list[SphereObject]:
@@ -202,7 +208,8 @@ def _numba_threads(workers):
         yield
         return
     limit = numba.config.NUMBA_NUM_THREADS
-    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or not 1 <= workers <= limit:
+    if isinstance(workers, bool) or not isinstance(workers,
+                                                   numbers.Integral) or not 1 <= workers <= limit:
         raise ValueError(f'workers must be an integer in [1, {limit}], got {workers!r}')
     before = numba.get_num_threads()
     numba.set_num_threads(int(workers))
@@ -213,7 +220,8 @@ def _numba_threads(workers):
 
 
 def generate_dataset(objects=None, resolutions=RESOLUTIONS, *, press_depth=PRESS_DEPTH,
-                     noise_sigma: float = 0.001, force_range=(0.0, TRAVEL), seed: int = 0, mesh_dir=None,
+                     noise_sigma: float = 0.001, force_range=(0.0, TRAVEL), seed: int = 0,
+                     mesh_dir=None,
                      perturbations=None, workers: int | None = None, progress: bool = True,
                      taxel_radius: float | None = None) -> TactileDataset:
     """Simulate every (object, perturbation) press at every resolution, noiseless and noisy.

@@ -43,11 +43,13 @@ def find_mesh_file(mesh_dir: str | os.PathLike, stem: str) -> Path:
         if candidate.is_file():
             return candidate
     expected = ', '.join(c.name for c in candidates)
-    raise InvalidFileError(directory / f'{stem}.{{ply,obj,stl}}', f'mesh file not found; expected one of {expected}')
+    raise InvalidFileError(directory / f'{stem}.{{ply,obj,stl}}',
+                           f'mesh file not found; expected one of {expected}')
 
 
 def vertex_sphere_radius(vertices: np.ndarray) -> float:
-    """Twice the mean nearest-neighbour distance of ``vertices`` ((K, 3) float64, metres; K >= 2)."""
+    """Twice the mean nearest-neighbour distance of ``vertices`` ((K, 3) float64, metres; K >=
+    2)."""
     distances, _ = cKDTree(vertices).query(vertices, k=2)
     return float(2.0 * distances[:, 1].mean())
 
@@ -58,24 +60,28 @@ def _cached_mesh_spheres(resolved_path: str, mtime_ns: int, size: int) -> tuple[
     try:
         mesh = trimesh.load(resolved_path, process=False, force='mesh', maintain_order=True)
     except Exception as error:  # trimesh raises many types (ValueError, KeyError, struct.error...)
-        raise InvalidFileError(resolved_path, f'cannot be read as a mesh ({type(error).__name__}: {error})') from error
-    vertices = np.array(getattr(mesh, 'vertices', np.empty((0, 3))), dtype=np.float64).reshape(-1, 3)
+        raise InvalidFileError(resolved_path, f'cannot be read as a mesh ({type(error).__name__}: '
+                                              f'{error})') from error
+    vertices = np.array(getattr(mesh, 'vertices', np.empty((0, 3))),
+                        dtype=np.float64).reshape(-1, 3)
     if resolved_path.lower().endswith('.stl') and len(vertices):
         _, first = np.unique(vertices, axis=0, return_index=True)
         vertices = vertices[np.sort(first)]
     if len(vertices) < 2:
-        raise InvalidFileError(resolved_path, f'mesh has {len(vertices)} vertices; at least 2 are needed')
+        raise InvalidFileError(resolved_path,
+                               f'mesh has {len(vertices)} vertices; at least 2 are needed')
     bad = ~np.all(np.isfinite(vertices), axis=1)
     if bad.any():
         raise InvalidFileError(resolved_path, f'{int(bad.sum())} vertices are NaN or infinite '
                                               f'(first at index {int(np.argmax(bad))})')
     extent = float(np.max(np.ptp(vertices, axis=0)))
     if extent > MAX_EXTENT_M:
-        raise InvalidFileError(resolved_path, f'extent {extent:g} exceeds {MAX_EXTENT_M:g} m; this looks like '
-                                              f'millimetres; meshes must be in metres')
+        raise InvalidFileError(resolved_path, f'extent {extent:g} exceeds {MAX_EXTENT_M:g} m; this '
+                                              f'looks like millimetres; meshes must be in metres')
     radius = vertex_sphere_radius(vertices)
     if not radius > 0:
-        raise InvalidFileError(resolved_path, 'all vertices coincide (mean nearest-neighbour distance is 0)')
+        raise InvalidFileError(resolved_path,
+                               'all vertices coincide (mean nearest-neighbour distance is 0)')
     vertices.setflags(write=False)
     return vertices, radius
 

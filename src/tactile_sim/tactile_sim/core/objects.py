@@ -28,8 +28,8 @@ Cans (gravy, tuna, salmon)
     three cans were, so they are chosen here from two facts of the paper:
 
     * the gravy can is confused with the volleyball because their contact radii are similar: a
-      volleyball pressed 10 mm touches a disk of radius sqrt(2 * 103.5 * 10 - 10^2) = 44.8 mm, so the
-      gravy can top should be about 80-90 mm across -> **307x113, 87.3 mm x 46.0 mm**;
+      volleyball pressed 10 mm touches a disk of radius sqrt(2 * 103.5 * 10 - 10^2) = 44.8 mm, so
+      the gravy can top should be about 80-90 mm across -> **307x113, 87.3 mm x 46.0 mm**;
     * the three cans are not confused with each other, so their tops must differ by several 4 mm
       taxels -> **tuna 211x109, 68.3 mm x 39.7 mm** and
       **salmon 404x307, 108.0 mm x 87.3 mm**; diameters step by 19-21 mm, about 5 taxels.
@@ -64,7 +64,8 @@ DISPLAY_NAMES: dict[str, str] = {
     'mustard_side': 'mustard bottle - side', 'mustard_up': 'mustard bottle - up',
     'cracker_box': 'cracker box', 'cereal_box': 'cereal box', 'jello_box': 'jello box',
     'granola_box': 'granola bars box', 'racquetball': 'racquetball', 'volleyball': 'volleyball',
-    'basketball': 'basketball', 'gravy_can': 'gravy can', 'tuna_can': 'tuna can', 'salmon_can': 'salmon can',
+    'basketball': 'basketball', 'gravy_can': 'gravy can', 'tuna_can': 'tuna can',
+    'salmon_can': 'salmon can',
 }
 
 YCB_MESH_FILES: dict[str, str] = {
@@ -137,15 +138,19 @@ def _banana_standin() -> tuple[np.ndarray, np.ndarray]:
     The two tubes together give the measured 47 mm height with the measured ~42 mm width.
     """
     stations = np.array([
-        (-56.0, -72.0, 8.0, 0.0, -14.0), (-54.6, -66.1, 12.5, 3.0, -19.0), (-53.2, -56.2, 17.0, 6.6, -25.0),
-        (-50.5, -46.6, 19.5, 9.7, -27.6), (-47.6, -37.0, 20.5, 10.9, -30.8), (-39.3, -18.8, 21.0, 13.7, -32.4),
-        (-17.3, 1.1, 21.0, 14.8, -32.2), (8.9, 15.5, 21.0, 13.7, -32.0), (37.7, 23.4, 20.5, 11.3, -31.0),
-        (57.5, 25.9, 19.4, 10.8, -29.0), (67.5, 26.5, 18.5, 8.9, -27.6), (77.5, 27.0, 16.0, 5.6, -24.7),
-        (82.0, 27.5, 10.5, 0.0, -18.0),
+        (-56.0, -72.0, 8.0, 0.0, -14.0), (-54.6, -66.1, 12.5, 3.0, -19.0),
+        (-53.2, -56.2, 17.0, 6.6, -25.0),
+        (-50.5, -46.6, 19.5, 9.7, -27.6), (-47.6, -37.0, 20.5, 10.9, -30.8),
+        (-39.3, -18.8, 21.0, 13.7, -32.4),
+        (-17.3, 1.1, 21.0, 14.8, -32.2), (8.9, 15.5, 21.0, 13.7, -32.0),
+        (37.7, 23.4, 20.5, 11.3, -31.0),
+        (57.5, 25.9, 19.4, 10.8, -29.0), (67.5, 26.5, 18.5, 8.9, -27.6),
+        (77.5, 27.0, 16.0, 5.6, -24.7), (82.0, 27.5, 10.5, 0.0, -18.0),
     ])
     x, y, radius, top, bottom = stations.T
     upper = shapes.tube(np.column_stack([x, y, top - radius]), radius, spacing=1.0)
-    lower = shapes.tube(np.column_stack([x, y, np.minimum(bottom + radius, top - radius)]), radius, spacing=1.0)
+    lower = shapes.tube(np.column_stack([x, y, np.minimum(bottom + radius, top - radius)]), radius,
+                        spacing=1.0)
     return _mm(_union(upper, lower))
 
 
@@ -156,7 +161,8 @@ def _cup_standin() -> tuple[np.ndarray, np.ndarray]:
     rim = shapes.ring(44.5, 6.5, rim_top - 6.5, center, spacing=1.0)
     wall_heights = np.arange(rim_top - 6.5, bottom + 4.0, -3.0)
     wall_radii = np.interp(wall_heights, [bottom + 4.0, rim_top - 6.5], [42.0, 44.5])
-    wall = [shapes.ring(rho, 4.0, z, center, spacing=2.0) for rho, z in zip(wall_radii, wall_heights, strict=True)]
+    wall = [shapes.ring(rho, 4.0, z, center, spacing=2.0) for rho,
+            z in zip(wall_radii, wall_heights, strict=True)]
     base = shapes.disk(42.0, 4.0, bottom + 4.0, center, spacing=4.0)
     return _mm(_union(rim, *wall, base))
 
@@ -168,9 +174,11 @@ def _drill_standin() -> tuple[np.ndarray, np.ndarray]:
     rounded block with a gently curved ridge on top, peaking near x = 93 mm as measured.
     """
     body_y = np.array([-62.0, -48.0, -30.0, 0.0, 27.0, 42.0, 60.0, 78.0, 82.0])
-    body_depth = np.array([9.0, 7.0, 5.0, 4.0, 2.5, 3.9, 7.3, 8.7, 9.5])   # ridge below the battery top
+    # ridge below the battery top
+    body_depth = np.array([9.0, 7.0, 5.0, 4.0, 2.5, 3.9, 7.3, 8.7, 9.5])
     top, axis_z = 29.3, 0.4
-    body = [shapes.tube(np.column_stack([np.full(len(body_y), axis_x), body_y, np.full(len(body_y), axis_z)]),
+    body = [shapes.tube(np.column_stack([np.full(len(body_y), axis_x), body_y,
+                                         np.full(len(body_y), axis_z)]),
                         top - body_depth - axis_z, spacing=1.0) for axis_x in (-58.0, -49.0)]
     handle = shapes.rounded_box((-36.0, -50.0, -18.0), (66.0, 2.0, 18.5), 14.0, spacing=3.0)
     battery = shapes.rounded_box((70.5, -56.0, -28.4), (110.4, 50.0, top - 6.0), 14.0, spacing=3.0)
@@ -192,12 +200,17 @@ def _large_clamp_standin() -> tuple[np.ndarray, np.ndarray]:
         points = np.asarray(points_xy_top, dtype=np.float64)
         radii = np.full(len(points), radius)
         radii[-1] = 10.0     # the tips taper
-        return shapes.tube(np.column_stack([points[:, :2], points[:, 2] - radii]), radii, spacing=1.0)
+        return shapes.tube(np.column_stack([points[:, :2], points[:, 2] - radii]), radii,
+                           spacing=1.0)
 
-    upper_handle = lever([(-4.0, 10.0, 19.0), (-24.0, 28.0, 17.0), (-64.0, 24.0, 16.0), (-86.0, 4.0, 18.0)])
-    lower_handle = lever([(-4.0, -10.0, 19.0), (-24.0, -34.0, 16.0), (-64.0, -30.0, 16.0), (-86.0, -4.0, 18.0)])
-    upper_jaw = lever([(10.0, 14.0, 18.0), (40.0, 44.0, 17.0), (64.0, 62.0, 16.5), (88.0, 76.0, 13.0)])
-    lower_jaw = lever([(10.0, -14.0, 15.0), (40.0, -42.0, 11.0), (64.0, -62.0, 8.0), (88.0, -77.0, 5.0)])
+    upper_handle = lever([(-4.0, 10.0, 19.0), (-24.0, 28.0, 17.0), (-64.0, 24.0, 16.0),
+                          (-86.0, 4.0, 18.0)])
+    lower_handle = lever([(-4.0, -10.0, 19.0), (-24.0, -34.0, 16.0), (-64.0, -30.0, 16.0),
+                          (-86.0, -4.0, 18.0)])
+    upper_jaw = lever([(10.0, 14.0, 18.0), (40.0, 44.0, 17.0), (64.0, 62.0, 16.5),
+                       (88.0, 76.0, 13.0)])
+    lower_jaw = lever([(10.0, -14.0, 15.0), (40.0, -42.0, 11.0), (64.0, -62.0, 8.0),
+                       (88.0, -77.0, 5.0)])
     web = shapes.rounded_box((-92.0, -24.0, -13.0), (-44.0, 24.0, 16.0), 12.0, spacing=2.0)
     pivot = shapes.rounded_box((-12.0, -16.0, -10.0), (20.0, 16.0, 21.0), 12.0, spacing=2.0)
     return _mm(_union(upper_handle, lower_handle, upper_jaw, lower_jaw, web, pivot))
@@ -206,14 +219,18 @@ def _large_clamp_standin() -> tuple[np.ndarray, np.ndarray]:
 def _mustard_upright_standin() -> tuple[np.ndarray, np.ndarray]:
     """Upright mustard bottle: stacked elliptical sections (semi-axes along y and x), cap on top."""
     profile = np.array([   # height, semi-axis y, semi-axis x (mm), from 6 mm slices of mustard.ply
-        (-95.0, 38.0, 22.8), (-89.0, 43.0, 27.0), (-83.0, 44.8, 28.0), (-71.0, 44.9, 27.5), (-59.0, 43.9, 26.1),
-        (-47.0, 40.7, 26.4), (-35.0, 37.2, 26.4), (-29.0, 36.6, 26.2), (-17.0, 39.7, 26.0), (-5.0, 42.5, 25.8),
-        (7.0, 44.5, 25.6), (19.0, 42.9, 25.1), (25.0, 41.2, 25.4), (31.0, 37.7, 25.8), (37.0, 33.1, 26.0),
-        (43.0, 27.4, 25.3), (49.0, 22.9, 22.9), (55.0, 21.5, 21.4), (61.0, 19.4, 18.6), (67.0, 15.8, 14.6),
-        (73.0, 11.6, 11.3), (79.0, 9.0, 8.5),
+        (-95.0, 38.0, 22.8), (-89.0, 43.0, 27.0), (-83.0, 44.8, 28.0), (-71.0, 44.9, 27.5),
+        (-59.0, 43.9, 26.1),
+        (-47.0, 40.7, 26.4), (-35.0, 37.2, 26.4), (-29.0, 36.6, 26.2), (-17.0, 39.7, 26.0),
+        (-5.0, 42.5, 25.8),
+        (7.0, 44.5, 25.6), (19.0, 42.9, 25.1), (25.0, 41.2, 25.4), (31.0, 37.7, 25.8),
+        (37.0, 33.1, 26.0),
+        (43.0, 27.4, 25.3), (49.0, 22.9, 22.9), (55.0, 21.5, 21.4), (61.0, 19.4, 18.6),
+        (67.0, 15.8, 14.6), (73.0, 11.6, 11.3), (79.0, 9.0, 8.5),
     ])
     heights, semi_y, semi_x = profile.T
-    return _mm(shapes.elliptic_stack(heights, semi_y, semi_x, (0.0, 2.6), (-96.9, 81.9), spacing=1.5))
+    return _mm(shapes.elliptic_stack(heights, semi_y, semi_x, (0.0, 2.6), (-96.9, 81.9),
+                                     spacing=1.5))
 
 
 def _mustard_side_standin() -> tuple[np.ndarray, np.ndarray]:
@@ -256,7 +273,8 @@ def _mesh_object(name: str, mesh_dir: str | os.PathLike) -> SphereObject:
     path = find_mesh_file(mesh_dir, YCB_MESH_FILES[name])
     vertices, radius = mesh_spheres(path)
     centers = ordered_matmul(vertices - vertices.mean(axis=0), YCB_POSES[name].T)
-    return SphereObject(name, centers, np.full(len(centers), radius), f'ycb-mesh:{Path(path).resolve()}')
+    return SphereObject(name, centers, np.full(len(centers), radius),
+                        f'ycb-mesh:{Path(path).resolve()}')
 
 
 def load_object(name: str, mesh_dir: str | os.PathLike | None = None) -> SphereObject:
@@ -291,8 +309,10 @@ def load_object(name: str, mesh_dir: str | os.PathLike | None = None) -> SphereO
     return _builtin_object(name)
 
 
-def load_objects(names=CLASS_NAMES, mesh_dir: str | os.PathLike | None = None) -> list[SphereObject]:
-    """``[load_object(n, mesh_dir) for n in names]``; every name is checked before anything loads."""
+def load_objects(names=CLASS_NAMES,
+                 mesh_dir: str | os.PathLike | None = None) -> list[SphereObject]:
+    """``[load_object(n, mesh_dir) for n in names]``; every name is checked before anything
+    loads."""
     if isinstance(names, str):
         raise ValueError(f'names must be a sequence of class ids, got the string {names!r}')
     names = [_check_name(n) for n in names]

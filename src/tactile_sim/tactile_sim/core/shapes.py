@@ -46,7 +46,8 @@ def _face_positions(length: float, sphere_radius: float, count: int) -> np.ndarr
     return np.linspace(-half, half, count)
 
 
-def box_shell(length: float, width: float, height: float, sphere_radius: float) -> tuple[np.ndarray, np.ndarray]:
+def box_shell(length: float, width: float, height: float,
+              sphere_radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Hollow box shell of equal spheres, as BubbleTouch ``initBoxObject`` builds it.
 
     Parameters
@@ -59,16 +60,19 @@ def box_shell(length: float, width: float, height: float, sphere_radius: float) 
     Returns
     -------
     centers : (K, 3) float64 ndarray
-        Top and bottom faces (all ``n_L x n_W`` centres at ``z = +-(H/2 - r)``), then the two x faces
-        and the two y faces. ``n_L = round_half_away(L/r) - 1`` (at least 1) and likewise for W, H.
-        Edge spheres appear on several faces, exactly as in MATLAB.
+        Top and bottom faces (all ``n_L x n_W`` centres at ``z = +-(H/2 - r)``), then the two x
+        faces and the two y faces. ``n_L = round_half_away(L/r) - 1`` (at least 1) and likewise for
+        W, H. Edge spheres appear on several faces, exactly as in MATLAB.
     radii : (K,) float64 ndarray
     """
-    for label, value in (('length', length), ('width', width), ('height', height), ('sphere_radius', sphere_radius)):
+    for label, value in (('length', length), ('width', width), ('height', height),
+                         ('sphere_radius', sphere_radius)):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f'box {label} must be a positive finite length in metres, got {value!r}')
+            raise ValueError(f'box {label} must be a positive finite length in metres, got '
+                             f'{value!r}')
     counts = [max(round_half_away(d / sphere_radius) - 1, 1) for d in (length, width, height)]
-    xs, ys, zs = (_face_positions(d, sphere_radius, n) for d, n in zip((length, width, height), counts, strict=True))
+    xs, ys, zs = (_face_positions(d, sphere_radius, n)
+                  for d, n in zip((length, width, height), counts, strict=True))
     faces = []
     for z in (zs[0], zs[-1]):
         gx, gy = np.meshgrid(xs, ys, indexing='ij')
@@ -84,14 +88,16 @@ def box_shell(length: float, width: float, height: float, sphere_radius: float) 
 
 
 def ball(radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """A ball as BubbleTouch ``initSphereObject`` makes it: one sphere of ``radius`` at the origin."""
+    """A ball as BubbleTouch ``initSphereObject`` makes it: one sphere of ``radius`` at the
+    origin."""
     if not (math.isfinite(radius) and radius > 0):
         raise ValueError(f'ball radius must be a positive finite length in metres, got {radius!r}')
     return np.zeros((1, 3)), np.array([float(radius)])
 
 
 def _quirky_ring(ring_radius: float, sphere_radius: float, z: float) -> np.ndarray:
-    """One ring of ``initCylinderObject``: angles ``0 : 1/N : 2*pi`` **radians**, N = ceil(2*pi*rho/r).
+    """One ring of ``initCylinderObject``: angles ``0 : 1/N : 2*pi`` **radians**, N =
+    ceil(2*pi*rho/r).
 
     The 1/N-rad step (not 2*pi/N) is the MATLAB code's quirk, reproduced on purpose: it puts about
     2*pi*N spheres on the ring (arc spacing about r / (2*pi)). For ``ring_radius == 0`` MATLAB's
@@ -111,7 +117,8 @@ def cylinder_shell(can_radius: float, height: float, sphere_radius: float, solid
 
     MATLAB builds the axis along body x and the can scripts rotate it upright by ``R_y(pi/2)``; this
     function emits the upright result directly (rings in the xy plane, angle measured from +x).
-    Valid for short cans, ``height <= 2 * can_radius`` (taller ones used ``initSmartCylinderObject``).
+    Valid for short cans, ``height <= 2 * can_radius`` (taller ones used
+    ``initSmartCylinderObject``).
 
     Parameters
     ----------
@@ -135,16 +142,20 @@ def cylinder_shell(can_radius: float, height: float, sphere_radius: float, solid
         the shell's spheres keep their order).
     radii : (K,) float64 ndarray
     """
-    for label, value in (('radius', can_radius), ('height', height), ('sphere_radius', sphere_radius)):
+    for label, value in (('radius', can_radius), ('height', height),
+                         ('sphere_radius', sphere_radius)):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f'can {label} must be a positive finite length in metres, got {value!r}')
+            raise ValueError(f'can {label} must be a positive finite length in metres, got '
+                             f'{value!r}')
     if height > 2 * can_radius:
-        raise ValueError(f'cylinder_shell builds short cans only (height <= 2 * radius), got height {height!r} m '
-                         f'and radius {can_radius!r} m')
+        raise ValueError('cylinder_shell builds short cans only (height <= 2 * radius), got '
+                         f'height {height!r} m and radius {can_radius!r} m')
     if can_radius < 2 * sphere_radius:
-        raise ValueError(f'can radius {can_radius!r} m is below two sphere radii ({2 * sphere_radius!r} m)')
+        raise ValueError(f'can radius {can_radius!r} m is below two sphere radii '
+                         f'({2 * sphere_radius!r} m)')
     outer = can_radius - sphere_radius
-    stations = _face_positions(height, sphere_radius, max(round_half_away(height / sphere_radius), 1))
+    stations = _face_positions(height, sphere_radius,
+                               max(round_half_away(height / sphere_radius), 1))
     parts = [_quirky_ring(outer, sphere_radius, z) for z in stations]
     inner_radii = matlab_colon(0.0, sphere_radius, can_radius - 2 * sphere_radius)
     for z in (stations[0], stations[-1]):
@@ -183,7 +194,8 @@ def tube(points, radii, spacing: float = 0.001) -> tuple[np.ndarray, np.ndarray]
     return centers, np.interp(samples, arc, radii)
 
 
-def rounded_box(lower, upper, rounding: float, spacing: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
+def rounded_box(lower, upper, rounding: float,
+                spacing: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
     """A box with rounded edges: spheres of radius ``rounding`` on the surface of the inner box.
 
     Parameters
@@ -216,8 +228,8 @@ def _axis_to_ellipse(offsets: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     """Distance from points on an ellipse's major axis (``offsets``, (M,)) to the ellipse.
 
     ``a`` (major, along the axis) and ``b`` have shape (L,); the result is (L, M). Inside the medial
-    segment ``|c| <= (a^2 - b^2) / a`` the nearest point is off-axis at ``b sqrt(1 - c^2/(a^2 - b^2))``;
-    beyond it the nearest point is the vertex, ``a - |c|`` (0 outside the ellipse).
+    segment ``|c| <= (a^2 - b^2) / a`` the nearest point is off-axis at ``b sqrt(1 - c^2/(a^2 -
+    b^2))``; beyond it the nearest point is the vertex, ``a - |c|`` (0 outside the ellipse).
     """
     a, b = a[:, None], b[:, None]
     c = np.abs(offsets)[None, :]
@@ -232,11 +244,11 @@ def elliptic_stack(heights, semi_y, semi_x, center_xy, z_limits,
                    spacing: float = 0.0015) -> tuple[np.ndarray, np.ndarray]:
     """A closed body of elliptical cross-sections stacked along z, filled with inscribed spheres.
 
-    An ellipse with semi-axes ``A >= B`` is exactly the union of its maximal inscribed disks, centred
-    on the segment ``|c| <= (A^2 - B^2) / A`` of the major axis. Each layer places spheres on that
-    segment; every radius is the centre's distance to the body surface (the sections interpolated
-    between control heights, plus flat ends at ``z_limits``), so spheres never poke out where the
-    sections shrink quickly (a shoulder, a cap) and the body closes with rounded ends.
+    An ellipse with semi-axes ``A >= B`` is exactly the union of its maximal inscribed disks,
+    centred on the segment ``|c| <= (A^2 - B^2) / A`` of the major axis. Each layer places spheres
+    on that segment; every radius is the centre's distance to the body surface (the sections
+    interpolated between control heights, plus flat ends at ``z_limits``), so spheres never poke out
+    where the sections shrink quickly (a shoulder, a cap) and the body closes with rounded ends.
 
     Parameters
     ----------
@@ -270,15 +282,16 @@ def elliptic_stack(heights, semi_y, semi_x, center_xy, z_limits,
         radii = np.sqrt(to_sections ** 2 + (layers[:, None] - z) ** 2).min(axis=0)
         radii = np.minimum(radii, min(z - bottom, top - z))
         keep = radii > 0
-        all_centers.append(np.column_stack([np.full(keep.sum(), center_xy[0]), center_xy[1] + offsets[keep],
-                                            np.full(keep.sum(), z)]))
+        all_centers.append(np.column_stack([np.full(keep.sum(), center_xy[0]),
+                                            center_xy[1] + offsets[keep], np.full(keep.sum(), z)]))
         all_radii.append(radii[keep])
     return np.concatenate(all_centers), np.concatenate(all_radii)
 
 
 def ring(ring_radius: float, sphere_radius: float, z: float, center_xy=(0.0, 0.0),
          spacing: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
-    """Spheres of one radius evenly on a horizontal circle (a torus when spacing << sphere_radius)."""
+    """Spheres of one radius evenly on a horizontal circle (a torus when spacing <<
+    sphere_radius)."""
     count = max(math.ceil(2 * math.pi * ring_radius / spacing), 1)
     angles = 2 * math.pi * np.arange(count) / count
     cos, sin = cos_sin(angles)

@@ -33,9 +33,11 @@ class SphereObject:
         centers = np.ascontiguousarray(self.centers, dtype=np.float64)
         radii = np.ascontiguousarray(self.radii, dtype=np.float64)
         if centers.ndim != 2 or centers.shape[1] != 3:
-            raise ValueError(f'{self.name}: sphere centres must have shape (K, 3), got {centers.shape}')
+            raise ValueError(f'{self.name}: sphere centres must have shape (K, 3), got '
+                             f'{centers.shape}')
         if radii.shape != (centers.shape[0],):
-            raise ValueError(f'{self.name}: radii must have shape ({centers.shape[0]},), got {radii.shape}')
+            raise ValueError(f'{self.name}: radii must have shape ({centers.shape[0]},), got '
+                             f'{radii.shape}')
         if centers.shape[0] == 0:
             raise ValueError(f'{self.name}: object has no spheres')
         if not (np.all(np.isfinite(centers)) and np.all(np.isfinite(radii))):
@@ -52,7 +54,8 @@ class SphereObject:
         return float(np.max(self.centers[:, 2] + self.radii))
 
     def transformed(self, dx_m: float, dy_m: float, rot_rad: float) -> 'SphereObject':
-        """The object rotated by ``rot_rad`` about its origin's z axis, then moved by (dx, dy) metres."""
+        """The object rotated by ``rot_rad`` about its origin's z axis, then moved by (dx, dy)
+        metres."""
         c, s = math.cos(rot_rad), math.sin(rot_rad)
         xy = ordered_matmul(self.centers[:, :2], np.array([[c, s], [-s, c]]))
         moved = np.column_stack([xy[:, 0] + dx_m, xy[:, 1] + dy_m, self.centers[:, 2]])

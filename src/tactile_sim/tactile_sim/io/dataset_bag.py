@@ -1,4 +1,5 @@
-"""TactileDataset <-> rosbag2 directory (metadata version 9, MCAP storage), written with ``rosbags``.
+"""TactileDataset <-> rosbag2 directory (metadata version 9, MCAP storage), written with
+``rosbags``.
 
 Layout (all stamps deterministic: observation ``k`` at ``STAMP_BASE_NS + k * STAMP_STEP_NS``,
 shared by every topic of that observation; log time = header stamp):
@@ -121,17 +122,19 @@ def _write(ds: TactileDataset, tmp: Path) -> None:
         for k in range(len(ds)):
             ns = STAMP_BASE_NS + k * STAMP_STEP_NS
             header = t[HEADER](stamp=_stamp(ns), frame_id=FRAME_ID)
-            w.write(label, ns, serialize(t[HEADER](stamp=_stamp(ns), frame_id=ds.class_names[ds.labels[k]]), HEADER))
+            w.write(label, ns, serialize(t[HEADER](stamp=_stamp(ns),
+                                                   frame_id=ds.class_names[ds.labels[k]]), HEADER))
             dx, dy, rot = ds.poses[k]
             yaw = math.radians(rot)
             msg = t[POSE](header=header, pose=t['geometry_msgs/msg/Pose'](
                 position=t['geometry_msgs/msg/Point'](x=dx * 1e-3, y=dy * 1e-3, z=0.0),
-                orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))))
+                orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                                              w=math.cos(yaw / 2))))
             w.write(pose, ns, serialize(msg, POSE))
             for conn, stack in images:
                 n = stack.shape[1]
-                img = t[IMAGE](header=header, height=n, width=n, encoding='32FC1', is_bigendian=0, step=4 * n,
-                               data=stack[k].reshape(-1).view(np.uint8))
+                img = t[IMAGE](header=header, height=n, width=n, encoding='32FC1', is_bigendian=0,
+                               step=4 * n, data=stack[k].reshape(-1).view(np.uint8))
                 w.write(conn, ns, serialize(img, IMAGE))
 
 
@@ -139,8 +142,9 @@ def write_dataset_bag(dataset: TactileDataset, path, *, overwrite: bool = False)
     """Write ``dataset`` as a rosbag2 directory (metadata v9, MCAP) at ``path``; returns the path.
 
     The bag is built in a hidden sibling directory and renamed into place at the end, so a failed or
-    interrupted write never leaves a complete-looking bag at ``path``. With ``overwrite`` an existing
-    bag directory (one containing ``metadata.yaml``) is replaced; anything else is never deleted.
+    interrupted write never leaves a complete-looking bag at ``path``. With ``overwrite`` an
+    existing bag directory (one containing ``metadata.yaml``) is replaced; anything else is never
+    deleted.
 
     Raises:
         ValueError: ``path`` exists (without ``overwrite``, or is not a bag) or cannot be written.
@@ -148,9 +152,11 @@ def write_dataset_bag(dataset: TactileDataset, path, *, overwrite: bool = False)
     path = Path(path)
     if path.exists() or path.is_symlink():
         if not overwrite:
-            raise ValueError(f'{path}: already exists (pass overwrite=True / --overwrite to replace it)')
+            raise ValueError(f'{path}: already exists (pass overwrite=True / --overwrite to '
+                             'replace it)')
         if not (path.is_dir() and (path / 'metadata.yaml').is_file()):
-            raise ValueError(f'{path}: exists and is not a rosbag2 directory; refusing to overwrite it')
+            raise ValueError(f'{path}: exists and is not a rosbag2 directory; refusing to '
+                             'overwrite it')
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -185,10 +191,12 @@ def _decode_info(bag: Path, reader: Reader):
 
     conns = [c for c in reader.connections if c.topic == INFO_TOPIC]
     if len(conns) != 1 or conns[0].msgtype != STRING:
-        raise InvalidFileError(bag, f'missing or mistyped {INFO_TOPIC} ({STRING}); not a tactile dataset bag')
+        raise InvalidFileError(bag, f'missing or mistyped {INFO_TOPIC} ({STRING}); not a tactile '
+                                    'dataset bag')
     msgs = list(reader.messages(connections=conns))
     if len(msgs) != 1:
-        raise InvalidFileError(bag, f'{INFO_TOPIC} must hold exactly one message, found {len(msgs)}')
+        raise InvalidFileError(bag,
+                               f'{INFO_TOPIC} must hold exactly one message, found {len(msgs)}')
     try:
         info = json.loads(_TYPESTORE.deserialize_cdr(msgs[0][2], STRING).data)
     except (ValueError, TypeError, IndexError, AssertionError) as e:
@@ -215,8 +223,8 @@ def _check_storage_size(bag: Path, k: int, sizes) -> None:
     need = k * (2 * _MIN_CDR_BYTES + sum(2 * (_MIN_CDR_BYTES + 4 * n * n) for n in sizes))
     size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file() and f.name != 'metadata.yaml')
     if need > size:
-        raise InvalidFileError(bag, f'declares {k} observations but the storage holds only {size} bytes '
-                                    f'(at least {need} needed)')
+        raise InvalidFileError(bag, f'declares {k} observations but the storage holds only {size} '
+                                    f'bytes (at least {need} needed)')
 
 
 def _observation_index(bag, topic, ns, base, step, k) -> int:
@@ -279,7 +287,8 @@ def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
         if conn.msgtype != msgtype:
             raise InvalidFileError(bag, f'{topic} has type {conn.msgtype}, expected {msgtype}')
         if conn.msgcount != k:
-            raise InvalidFileError(bag, f'{topic} has {conn.msgcount} messages, expected {k} (one per observation)')
+            raise InvalidFileError(bag, f'{topic} has {conn.msgcount} messages, expected {k} (one '
+                                        'per observation)')
 
     _check_storage_size(bag, k, wanted)
     labels = np.full(k, -1, dtype=np.int64)
@@ -297,29 +306,36 @@ def _read(bag: Path, reader: Reader, resolutions) -> TactileDataset:
             n = sizes[topic]
             if (msg.encoding != '32FC1' or msg.height != n or msg.width != n or msg.step != 4 * n
                     or msg.is_bigendian or msg.data.size != 4 * n * n):
-                raise InvalidFileError(bag, f'{topic}: expected 32FC1 little-endian {n} x {n} (step {4 * n}), got '
-                                            f'{msg.encoding} {msg.height} x {msg.width} step {msg.step}')
+                raise InvalidFileError(bag, f'{topic}: expected 32FC1 little-endian {n} x {n} '
+                                            f'(step {4 * n}), got {msg.encoding} {msg.height} x '
+                                            f'{msg.width} step {msg.step}')
             arrays[topic][i] = msg.data.view('<f4').reshape(n, n)
         elif topic == LABEL_TOPIC:
             name = deserialize(data, HEADER).frame_id
             if name not in index:
-                raise InvalidFileError(bag, f'{topic}: label {name!r} is not one of the class names')
+                raise InvalidFileError(bag,
+                                       f'{topic}: label {name!r} is not one of the class names')
             labels[i] = index[name]
         else:
             p = deserialize(data, POSE).pose
-            yaw_xy[i] = (p.position.x, p.position.y, 2.0 * math.atan2(p.orientation.z, p.orientation.w))
+            yaw_xy[i] = (p.position.x, p.position.y,
+                         2.0 * math.atan2(p.orientation.z, p.orientation.w))
 
     if (labels < 0).any():
-        raise InvalidFileError(bag, f'{LABEL_TOPIC}: observations {np.flatnonzero(labels < 0)[:5].tolist()} '
-                                    'have no label (duplicate stamps)')
+        raise InvalidFileError(bag, f'{LABEL_TOPIC}: observations '
+                                    f'{np.flatnonzero(labels < 0)[:5].tolist()} have no label '
+                                    '(duplicate stamps)')
     poses = np.asarray(info.poses, dtype=np.float64)
     if poses.shape != (k, 3):
-        raise InvalidFileError(bag, f'{INFO_TOPIC}: poses have shape {poses.shape}, expected ({k}, 3)')
-    expected_xyyaw = np.column_stack([poses[:, 0] * 1e-3, poses[:, 1] * 1e-3, np.deg2rad(poses[:, 2])])
+        raise InvalidFileError(bag,
+                               f'{INFO_TOPIC}: poses have shape {poses.shape}, expected ({k}, 3)')
+    expected_xyyaw = np.column_stack([poses[:, 0] * 1e-3, poses[:, 1] * 1e-3,
+                                      np.deg2rad(poses[:, 2])])
     err = np.abs(yaw_xy - expected_xyyaw)
     err[:, 2] = np.abs((yaw_xy[:, 2] - expected_xyyaw[:, 2] + math.pi) % (2 * math.pi) - math.pi)
     if not (err <= 1e-9).all():
-        raise InvalidFileError(bag, f'{POSE_TOPIC} disagrees with the poses in {INFO_TOPIC} (or has gaps)')
+        raise InvalidFileError(bag, f'{POSE_TOPIC} disagrees with the poses in {INFO_TOPIC} (or '
+                                    'has gaps)')
     for topic, a in arrays.items():
         if np.isnan(a).any():
             raise InvalidFileError(bag, f'{topic}: missing observations or NaN values')

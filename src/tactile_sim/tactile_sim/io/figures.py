@@ -37,7 +37,8 @@ def first_pose_images(dataset: TactileDataset, n_side: int = 64) -> np.ndarray:
     return dataset.clean[n_side][np.asarray(rows)]
 
 
-def object_figure(dataset_or_images, class_names=None, path='objects.png', *, ncols: int = 4) -> Path:
+def object_figure(dataset_or_images, class_names=None, path='objects.png', *,
+                  ncols: int = 4) -> Path:
     """Save the object figure as PNG: a grid of noiseless images, titles = display names.
 
     Args:

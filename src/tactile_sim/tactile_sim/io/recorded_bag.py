@@ -94,7 +94,8 @@ def read_recorded_bag(path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
         raise
     except (ReaderError, AnyReaderError, OSError) as exc:
         raise InvalidFileError(bag, f'not a readable rosbag2 bag ({exc})') from None
-    except Exception as exc:  # rosbags' decoders raise KeyError, struct.error, MemoryError... on damage
+    # rosbags' decoders raise KeyError, struct.error, MemoryError... on damage
+    except Exception as exc:
         raise InvalidFileError(bag, f'corrupt bag ({type(exc).__name__}: {exc})') from None
 
     sizes = {a.shape[0] for a in images.values()}

@@ -12,10 +12,10 @@ contact-onset stamp, which lies on the press's nominal timeline (its first frame
 the onset's schedule time since that frame).
 
 Publishes ``tactile/image`` (``sensor_msgs/Image`` 32FC1 N x N newtons), ``tactile/true_label``
-(``std_msgs/Header``, frame_id = class id) and ``tactile/true_pose`` (``geometry_msgs/PoseStamped``),
-all three with the same acquisition stamp, plus ``/diagnostics``. Names are relative: under
-``-r __ns:=/left`` they are ``/left/tactile/image``, ...; the skin frame then defaults to
-``left/tactile_skin`` (``frame_id`` overrides it).
+(``std_msgs/Header``, frame_id = class id) and ``tactile/true_pose``
+(``geometry_msgs/PoseStamped``), all three with the same acquisition stamp, plus ``/diagnostics``.
+Names are relative: under ``-r __ns:=/left`` they are ``/left/tactile/image``, ...; the skin frame
+then defaults to ``left/tactile_skin`` (``frame_id`` overrides it).
 """
 
 from __future__ import annotations
@@ -71,14 +71,19 @@ PARAMS = (
           check=_nonempty, read_only=True),
     Param('catalogue', '', "Object catalogue YAML (tactile_sim.core.catalogue); '' = the paper's "
           '16 classes.', read_only=True),
-    Param('resolution', 64, 'Taxels per side N of the N x N array over 256 mm.', range=(1, 256), read_only=True),
-    Param('press_depth', 0.010, 'Press depth, metres (the paper: 0.010).', range=(0.0, 0.020), read_only=True),
-    Param('noise_sigma', 0.001, 'Sensor noise standard deviation per taxel, newtons (paper: 0.001).',
+    Param('resolution', 64, 'Taxels per side N of the N x N array over 256 mm.', range=(1, 256),
+          read_only=True),
+    Param('press_depth', 0.010, 'Press depth, metres (the paper: 0.010).', range=(0.0, 0.020),
+          read_only=True),
+    Param('noise_sigma', 0.001,
+          'Sensor noise standard deviation per taxel, newtons (paper: 0.001).',
           range=(0.0, 1.0), read_only=True),
     Param('seed', 0, 'Seed of the sensor noise, the pose subset and the publishing order.',
           range=(0, INT_MAX), read_only=True),
-    Param('mesh_dir', '', "Directory with the YCB .ply meshes; '' = built-in stand-ins.", read_only=True),
-    Param('rate_hz', 100.0, 'Publishing rate, frames per second (runtime-settable).', range=(0.01, 10000.0)),
+    Param('mesh_dir', '', "Directory with the YCB .ply meshes; '' = built-in stand-ins.",
+          read_only=True),
+    Param('rate_hz', 100.0, 'Publishing rate, frames per second (runtime-settable).',
+          range=(0.01, 10000.0)),
     Param('mode', 'poses', "'poses': every object x pose perturbation in a seeded shuffled order; "
           "'press_sequence': each object pressed frame by frame at increasing depth; "
           "'press_in_time': every object x pose as a press in time (approach, contact onset, "
@@ -90,7 +95,8 @@ PARAMS = (
     Param('perturbations', [-1], "Modes 'poses' and 'press_in_time': explicit indices 0..359 into "
           "the paper's pose grid (dx outer, dy, rotation inner), e.g. the test set of a split; "
           '[-1] = not set, use poses_per_object.', check=_pose_indices_problem, read_only=True),
-    Param('press_steps', 100, "Mode 'press_sequence': frames per press, depths press_depth/steps .. "
+    Param('press_steps', 100,
+          "Mode 'press_sequence': frames per press, depths press_depth/steps .. "
           'press_depth.', range=(1, 100000), read_only=True),
     Param('press_duration_s', 0.1, "Mode 'press_in_time': seconds from the array's rest layer at "
           "the object's top to press_depth (10 mm over 0.1 s: a careful robot approach); frames "
@@ -113,7 +119,8 @@ PARAMS = (
           "monitor in other processes, so discovery loses no press's truth); 0 = do not wait.",
           range=(0, 10000), read_only=True),
     Param('frame_id', '', "frame_id of the published images and poses (the skin frame); '' = "
-          "derived from the node's namespace: 'tactile_skin' at /, 'left/tactile_skin' under /left.",
+          "derived from the node's namespace: 'tactile_skin' at /, 'left/tactile_skin' under "
+          "/left.",
           check=topics.frame_id_problem, read_only=True),
 )
 
@@ -163,7 +170,8 @@ def _perturbations(p: dict):
 
 
 def _publish_order(p: dict, count: int) -> np.ndarray:
-    return np.random.default_rng(np.random.SeedSequence(p['seed'], spawn_key=(2,))).permutation(count)
+    return np.random.default_rng(np.random.SeedSequence(p['seed'],
+                                                        spawn_key=(2,))).permutation(count)
 
 
 def press_profile(p: dict):
@@ -223,7 +231,8 @@ def simulate_frames(p: dict):
     names = tuple(p['objects'])
     if p['mode'] == 'poses':
         pert = _perturbations(p)
-        ds = generate_dataset(_load_objects(p, names), resolutions=(n,), press_depth=p['press_depth'],
+        ds = generate_dataset(_load_objects(p, names), resolutions=(n,),
+                              press_depth=p['press_depth'],
                               noise_sigma=p['noise_sigma'], seed=p['seed'], mesh_dir=mesh_dir,
                               perturbations=pert, progress=False)
         order = _publish_order(p, len(ds))
@@ -334,12 +343,14 @@ class SimulatorNode(Node):
         if not self._started:
             wanted = self.p['wait_for_subscribers']
             if self._image_pub.get_subscription_count() < wanted:
-                self.get_logger().info(f'waiting for {wanted} subscriber(s) on {self._image_pub.topic_name}',
+                self.get_logger().info(f'waiting for {wanted} subscriber(s) on '
+                                       f'{self._image_pub.topic_name}',
                                        throttle_duration_sec=5.0)
                 return
             wanted = self.p['wait_for_press_subscribers']
             if self._press_pub is not None and self._press_pub.get_subscription_count() < wanted:
-                self.get_logger().info(f'waiting for {wanted} subscriber(s) on {self._press_pub.topic_name}',
+                self.get_logger().info(f'waiting for {wanted} subscriber(s) on '
+                                       f'{self._press_pub.topic_name}',
                                        throttle_duration_sec=5.0)
                 return
             self._started = True
@@ -353,7 +364,8 @@ class SimulatorNode(Node):
             self._k += skipped
             self.counter.drop('overrun', skipped)
             self.get_logger().warning(f'{skipped} frame slot(s) skipped: the timer ran '
-                                      f'{skipped / rate * 1000:.0f} ms late', throttle_duration_sec=5.0)
+                                      f'{skipped / rate * 1000:.0f} ms late',
+                                      throttle_duration_sec=5.0)
             due = 1
         max_frames = self.p['max_frames']
         templates = self._messages.templates
