@@ -38,7 +38,8 @@ def _parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--dataset', required=True, metavar='BAG', help='dataset bag or recorded bag')
     p.add_argument('--out', required=True, metavar='STEM', help='output path without suffix')
-    p.add_argument('--features', choices=('compressed', 'raw', 'block_average'), default='compressed')
+    p.add_argument('--features', choices=('compressed', 'raw', 'block_average'),
+                   default='compressed')
     p.add_argument('--kind', default='sbhe', help="measurement kind for compressed features "
                                                   "(sbhe, sbhe_stratified, gaussian, bernoulli)")
     p.add_argument('--m', type=int, default=64, help='measurements (compressed)')

@@ -3,7 +3,8 @@
 One binary soft-margin SVM per unordered pair of classes (i, j), i < j, trained on the samples of
 those two classes only, with the classic objective of the paper's eq. (2):
 
-    min_{w, b}  1/2 w^T w + C sum_t max(0, 1 - l_t (w^T x_t + b))      (hinge loss, bias NOT regularised)
+    min_{w, b}  1/2 w^T w + C sum_t max(0, 1 - l_t (w^T x_t + b))
+                                                      (hinge loss, bias NOT regularised)
 
 The same C is used for every pair. The pairwise problems are solved by libsvm (scikit-learn's
 ``SVC(kernel='precomputed')``, whose multi-class mode is exactly this one-vs-one training) on the
@@ -79,7 +80,8 @@ def pair_list(n_classes: int) -> np.ndarray:
 
 
 def pair_index_matrix(n_classes: int) -> np.ndarray:
-    """(M, M) int64 table: entry [i, j] (i < j) is the row of (i, j) in ``pair_list``; -1 elsewhere."""
+    """(M, M) int64 table: entry [i, j] (i < j) is the row of (i, j) in ``pair_list``; -1
+    elsewhere."""
     return _pair_tables(int(n_classes))[1].copy()
 
 
@@ -87,7 +89,8 @@ def dag_decide(scores: np.ndarray, n_classes: int, return_path: bool = False):
     """THE DAG decision: list elimination on pair scores.
 
     Args:
-        scores: (k, P) float pair scores, columns in ``pair_list`` order, > 0 favours the lower class.
+        scores: (k, P) float pair scores, columns in ``pair_list`` order, > 0 favours the lower
+            class.
         n_classes: M (P must be M(M-1)/2).
         return_path: also return the pairs evaluated.
     Returns:
@@ -529,7 +532,8 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
         raise ValueError(f'empty {"development" if X_dev.shape[0] == 0 else "validation"} set: '
                          f'{"X_dev" if X_dev.shape[0] == 0 else "X_val"} has 0 samples')
     if X_val.shape[1] != X_dev.shape[1]:
-        raise ValueError(f'feature count mismatch: X_dev has {X_dev.shape[1]}, X_val {X_val.shape[1]}')
+        raise ValueError(f'feature count mismatch: X_dev has {X_dev.shape[1]}, X_val '
+                         f'{X_val.shape[1]}')
     classes, y_dev_idx = np.unique(y_dev, return_inverse=True)
     if len(classes) < 2:
         raise ValueError(f'development set has only one class ({classes.tolist()})')
@@ -581,14 +585,15 @@ def fit_with_validation(X_dev, y_dev, X_val, y_val, C_grid=None, *, standardize=
     best_C, val_scores = search_C(C_abs, evaluate, patience, same_below=0.5 * sat, max_score=1.0)
     t['search'] += time.perf_counter() - t0
     if info is not None:
-        info.update(C_unit=unit, C_values=C_abs.tolist(), saturation_C=sat, saturated=best_C <= 0.5 * sat,
-                    best_on_edge='low' if best_C == C_abs.min() else
+        info.update(C_unit=unit, C_values=C_abs.tolist(), saturation_C=sat,
+                    saturated=best_C <= 0.5 * sat, best_on_edge='low' if best_C == C_abs.min() else
                     'high' if best_C == C_abs.max() else None)
     t0 = time.perf_counter()
     X_all = np.concatenate([X_dev, X_val])
     y_all = np.concatenate([y_dev, y_val])
     if gram is None:
-        final = DAGSVM(C=best_C, standardize=standardize, tol=tol, max_iter=max_iter).fit(X_all, y_all)
+        final = DAGSVM(C=best_C, standardize=standardize, tol=tol, max_iter=max_iter).fit(X_all,
+                                                                                          y_all)
     else:
         final = DAGSVM(C=best_C, standardize=False, tol=tol, max_iter=max_iter)
         final_classes, y_all_idx = np.unique(y_all, return_inverse=True)

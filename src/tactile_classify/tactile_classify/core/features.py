@@ -54,9 +54,10 @@ class FeatureSpec:
             if not isinstance(self.measurement, MeasurementSpec):
                 raise ValueError('compressed features need a MeasurementSpec')
             if self.n_side != _FULL_SIDE or self.measurement.n != _FULL_SIDE ** 2:
-                raise ValueError(f'compressed features measure the {_FULL_SIDE}x{_FULL_SIDE} image: '
-                                 f'need n_side={_FULL_SIDE} and measurement n={_FULL_SIDE ** 2}, got '
-                                 f'n_side={self.n_side}, n={self.measurement.n}')
+                raise ValueError(f'compressed features measure the {_FULL_SIDE}x{_FULL_SIDE} '
+                                 f'image: need n_side={_FULL_SIDE} and measurement '
+                                 f'n={_FULL_SIDE ** 2}, got n_side={self.n_side}, '
+                                 f'n={self.measurement.n}')
         elif self.measurement is not None:
             raise ValueError(f'{self.kind} features take no measurement spec')
         if self.kind == 'block_average' and _FULL_SIDE % self.n_side:
@@ -75,7 +76,8 @@ class FeatureSpec:
     def name(self) -> str:
         """Short human-readable id, e.g. 'sbhe m=64 (sbhe-1a2b...)', 'raw 8x8'."""
         if self.kind == 'compressed':
-            return f'{self.measurement.kind} m={self.measurement.m} ({self.measurement.fingerprint})'
+            return (f'{self.measurement.kind} m={self.measurement.m} '
+                    f'({self.measurement.fingerprint})')
         return f'{self.kind.replace("_", "-")} {self.n_side}x{self.n_side}'
 
     def to_dict(self) -> dict:
@@ -123,7 +125,8 @@ class FeatureSpec:
                 raise ValueError(reason)
             return
         if not isinstance(other, FeatureSpec):
-            raise ValueError(f'expected a FeatureSpec or MeasurementSpec, got {type(other).__name__}')
+            raise ValueError('expected a FeatureSpec or MeasurementSpec, got '
+                             f'{type(other).__name__}')
         if self.kind == 'compressed' and other.kind == 'compressed':
             self.require_compatible(other.measurement)
         elif (self.kind, self.n_side) != (other.kind, other.n_side):

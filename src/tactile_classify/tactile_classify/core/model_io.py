@@ -75,7 +75,8 @@ def save_model(model: DAGSVM, feature_spec: FeatureSpec, path_stem, *, class_nam
         names = [str(c) for c in range(int(classes.max()) + 1)]
     else:
         if len(class_names) <= classes.max():
-            raise ValueError(f'{len(class_names)} class names do not cover class index {classes.max()}')
+            raise ValueError(f'{len(class_names)} class names do not cover class index '
+                             f'{classes.max()}')
         names = [str(n) for n in class_names]
     calibration = None
     if calibrator is not None:
@@ -128,12 +129,14 @@ def _load_json(path: Path):
     try:
         meta = parse_json(raw.decode('utf-8'), 'model metadata')
     except (UnicodeDecodeError, ValueError) as exc:
-        raise InvalidFileError(path, f'not valid UTF-8 JSON (truncated or corrupt?): {exc}') from None
+        raise InvalidFileError(path,
+                               f'not valid UTF-8 JSON (truncated or corrupt?): {exc}') from None
     return validate(ModelDocument, meta, describe, path)
 
 
 def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[np.dtype, int, int]:
-    """(dtype, bytes of data its .npy header declares = prod(shape) * itemsize, bytes after the header)."""
+    """(dtype, bytes of data its .npy header declares = prod(shape) * itemsize, bytes after the
+    header)."""
     with zf.open(info) as f:
         version = np.lib.format.read_magic(f)
         if version == (1, 0):
@@ -151,22 +154,26 @@ def _check_members(path: Path, zf: zipfile.ZipFile) -> None:
     infos = {i.filename: i for i in zf.infolist()}
     expected = {k + '.npy' for k in _ARRAYS}
     if set(infos) != expected:
-        raise InvalidFileError(path, f'archive members {sorted(infos)} != expected {sorted(expected)}')
+        raise InvalidFileError(path,
+                               f'archive members {sorted(infos)} != expected {sorted(expected)}')
     total = sum(i.file_size for i in infos.values())
     if total > MAX_NPZ_BYTES:
-        raise InvalidFileError(path, f'arrays would take {total} bytes, over the {MAX_NPZ_BYTES} limit')
+        raise InvalidFileError(path,
+                               f'arrays would take {total} bytes, over the {MAX_NPZ_BYTES} limit')
     for name, info in sorted(infos.items()):
         try:
             dtype, declared, held = _member_header(zf, info)
-        except (ValueError, OSError, EOFError, RuntimeError, NotImplementedError, zipfile.BadZipFile,
-                zlib.error) as exc:
-            raise InvalidFileError(path, f'cannot read arrays: {name} has a bad .npy header: {exc}') from None
+        except (ValueError, OSError, EOFError, RuntimeError, NotImplementedError,
+                zipfile.BadZipFile, zlib.error) as exc:
+            raise InvalidFileError(path, f'cannot read arrays: {name} has a bad .npy '
+                                         f'header: {exc}') from None
         if dtype.hasobject:
-            raise InvalidFileError(path, f'cannot read arrays: {name} has object dtype (loading it would '
-                                         'unpickle)')
+            raise InvalidFileError(path, f'cannot read arrays: {name} has object dtype (loading it '
+                                         'would unpickle)')
         if declared < 0 or declared > held:
-            raise InvalidFileError(path, f'cannot read arrays: {name} header declares {declared} bytes of '
-                                         f'data but the member holds only {held} (corrupt or hostile file)')
+            raise InvalidFileError(path, f'cannot read arrays: {name} header declares {declared} '
+                                         f'bytes of data but the member holds only {held} (corrupt '
+                                         'or hostile file)')
 
 
 def _load_arrays(path: Path, data: bytes) -> dict:
@@ -174,7 +181,8 @@ def _load_arrays(path: Path, data: bytes) -> dict:
         with zipfile.ZipFile(io.BytesIO(data)) as zf:
             _check_members(path, zf)
     except zipfile.BadZipFile as exc:
-        raise InvalidFileError(path, f'not a valid npz archive (truncated or corrupt?): {exc}') from None
+        raise InvalidFileError(path,
+                               f'not a valid npz archive (truncated or corrupt?): {exc}') from None
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in _ARRAYS}
@@ -217,8 +225,8 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
     a = _load_arrays(npz_path, data)
     M = len(a['classes']) if a['classes'].ndim == 1 else -1
     if M < 2 or M > MAX_CLASSES:
-        raise InvalidFileError(npz_path, f'classes must be a 1-D array of 2..{MAX_CLASSES} indices, '
-                                         f'got shape {a["classes"].shape}')
+        raise InvalidFileError(npz_path, f'classes must be a 1-D array of 2..{MAX_CLASSES} '
+                                         f'indices, got shape {a["classes"].shape}')
     if np.any(np.diff(a['classes']) <= 0) or a['classes'][0] < 0:
         raise InvalidFileError(npz_path, 'classes must be strictly increasing non-negative indices')
     if a['classes'][-1] >= len(meta.class_names):
@@ -228,8 +236,8 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
     shapes = {'coef': (P, d), 'intercept': (P,), 'pairs': (P, 2), 'mean': (d,), 'scale': (d,)}
     for key, shape in shapes.items():
         if a[key].shape != shape:
-            raise InvalidFileError(npz_path, f'array {key!r} has shape {a[key].shape}, expected {shape} '
-                                             f'for {M} classes and {spec.name} (dim {d})')
+            raise InvalidFileError(npz_path, f'array {key!r} has shape {a[key].shape}, expected '
+                                             f'{shape} for {M} classes and {spec.name} (dim {d})')
     if not np.array_equal(a['pairs'], pair_list(M)):
         raise InvalidFileError(npz_path, 'pairs are not the DAGSVM pair order (0,1), (0,2), ...')
     if np.any(a['scale'] <= 0):

@@ -67,7 +67,8 @@ def perturbation_splits(n_perturbations: int = 360, dev_frac: float = 0.40, val_
     return splits
 
 
-def observation_masks(perturbation: np.ndarray, split: Split, perturbation_ids: np.ndarray | None = None):
+def observation_masks(perturbation: np.ndarray, split: Split,
+                      perturbation_ids: np.ndarray | None = None):
     """Boolean masks (dev, val, test) over observations.
 
     Args:

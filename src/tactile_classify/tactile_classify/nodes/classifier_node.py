@@ -76,7 +76,8 @@ DECISION_RULES = ('consecutive', 'sequential', 'none')
 MAX_PENDING_PRESS_TRUTHS = 10000
 
 PARAMS = (
-    Param('model_path', '', 'Model to load (the .npz or .json written by train/save_model). Required.',
+    Param('model_path', '',
+          'Model to load (the .npz or .json written by train/save_model). Required.',
           check=lambda v: None if v else 'is required (path of a model written by train)',
           read_only=True),
     Param('catalogue', '', "Object catalogue (tactile_sim YAML) the model must have been trained "
@@ -292,8 +293,9 @@ class ClassifierNode(Node):
             raise StartupError(f'cannot load catalogue: {exc}') from None
         if tuple(cat_names) != model_names:
             raise StartupError(
-                f"model {self.p['model_path']} has classes ({', '.join(model_names)}) but catalogue "
-                f"{self.p['catalogue']} has ({', '.join(cat_names)}); train the model with "
+                f"model {self.p['model_path']} has classes ({', '.join(model_names)}) but "
+                f"catalogue {self.p['catalogue']} has ({', '.join(cat_names)}); train the model "
+                "with "
                 '--catalogue on the same file')
 
     def _status(self):
@@ -315,7 +317,8 @@ class ClassifierNode(Node):
             spec = MeasurementSpec.from_json(msg.data)
         except ValueError as exc:
             count = self.counter.drop('bad_spec')
-            self.get_logger().error(f'ignored invalid {self._spec_sub.topic_name}: {exc} ({count} so far)')
+            self.get_logger().error(f'ignored invalid {self._spec_sub.topic_name}: {exc} ({count} '
+                                    'so far)')
             return
         chain_text = None
         if spec.checksum == self.expected.checksum:
@@ -338,15 +341,16 @@ class ClassifierNode(Node):
             if self.spec_state != 'matched':
                 self.get_logger().info(
                     f'measurement spec {spec.fingerprint} matches the model; classifying '
-                    f'{self.resolve_topic_name(topics.MEASUREMENTS.name)} -> {self._label_pub.topic_name}')
+                    f'{self.resolve_topic_name(topics.MEASUREMENTS.name)} -> '
+                    f'{self._label_pub.topic_name}')
             self.spec_state = 'matched'
             if self._sub is None:
                 self._sub = topics.MEASUREMENTS.subscription(self, self._on_measurement,
                                                               self._input_qos(), raw=True)
             return
-        text = (f'measurement spec mismatch: the compressor publishes {spec.fingerprint}, the model '
-                f'{self.p["model_path"]} was trained on {self.fingerprint} (model vs compressor: '
-                f'{spec_differences(self.expected, spec)})')
+        text = (f'measurement spec mismatch: the compressor publishes {spec.fingerprint}, the '
+                f'model {self.p["model_path"]} was trained on {self.fingerprint} (model vs '
+                f'compressor: {spec_differences(self.expected, spec)})')
         if self.spec_state == 'waiting':
             self.startup_error = StartupError(text + '; refusing to start', EXIT_SPEC, logged=True)
             self.get_logger().error(text + '; refusing to start')

@@ -73,7 +73,8 @@ class LabelReport:
     @property
     def press_accuracy(self) -> float:
         """Correct decisions / presses seen (an undecided press counts as wrong)."""
-        return sum(d.correct for d in self.decisions) / self.presses if self.presses else float('nan')
+        return (sum(d.correct for d in self.decisions) / self.presses if self.presses
+                else float('nan'))
 
     @property
     def decision_time_median_ms(self) -> float:
