@@ -25,7 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ['Slices', 'cos_sin', 'exact_gram', 'ordered_matmul', 'quantise_rows', 'slice_bits', 'split_rows']
+__all__ = ['Slices', 'cos_sin', 'exact_gram', 'ordered_matmul', 'quantise_rows', 'slice_bits',
+           'split_rows']
 
 # three slices of >= 20 bits cover a float64 mantissa (53 bits) of each row's largest entry
 N_SLICES = 3

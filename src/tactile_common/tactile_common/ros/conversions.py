@@ -161,7 +161,8 @@ def label_header(stamp: Time, class_name: str) -> Header:
     return Header(stamp=stamp, frame_id=class_name)
 
 
-def pose_stamped(stamp: Time, frame_id: str, dx_m: float, dy_m: float, yaw_rad: float) -> PoseStamped:
+def pose_stamped(stamp: Time, frame_id: str, dx_m: float, dy_m: float,
+                 yaw_rad: float) -> PoseStamped:
     """An object pose perturbation as ``geometry_msgs/PoseStamped`` (yaw about the array normal)."""
     msg = PoseStamped()
     msg.header.stamp = stamp

@@ -2,13 +2,13 @@
 
 Every node counts what it received, what it published and what it dropped, per reason (the
 ``reason`` code of :class:`tactile_common.ros.conversions.MessageError`, or a node-specific one such
-as ``'foreign_spec'``). Every subscription made through :meth:`tactile_common.ros.topics.Topic.subscription`
-also gets an :class:`InputMonitor`: messages that never arrived (gaps in the publisher's sequence
-numbers, plus the middleware's own ``message_lost`` events) and when the last one arrived.
-:class:`DiagnosticsPublisher` publishes all of it as one ``diagnostic_msgs/DiagnosticStatus``
-(key/value pairs) at 1 Hz on the steady clock, the way ``diagnostic_updater`` does for C++
-drivers, so ``ros2 topic echo /diagnostics`` (or rqt_runtime_monitor) shows them. What each key
-and level means: docs/reliability.md.
+as ``'foreign_spec'``). Every subscription made through
+:meth:`tactile_common.ros.topics.Topic.subscription` also gets an :class:`InputMonitor`: messages
+that never arrived (gaps in the publisher's sequence numbers, plus the middleware's own
+``message_lost`` events) and when the last one arrived. :class:`DiagnosticsPublisher` publishes all
+of it as one ``diagnostic_msgs/DiagnosticStatus`` (key/value pairs) at 1 Hz on the steady clock, the
+way ``diagnostic_updater`` does for C++ drivers, so ``ros2 topic echo /diagnostics`` (or
+rqt_runtime_monitor) shows them. What each key and level means: docs/reliability.md.
 """
 
 from __future__ import annotations
@@ -48,12 +48,13 @@ class InputMonitor:
     (``publishers``, refreshed at most every second); a publisher restart (the sequence starts
     over) or a late join starts a new baseline. ``lost_event`` is the middleware's own
     ``message_lost`` total, or None where the event is not registered
-    (:func:`tactile_common.ros.middleware.fastdds.qos_events_allowed`: not on Fast DDS, whose event can
-    deadlock the node; it also does not fire for a KEEP_LAST queue overflowing inside the
+    (:func:`tactile_common.ros.middleware.fastdds.qos_events_allowed`: not on Fast DDS, whose event
+    can deadlock the node; it also does not fire for a KEEP_LAST queue overflowing inside the
     subscriber - both measured, see docs/reliability.md).
     """
 
-    def __init__(self, topic: str, stream: bool = True, count_publishers: Callable[[], int] | None = None):
+    def __init__(self, topic: str, stream: bool = True,
+                 count_publishers: Callable[[], int] | None = None):
         self.topic = topic
         self.stream = stream      # a sensor stream (watched for silence) vs. a latched topic
         self.loss_expected = False   # loss by design (a keep-recent queue): counted, no WARN
@@ -128,9 +129,9 @@ class DropCounter:
         return ', '.join(f'{k}: {v}' for k, v in sorted(self.dropped.items()))
 
     def snapshot(self) -> dict[str, int]:
-        """All counts as a flat dict: ``received``, ``published``, ``dropped``, ``dropped.<reason>``,
-        ``lost`` and, per input topic, ``received.<topic>``, ``lost.<topic>`` and, where the
-        middleware's ``message_lost`` event is registered, ``lost_event.<topic>``."""
+        """All counts as a flat dict: ``received``, ``published``, ``dropped``,
+        ``dropped.<reason>``, ``lost`` and, per input topic, ``received.<topic>``, ``lost.<topic>``
+        and, where the middleware's ``message_lost`` event is registered, ``lost_event.<topic>``."""
         out = {'received': self.received, 'published': self.published,
                'dropped': self.total_dropped}
         out.update({f'dropped.{k}': v for k, v in sorted(self.dropped.items())})
@@ -339,7 +340,8 @@ class DiagnosticsPublisher:
             problems.append(f'dropped {new_drops} message(s) since last report '
                             f'({self._counter.summary()})')
         if new_lost > 0:
-            per_topic = ', '.join(f'{t}: {m.total_lost}' for t, m in sorted(self._counter.inputs.items())
+            per_topic = ', '.join(f'{t}: {m.total_lost}' for t,
+                                  m in sorted(self._counter.inputs.items())
                                   if m.total_lost)
             problems.append(f'lost {new_lost} message(s) in transport since last report '
                             f'(total {per_topic})')

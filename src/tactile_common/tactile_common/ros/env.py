@@ -29,7 +29,8 @@ def apply_ros_defaults(environ: dict | None = None) -> dict:
 
     Must run before ``rclpy.init()`` (the RMW reads the variables when the participant is created).
     It also removes the empty Fast DDS port files a killed process can leave, which would hang
-    this process's participant for good (:mod:`tactile_common.ros.middleware.fastdds`), and says so on stderr.
+    this process's participant for good (:mod:`tactile_common.ros.middleware.fastdds`), and says so
+    on stderr.
     """
     env = os.environ if environ is None else environ
     for key, value in ROS_DEFAULTS.items():

@@ -239,8 +239,9 @@ def wants_help(argv: Sequence[str]) -> bool:
     return False
 
 
-#: Input health on /diagnostics (read by :class:`tactile_common.ros.diagnostics.DiagnosticsPublisher`
-#: at every report, so both are runtime-settable).
+#: Input health on /diagnostics (read by
+#: :class:`tactile_common.ros.diagnostics.DiagnosticsPublisher` at every report, so both are
+#: runtime-settable).
 INPUT_HEALTH_PARAMS = (
     Param('stale_timeout_s', 1.0, '/diagnostics goes WARN when a stream input has been silent for '
           'longer than this (seconds), and back to OK when data returns.', range=(0.01, 1e6)),

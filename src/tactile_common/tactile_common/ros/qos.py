@@ -1,5 +1,6 @@
 """QoS profiles per REP 2003: publishers reliable, sensor-data subscribers best effort, the
-measurement spec latched. (Which QoS events they register: tactile_common.ros.middleware.fastdds.)"""
+measurement spec latched. (Which QoS events they register:
+tactile_common.ros.middleware.fastdds.)"""
 
 from __future__ import annotations
 

@@ -63,11 +63,13 @@ class Topic:
         Every message is counted by an :class:`InputMonitor` (``subscription.monitor``; also
         registered in ``counter.inputs`` under the resolved topic, ``counter`` defaulting to
         ``node.counter``): arrival time, and messages that never arrived, from the publisher's
-        sequence numbers and, where :func:`~tactile_common.ros.middleware.fastdds.qos_events_allowed`
-        allows it, the middleware's ``message_lost`` event. ``callback(msg)`` is called as usual,
-        except while a stop is requested (:class:`~tactile_common.ros.middleware.rclpy_events.MessageInfoCallback`).
-        With ``raw``, ``msg`` is the message's CDR ``bytes``, not deserialised: read an Image or
-        Header from them with :mod:`tactile_common.core.cdr` and
+        sequence numbers and, where
+        :func:`~tactile_common.ros.middleware.fastdds.qos_events_allowed` allows it, the
+        middleware's ``message_lost`` event. ``callback(msg)`` is called as usual, except while a
+        stop is requested
+        (:class:`~tactile_common.ros.middleware.rclpy_events.MessageInfoCallback`). With ``raw``,
+        ``msg`` is the message's CDR ``bytes``, not deserialised: read an Image or Header from them
+        with :mod:`tactile_common.core.cdr` and
         :func:`~tactile_common.ros.conversions.image_cdr_to_array` (the same checks as
         ``image_to_array``), a node's fast path at 1 kHz.
         """
@@ -97,7 +99,8 @@ def _stream(name: str, msg_type: type, description: str) -> Topic:
 
 
 IMAGE = _stream('tactile/image', Image,
-                'taxel forces, 32FC1 N x N newtons; stamp = acquisition time, frame_id = skin frame')
+                'taxel forces, 32FC1 N x N newtons; stamp = acquisition time, frame_id = skin '
+                'frame')
 TRUE_LABEL = _stream('tactile/true_label', Header,
                      "ground truth of a simulated frame: the frame's stamp, frame_id = class name")
 TRUE_POSE = _stream('tactile/true_pose', PoseStamped,

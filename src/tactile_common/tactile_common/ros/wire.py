@@ -5,7 +5,8 @@
 build (``array_to_image``). Each writer keeps its buffer between messages and only writes the
 stamp and the pixels (:class:`tactile_common.core.cdr.ImageWriter`). The receiving half is a raw
 subscription (``Topic.subscription(..., raw=True)``) read with
-:func:`tactile_common.ros.conversions.image_cdr_to_array` or :func:`tactile_common.core.cdr.read_header`.
+:func:`tactile_common.ros.conversions.image_cdr_to_array` or
+:func:`tactile_common.core.cdr.read_header`.
 
 Any node can use them for its own Image / Header topics::
 
