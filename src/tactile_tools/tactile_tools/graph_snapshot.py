@@ -77,7 +77,8 @@ def snapshot(node, exclude_self: bool = True) -> Graph:
         named.update(subs)
         topics.append(TopicInfo(name, tuple(types), tuple(pubs), tuple(subs)))
     nodes = sorted({_fqn(ns, n) for n, ns in node.get_node_names_and_namespaces()} - {me}
-                   if exclude_self else {_fqn(ns, n) for n, ns in node.get_node_names_and_namespaces()})
+                   if exclude_self else {_fqn(ns, n) for n,
+                                         ns in node.get_node_names_and_namespaces()})
     problems = []
     # Endpoints and node names arrive through different discovery messages: an endpoint whose
     # node is not listed yet means discovery is mid-way. (A listed node without endpoints is not
@@ -155,7 +156,8 @@ def qos_text(profile) -> str:
     for name in ('deadline', 'lifespan'):
         d = getattr(profile, name)
         ns = d.nanoseconds if hasattr(d, 'nanoseconds') else 0
-        parts.append(f'{name}=' + ('infinite' if ns <= 0 or ns >= 0x7FFFFFFFFFFFFFFF else f'{ns / 1e9:g}s'))
+        parts.append(f'{name}=' + ('infinite' if ns <= 0 or ns >= 0x7FFFFFFFFFFFFFFF
+                                   else f'{ns / 1e9:g}s'))
     return ' '.join(parts)
 
 

@@ -1,8 +1,10 @@
 """``tactile inspect``: look at the live graph without ros2cli (which is not on PyPI).
 
-    tactile inspect list [--settle S] [--wait S] [--all]    topics with their publishers and subscribers, nodes
+    tactile inspect list [--settle S] [--wait S] [--all]    topics with their publishers and
+                                                             subscribers, nodes
     tactile inspect node list | node info NODE
-    tactile inspect topic info TOPIC                         type, every endpoint with its node and QoS
+    tactile inspect topic info TOPIC                         type, every endpoint with its node
+                                                             and QoS
     tactile inspect param list NODE | get NODE NAME | set NODE NAME VALUE | describe NODE NAME
     tactile inspect echo TOPIC [--count N] [--truncate N | --full-length | --no-arr | --summary]
     tactile inspect hz TOPIC [--window S] [--duration S]
@@ -248,7 +250,8 @@ def _cmd_view(node, executor, args, stop) -> int:
                 store.popitem(last=False)
         return cb
 
-    for topic, msg_type, cb in ((args.image, Image, on_image), (args.label, Header, on_label('label')),
+    for topic, msg_type, cb in ((args.image, Image, on_image),
+                                (args.label, Header, on_label('label')),
                                 (args.truth, Header, on_label('truth'))):
         node.create_subscription(msg_type, topic, cb, SENSOR_SUBSCRIBER_QOS,
                                  event_callbacks=subscription_event_callbacks())
@@ -311,7 +314,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         description='Look at the live ROS 2 graph: topics, nodes, QoS, parameters, messages, '
                     'rates, the tactile heat map.')
     sub = p.add_subparsers(dest='command', required=True)
-    ls = sub.add_parser('list', help='every topic with its publishers and subscribers, and the nodes')
+    ls = sub.add_parser('list',
+                        help='every topic with its publishers and subscribers, and the nodes')
     _graph_flags(ls)
     nd = sub.add_parser('node', help='node list | node info NODE')
     nd_sub = nd.add_subparsers(dest='action', required=True)

@@ -36,7 +36,8 @@ def _sequence(values, type_name: str, max_items: int | None, no_arr: bool) -> st
     if no_arr:
         return f"'<sequence type: {type_name}, length: {n}>'"
     items = values if max_items is None or n <= max_items else values[:max_items]
-    text = ', '.join(_scalar(v) for v in (items.tolist() if isinstance(items, np.ndarray) else items))
+    text = ', '.join(_scalar(v) for v in (items.tolist() if isinstance(items,
+                                                                       np.ndarray) else items))
     if max_items is not None and n > max_items:
         return f'[{text}, ...]  # {n} items, first {max_items} shown'
     return f'[{text}]'

@@ -33,7 +33,8 @@ def value_of(pv):
 
 
 def parse_value(text: str):
-    """``ros2 param set`` style: YAML scalars and flow lists (``3``, ``0.5``, ``true``, ``[1,2]``)."""
+    """``ros2 param set`` style: YAML scalars and flow lists (``3``, ``0.5``, ``true``,
+    ``[1,2]``)."""
     import yaml
     try:
         value = yaml.safe_load(text)

@@ -132,7 +132,8 @@ def open_bag(path: Path):
         reader.open()
     except (ReaderError, OSError) as exc:
         raise UsageError(f'{path}: not a readable rosbag2 bag ({exc}); if it was left by a killed '
-                         f'`tactile record`, run `tactile record --recover {path} -o FIXED_BAG`') from None
+                         f'`tactile record`, run `tactile record --recover {path} -o '
+                         'FIXED_BAG`') from None
     return reader
 
 
@@ -226,7 +227,8 @@ class LossReport:
         for topic in self.topics:  # the names, once rmw knows the subscribers' nodes
             self.subscribers[topic] = best_effort_subscribers(self._node, topic,
                                                               resolve_timeout_s=NAME_TIMEOUT_S)
-        pairs = [(f, t) for t in self.topics for f in self.subscribers[t] if (f, t) in self.baseline]
+        pairs = [(f, t) for t in self.topics for f in self.subscribers[t]
+                 if (f, t) in self.baseline]
         settled: dict[tuple[str, str], int] = {}
         last: dict[tuple[str, str], tuple[int, float]] = {}
         while len(settled) < len(pairs) and time.monotonic() - start < timeout_s:
@@ -410,7 +412,8 @@ class Player:
             if out not in self.publishers:
                 qos = LATCHED_QOS if is_latched(conn) else stream_qos
                 self.publishers[out] = node.create_publisher(
-                    message_class(conn.msgtype), out, qos, event_callbacks=publisher_event_callbacks())
+                    message_class(conn.msgtype), out, qos,
+                    event_callbacks=publisher_event_callbacks())
             self._by_conn[conn.id] = self.publishers[out]
         self.counts = {out: 0 for out in self.publishers}
         self.latched = {remap.get(c.topic, c.topic) for c in self.connections if is_latched(c)}

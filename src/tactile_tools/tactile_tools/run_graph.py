@@ -326,7 +326,8 @@ def run_processes(graph: Graph, stop: StopRequest) -> int:
         try:
             started = procs.start(graph.nodes)
             log(f'{len(graph.nodes)} node process(es): ' + ', '.join(
-                f'{n.fqn} (pid {p.pid})' for n, p in zip(graph.nodes, started, strict=False)) + ' (Ctrl-C stops)')
+                f'{n.fqn} (pid {p.pid})' for n,
+                p in zip(graph.nodes, started, strict=False)) + ' (Ctrl-C stops)')
             while not stop and procs.check():
                 stop.event.wait(0.1)
         except NodeFailure as exc:

@@ -1,4 +1,5 @@
-"""``tactile <verb> ...``: the one user command of the stack (like ``ros2 <verb>``, ``colcon <verb>``).
+"""``tactile <verb> ...``: the one user command of the stack (like ``ros2 <verb>``, ``colcon
+<verb>``).
 
 The verbs come from the installed packages: each declares its own as ``tactile.verbs`` entry
 points (:mod:`tactile_tools.plugins`), a ``('module:function', 'help line')`` pair whose module
@@ -29,7 +30,8 @@ def usage(verbs: dict[str, tuple[str, str]]) -> str:
             f'verbs:\n{rows}\n\n'
             f'nodes (executables of their own):\n{node_rows}\n\n'
             "'tactile <verb> --help' describes a verb, '<node> --help' lists a node's "
-            f"parameters; a node runs with '{example[1]}' or 'ros2 run {example[0]} {example[1]}'.\n")
+            f"parameters; a node runs with '{example[1]}' or 'ros2 run {example[0]} "
+            f"{example[1]}'.\n")
 
 
 load = stop_signals.load

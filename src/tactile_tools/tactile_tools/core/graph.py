@@ -11,7 +11,8 @@ parameters and remappings::
         parameters: {rate_hz: 100.0, objects: [banana, cup]}
         remappings: {tactile/true_pose: pose}   # optional, relative or absolute names
         required: false                # optional, default true: see below
-      - python: my_pkg.nodes.my_node:MyNode      # ... or any rclpy Node class (then name is required)
+      - python: my_pkg.nodes.my_node:MyNode      # ... or any rclpy Node class (then name is
+                                                 # required)
         name: my_node
 
 A ``package``/``executable`` pair is looked up among the node classes the installed packages

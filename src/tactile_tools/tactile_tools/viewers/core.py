@@ -183,7 +183,8 @@ class NodeHealth:
         return {'name': self.name, 'level': self.level, 'message': self.message,
                 'received': v.get('received'), 'published': v.get('published'),
                 'dropped': v.get('dropped'),
-                'latency_p50_ms': v.get('latency_p50_ms'), 'latency_p99_ms': v.get('latency_p99_ms')}
+                'latency_p50_ms': v.get('latency_p50_ms'),
+                'latency_p99_ms': v.get('latency_p99_ms')}
 
 
 #: Stream topics whose end-to-end latency (arrival at the viewer - acquisition stamp) is shown,
@@ -203,7 +204,7 @@ class ViewerState:
         self.lock = threading.Lock()
         self.images: dict[str, tuple[int, bytes]] = {}           # kind -> (stamp_ns, cdr)
         self.score = LabelScore()
-        self.latest: dict[str, tuple[int, str]] = {}              # 'pred' / 'truth' -> (stamp, class)
+        self.latest: dict[str, tuple[int, str]] = {}  # 'pred' / 'truth' -> (stamp, class)
         self.truth_by_stamp: dict[int, str] = {}
         self.pose: tuple[int, float, float, float] | None = None  # stamp, x m, y m, yaw rad
         # Frame rate from the labels (every one is taken; images are sampled): one true label
@@ -253,8 +254,8 @@ class ViewerState:
                 self.nodes[s.name] = s
 
     def frame(self, now_s: float | None = None) -> dict:
-        """A snapshot at ``now_s`` (system clock s): image CDRs by kind, labels, accuracy, confusion, fps,
-        latency, nodes."""
+        """A snapshot at ``now_s`` (system clock s): image CDRs by kind, labels, accuracy,
+        confusion, fps, latency, nodes."""
         now_s = time.time() if now_s is None else now_s
         with self.lock:
             pred = self.latest.get('pred')
@@ -285,7 +286,8 @@ class Renderer:
         self._cache: dict[str, tuple[int, np.ndarray | None, np.ndarray | None]] = {}
 
     def images(self, frame: dict) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
-        """kind -> ``(stamp_ns, forces (H, W) float32, rgb (H, W, 3) uint8)`` for decodable images."""
+        """kind -> ``(stamp_ns, forces (H, W) float32, rgb (H, W, 3) uint8)`` for decodable
+        images."""
         out = {}
         for kind, (stamp, cdr) in frame['images'].items():
             cached = self._cache.get(kind)

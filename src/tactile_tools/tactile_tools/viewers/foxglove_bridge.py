@@ -55,13 +55,16 @@ class FoxgloveSink:
                        for k in ('image', 'recovered')}
         self.heatmaps = {k: RawImageChannel(self.topics[k] + '/heatmap', context=self.ctx)
                          for k in ('image', 'recovered')}
-        self.labels = {k: foxglove.Channel(self.topics[k], schema=_schema('tactile.Label', LABEL_SCHEMA),
+        self.labels = {k: foxglove.Channel(self.topics[k],
+                                           schema=_schema('tactile.Label', LABEL_SCHEMA),
                                            message_encoding='json', context=self.ctx)
                        for k in ('label', 'truth')}
         self.pose = PoseInFrameChannel(self.topics['pose'], context=self.ctx)
-        self.diag = foxglove.Channel('/diagnostics', schema=_schema('tactile.Diagnostics', DIAG_SCHEMA),
+        self.diag = foxglove.Channel('/diagnostics',
+                                     schema=_schema('tactile.Diagnostics', DIAG_SCHEMA),
                                      message_encoding='json', context=self.ctx)
-        self.stats = foxglove.Channel(TOPIC_STATS, schema=_schema('tactile.ViewerStats', STATS_SCHEMA),
+        self.stats = foxglove.Channel(TOPIC_STATS,
+                                      schema=_schema('tactile.ViewerStats', STATS_SCHEMA),
                                       message_encoding='json', context=self.ctx)
         self._sent: dict[str, int] = {}
         self.logged = 0

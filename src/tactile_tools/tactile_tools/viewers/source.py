@@ -56,7 +56,8 @@ class ViewerNode(Node):
         self._streams = [(kind, sub(t, LATEST_QOS)) for kind, t in (
             ('image', topics.IMAGE), ('measurements', topics.MEASUREMENTS),
             ('recovered', topics.RECOVERED))]
-        self._labels = [('pred', sub(topics.LABEL, ALL_QOS)), ('truth', sub(topics.TRUE_LABEL, ALL_QOS))]
+        self._labels = [('pred', sub(topics.LABEL, ALL_QOS)),
+                        ('truth', sub(topics.TRUE_LABEL, ALL_QOS))]
         self._pose = sub(topics.TRUE_POSE, LATEST_QOS, raw=False)
         self._diag = sub(topics.DIAGNOSTICS, ALL_QOS, raw=False)
 
