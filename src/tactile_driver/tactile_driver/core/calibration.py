@@ -72,7 +72,8 @@ def calibration_problem(offset, gain) -> str | None:
         if not np.isfinite(a).all():
             return f'{name} contains NaN or Inf'
     if offset.shape != gain.shape:
-        return f'offset is {offset.shape[0]} x {offset.shape[1]} but gain is {gain.shape[0]} x {gain.shape[1]}'
+        return (f'offset is {offset.shape[0]} x {offset.shape[1]} but gain is '
+                f'{gain.shape[0]} x {gain.shape[1]}')
     if (gain < 0).any():
         return f'gain must be >= 0 (0 = a dead taxel), got a minimum of {float(gain.min()):g}'
     return None

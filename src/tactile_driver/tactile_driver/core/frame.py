@@ -1,6 +1,7 @@
 """The skin's serial frame format: an encoder and an incremental, resynchronising decoder.
 
-One frame on the wire (all integers little endian; docs/bring_your_own_skin.md section 2 has the same table)::
+One frame on the wire (all integers little endian; docs/bring_your_own_skin.md section 2 has the
+same table)::
 
     offset size  field
     0      4     sync word  A5 5A C3 3C
@@ -147,7 +148,8 @@ def encode_frame(payload_type: int, seq: int, device_time_ns: int, data, scale: 
         a = np.asarray(data)
         if payload_type in MEASUREMENT_TYPES:
             a = a.reshape(1, -1)
-        if a.ndim != 2 or not (1 <= a.shape[0] <= MAX_SIDE and 1 <= a.shape[1] <= MAX_SIDE * MAX_SIDE):
+        if a.ndim != 2 or not (1 <= a.shape[0] <= MAX_SIDE
+                               and 1 <= a.shape[1] <= MAX_SIDE * MAX_SIDE):
             raise ValueError(f'cannot encode an array of shape {a.shape}')
         if payload_type == IMAGE_U16:
             if a.dtype.kind not in 'ui' or a.min() < 0 or a.max() > 0xFFFF:

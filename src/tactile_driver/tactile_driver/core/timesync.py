@@ -46,8 +46,10 @@ class DeviceClockMapper:
         self.jump_ns = int(jump_ns)
         self.latency_ns = int(latency_ns)
         self.resets = 0
-        self._samples: deque[tuple[int, int]] = deque()   # (device_ns, offset_ns), offsets increasing
-        self._last: tuple[int, int] | None = None         # (device_ns, receive_ns) of the previous frame
+        # (device_ns, offset_ns), offsets increasing
+        self._samples: deque[tuple[int, int]] = deque()
+        # (device_ns, receive_ns) of the previous frame
+        self._last: tuple[int, int] | None = None
         self._last_stamp = -1
 
     def reset(self) -> None:

@@ -60,7 +60,8 @@ def _nonempty(value):
 
 PARAMS = (
     Param('port', '/dev/ttyACM0', 'Serial device of the skin (a /dev/serial/by-id/ link survives '
-          're-plugging). Runtime-settable: the driver reconnects to the new port.', check=_nonempty),
+          're-plugging). Runtime-settable: the driver reconnects to the new port.',
+          check=_nonempty),
     Param('baudrate', 1000000, 'Baud rate (ignored by USB CDC devices and ptys).',
           range=(50, 100000000), read_only=True),
     Param('frame_id', '', "frame_id of the published images (the skin frame); '' = "
@@ -127,7 +128,8 @@ class SerialDriverNode(Node):
         self.decoder = fmt.FrameDecoder()
         self._mirrored: dict[str, int] = {}
         self._rejected_seen = 0
-        self.clock = DeviceClockMapper(self.p['clock_window_s'], latency_ns=int(self.p['latency_s'] * 1e9))
+        self.clock = DeviceClockMapper(self.p['clock_window_s'],
+                                       latency_ns=int(self.p['latency_s'] * 1e9))
         self.state = 'connecting'
         self.reconnects = 0
         self.bytes_read = 0
@@ -212,7 +214,8 @@ class SerialDriverNode(Node):
 
     def _subscribers_ready(self) -> bool:
         want = self.p['wait_for_subscribers']
-        data = max(self._image_pub.get_subscription_count(), self._meas_pub.get_subscription_count())
+        data = max(self._image_pub.get_subscription_count(),
+                   self._meas_pub.get_subscription_count())
         labels = self._label_pub.get_subscription_count() if self.p['label'] else want
         return data >= want and labels >= want
 
@@ -321,7 +324,8 @@ class SerialDriverNode(Node):
             self._drop('no_spec', 'measurements before the device sent its spec')
             return
         if frame.cols != self.spec.m:
-            self._drop('shape', f'{frame.cols} measurements, spec {self.spec.fingerprint} has m = {self.spec.m}')
+            self._drop('shape', f'{frame.cols} measurements, spec {self.spec.fingerprint} has m = '
+                                f'{self.spec.m}')
             return
         if not np.isfinite(frame.data).all():
             self._drop('non_finite', 'measurements contain NaN or Inf')
