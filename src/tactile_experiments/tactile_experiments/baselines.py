@@ -57,7 +57,8 @@ def fit_predict_ovr(X_dev, y_dev, X_val, y_val, X_test, C_grid, *, tol=1e-4, max
 
 def _rbf(Xa, Xb, gamma):
     # two slices (~1e-12 relative) are plenty for a squared distance that cancels anyway
-    sq = (Xa ** 2).sum(1)[:, None] + (Xb ** 2).sum(1)[None, :] - 2.0 * ordered_matmul(Xa, Xb.T, n_slices=2)
+    sq = (Xa ** 2).sum(1)[:, None] + (Xb ** 2).sum(1)[None, :] - 2.0 * ordered_matmul(Xa, Xb.T,
+                                                                                      n_slices=2)
     return np.exp(-gamma * np.maximum(sq, 0.0))
 
 

@@ -53,7 +53,8 @@ def plot_figures(results: dict, out: Path) -> list[Path]:
     sizes = list(s['signal_sizes'])
     for compressed, marker in ((True, 'o'), (False, 's')):
         for train, style in zip(s['signal_train'], ('-', '--'), strict=False):
-            pts = [(size, _cell(results, signal_size_key(size, compressed), train)) for size in sizes]
+            pts = [(size,
+                    _cell(results, signal_size_key(size, compressed), train)) for size in sizes]
             pts = [(size, c) for size, c in pts if c is not None]
             x = [p[0] for p in pts]
             y = [100 * p[1]['accuracy']['mean'] for p in pts]
@@ -127,7 +128,8 @@ def _top_confusions(results, k=6):
     off = pct.copy()
     np.fill_diagonal(off, 0)
     order = np.argsort(off, axis=None)[::-1][:k]
-    return [(names[i], names[j], float(off[i, j])) for i, j in zip(*np.unravel_index(order, off.shape), strict=True)
+    return [(names[i], names[j], float(off[i, j])) for i,
+            j in zip(*np.unravel_index(order, off.shape), strict=True)
             if off[i, j] > 0]
 
 
@@ -217,20 +219,23 @@ def confusion_rows(results) -> list[dict]:
         i, j = np.unravel_index(np.argmax(off), off.shape)
         rows.append({'setting': f'the greatest confusion is volleyball ↔ basketball, {where}',
                      'paper': 'greatest', 'criterion': 'the largest off-diagonal entry is one of '
-                     'its two directions', 'ours': f'largest: {names[i]}→{names[j]} {off[i, j]:.1f}',
+                     'its two directions',
+                     'ours': f'largest: {names[i]}→{names[j]} {off[i, j]:.1f}',
                      'holds': bool({int(i), int(j)} == {v, b})})
     unnamed = sorted(((float(off[i, j]), int(i), int(j))
                       for i, j in zip(*np.nonzero(off >= UNNAMED_CONFUSION), strict=True)
                       if (int(i), int(j)) not in named), reverse=True)
     for p, i, j in unnamed[:MAX_UNNAMED]:
         rows.append({'setting': f'confusion {names[i]} → {names[j]}, {where}',
-                     'paper': '≈ 0 (not named)', 'criterion': f'unnamed cells ≈ 0: < {UNNAMED_CONFUSION:.0f} %',
+                     'paper': '≈ 0 (not named)',
+                     'criterion': f'unnamed cells ≈ 0: < {UNNAMED_CONFUSION:.0f} %',
                      'ours': f'{p:.1f}', 'holds': False})
     if len(unnamed) > MAX_UNNAMED:
         rows.append({'setting': f'{len(unnamed) - MAX_UNNAMED} more unnamed confusions ≥ '
                      f'{UNNAMED_CONFUSION:.0f} %, {where}', 'paper': '≈ 0 (not named)',
                      'criterion': f'unnamed cells ≈ 0: < {UNNAMED_CONFUSION:.0f} %',
-                     'ours': ', '.join(f'{names[i]}→{names[j]} {p:.1f}' for p, i, j in unnamed[MAX_UNNAMED:]),
+                     'ours': ', '.join(f'{names[i]}→{names[j]} {p:.1f}' for p, i,
+                                       j in unnamed[MAX_UNNAMED:]),
                      'holds': False})
     return rows
 
@@ -244,14 +249,17 @@ def claims(results) -> list[dict]:
         for size in s['signal_sizes']:
             if size == 4096:
                 continue
-            c, r = _acc(results, signal_size_key(size, True), t), _acc(results, signal_size_key(size, False), t)
+            c, r = _acc(results, signal_size_key(size, True),
+                        t), _acc(results, signal_size_key(size, False), t)
             if c is not None and r is not None:
                 diffs.append((size, c - r))
         if diffs:
-            out.append({'claim': f'compressed beats raw of the same size at every m < 4096 ({t}% training)',
+            out.append({'claim': f'compressed beats raw of the same size at every m < 4096 ({t}% '
+                                 'training)',
                         'criterion': 'compressed − raw > 0 at every m',
                         'holds': all(d > 0 for _, d in diffs),
-                        'evidence': ', '.join(f'm={m}: {d:+.2f}' if abs(d) < 0.05 else f'm={m}: {d:+.1f}'
+                        'evidence': ', '.join(f'm={m}: {d:+.2f}' if abs(d) < 0.05
+                                              else f'm={m}: {d:+.1f}'
                                               for m, d in diffs)})
     for t in s['signal_train']:
         r64, c16 = _acc(results, 'raw:8', t), _acc(results, 'sbhe:16', t)
@@ -262,11 +270,13 @@ def claims(results) -> list[dict]:
             out.append({'claim': f'compressed m=16 reaches the level of raw 8x8 ({t}% training)',
                         'criterion': 'm=16 ≥ raw 8x8 − 3 points', 'holds': bool(c16 >= r64 - 3.0),
                         'evidence': f'{c16:.1f} vs {r64:.1f} ({c16 - r64:+.1f})'})
-    gaps = [(t, _acc(results, 'raw:64', t), _acc(results, 'sbhe:16', t)) for t in s['training_sizes']]
+    gaps = [(t, _acc(results, 'raw:64', t),
+             _acc(results, 'sbhe:16', t)) for t in s['training_sizes']]
     gaps = sorted(((t, a - b) for t, a, b in gaps if a is not None and b is not None), reverse=True)
     if len(gaps) >= 2 and gaps[0][0] == 60 and gaps[-1][0] == 1:
         g60, g1 = gaps[0][1], gaps[-1][1]
-        out.append({'claim': 'gap raw 64x64 − compressed m=16 goes from ≈ 7 (60%) to ≈ 15 points (1%)',
+        out.append({'claim': 'gap raw 64x64 − compressed m=16 goes from ≈ 7 (60%) to ≈ 15 points '
+                             '(1%)',
                     'criterion': '60%: 4–10 points; 1%: 12–18 points',
                     'holds': bool(4 <= g60 <= 10 and 12 <= g1 <= 18),
                     'evidence': ', '.join(f'{t}%: {g:.1f}' for t, g in gaps)})
@@ -287,7 +297,8 @@ def grid_edge_rows(results) -> list[dict]:
     rows = []
     for c in results['cells']:
         if c.get('best_C_on_edge'):
-            rows.append({'feature': c['feature'], 'train_pct': c['train_pct'], 'method': c['method'],
+            rows.append({'feature': c['feature'], 'train_pct': c['train_pct'],
+                         'method': c['method'],
                          'low': int(c.get('edge_low', 0)), 'high': int(c.get('edge_high', 0)),
                          'low_saturated': int(c.get('edge_low_saturated', 0)),
                          'n': c['accuracy']['n'], 'best_C': c['best_C']})
@@ -299,13 +310,14 @@ def markdown(results: dict) -> str:
     yes = {True: 'holds', False: '**differs**', None: '–'}
     grid = s['C_grid']
     lines = ['# Reproduction of Hollis, Patterson & Trinkle (ICRA 2017)', '',
-             f"{s['n_splits']} perturbation splits (seed {s['seed']}), SBHE seed = {s['phi_seed']} + "
-             f"split, linear DAGSVM (pairwise soft-margin SVMs solved by libsvm), features "
-             f"{'standardised (ablation run)' if s['standardize'] else 'as measured, not standardised (the paper)'}; "
-             f"C grid 2^{int(np.log2(grid[0]))}..2^{int(np.log2(grid[-1]))} step 2^{s['C_step_log2']} "
-             f"(ascending; early stop after {s['patience']} consecutive worse validation scores; ties "
-             f"to the smaller C). Accuracy = test accuracy in %, mean ± std over splits. Dataset: "
-             f"{results['dataset']['n_observations']} observations, "
+             f"{s['n_splits']} perturbation splits (seed {s['seed']}), SBHE seed = {s['phi_seed']} "
+             f"+ split, linear DAGSVM (pairwise soft-margin SVMs solved by libsvm), features "
+             + ('standardised (ablation run)' if s['standardize']
+                else 'as measured, not standardised (the paper)') + '; '
+             f"C grid 2^{int(np.log2(grid[0]))}..2^{int(np.log2(grid[-1]))} step "
+             f"2^{s['C_step_log2']} (ascending; early stop after {s['patience']} consecutive worse "
+             "validation scores; ties to the smaller C). Accuracy = test accuracy in %, mean ± "
+             f"std over splits. Dataset: {results['dataset']['n_observations']} observations, "
              f"{results['dataset']['n_perturbations']} perturbations. Experiments: "
              f"{results['wall_time_s']:.0f} s wall ({results['wall_time_note']}).", '']
     if s.get('chain'):
@@ -315,28 +327,33 @@ def markdown(results: dict) -> str:
                   f'{chain.describe()} ({chain.fingerprint}; chain seed = {chain.seed} + split); '
                   'raw and block-averaged features read the taxels directly.', '']
     lines += ['## Paper vs ours', '',
-             'Each verdict is judged by the criterion beside it (a number the paper prints exactly: '
-             f'ours within ±{POINTS:.0f} points).', '',
+             'Each verdict is judged by the criterion beside it (a number the paper prints '
+             f'exactly: ours within ±{POINTS:.0f} points).', '',
              '| setting | paper (%) | criterion | ours (%) | verdict |', '|---|---|---|---|---|']
     for r in paper_rows(results):
         lines.append(f"| {r['setting']} | {r['paper']} | {r['criterion']} | {r['ours']} | "
                      f"{yes[r['holds']]} |")
-    lines += ['', '## Claims', '', '| claim | criterion | verdict | evidence |', '|---|---|---|---|']
+    lines += ['', '## Claims', '', '| claim | criterion | verdict | evidence |',
+              '|---|---|---|---|']
     for c in claims(results):
         lines.append(f"| {c['claim']} | {c['criterion']} | {yes[c['holds']]} | {c['evidence']} |")
     lines += ['', '## Signal size (figure data)', '',
-              '| signal size | ' + ' | '.join(f'compressed {t}% | raw {t}%' for t in s['signal_train']) + ' |',
+              '| signal size | ' + ' | '.join(f'compressed {t}% | raw {t}%'
+                                              for t in s['signal_train']) + ' |',
               '|---' * (1 + 2 * len(s['signal_train'])) + '|']
     for size in s['signal_sizes']:
         cells = []
         for t in s['signal_train']:
-            cells += [_fmt(results, signal_size_key(size, True), t), _fmt(results, signal_size_key(size, False), t)]
+            cells += [_fmt(results, signal_size_key(size, True), t),
+                      _fmt(results, signal_size_key(size, False), t)]
         lines.append(f'| {size} | ' + ' | '.join(cells) + ' |')
     trains = sorted(s['training_sizes'], reverse=True)
     lines += ['', '## Training size (figure data)', '',
-              '| features | ' + ' | '.join(f'{t}%' for t in trains) + ' |', '|---' * (1 + len(trains)) + '|']
+              '| features | ' + ' | '.join(f'{t}%' for t in trains) + ' |',
+              '|---' * (1 + len(trains)) + '|']
     for key in s['training_features']:
-        lines.append(f'| {_label(key)} | ' + ' | '.join(_fmt(results, key, t) for t in trains) + ' |')
+        lines.append(f'| {_label(key)} | ' + ' | '.join(_fmt(results, key,
+                                                             t) for t in trains) + ' |')
     lines += ['', '## Comparisons on the same splits', '',
               '| features | method | ' + ' | '.join(f'{t}%' for t in s['extra_train']) + ' |',
               '|---|---' + '|---' * len(s['extra_train']) + '|']
@@ -355,7 +372,8 @@ def markdown(results: dict) -> str:
     if s.get('std_cells') and compared:
         lines += ['', '## Ablation: per-feature standardisation', '',
                   'dagsvm = the paper\'s protocol (features as measured); std = the same DAGSVM on '
-                  'features standardised with training-set mean and std (the project\'s old default).', '',
+                  'features standardised with training-set mean and std (the project\'s old '
+                  'default).', '',
                   '| features | training | dagsvm | std | std − dagsvm |', '|---|---|---|---|---|']
         for key, t in s['std_cells']:
             a, b = _acc(results, key, t), _acc(results, key, t, 'std')
@@ -378,20 +396,23 @@ def markdown(results: dict) -> str:
                          f"{e['low']} ({e['low_saturated']}) | {e['high']} | {e['n']} |")
     else:
         lines.append('None: no chosen C is the smallest or largest of its grid.')
-    lines += ['', 'Methods: dagsvm = linear DAGSVM (the paper); ovo = max-wins voting on the same pairwise '
-              'SVMs; ovr = one-vs-rest LinearSVC (squared hinge, liblinear, standardised features); '
-              'rbf = RBF-kernel SVC (gamma = 1/d, standardised features); std = DAGSVM on '
-              'standardised features. Compressed kinds other than sbhe and block-averaging are not '
-              'in the paper.', '']
+    lines += ['', 'Methods: dagsvm = linear DAGSVM (the paper); ovo = max-wins voting on the same '
+                  'pairwise '
+              'SVMs; ovr = one-vs-rest LinearSVC (squared hinge, liblinear, standardised '
+              'features); rbf = RBF-kernel SVC (gamma = 1/d, standardised features); std = DAGSVM '
+              'on standardised features. Compressed kinds other than sbhe and block-averaging are '
+              'not in the paper.', '']
     taxels = [(c['feature'], c['taxels_used']['mean']) for c in results['cells']
-              if 'taxels_used' in c and c['method'] == 'dagsvm' and c['feature'].startswith('sbhe:')]
+              if 'taxels_used' in c and c['method'] == 'dagsvm'
+              and c['feature'].startswith('sbhe:')]
     if taxels:
         seen = {}
         for k, v in taxels:
             seen[k] = v
         lines += ['Taxels entering any measurement (mean over the splits\' Phi draws): ' +
                   ', '.join(f'{k}: {v:.0f}/4096'
-                            for k, v in sorted(seen.items(), key=lambda kv: -int(kv[0].split(':')[1]))), '']
+                            for k, v in sorted(seen.items(),
+                                               key=lambda kv: -int(kv[0].split(':')[1]))), '']
     st = results.get('stage_seconds')
     if st:
         lines += ['## Time per stage', '', '| stage | seconds |', '|---|---|']
@@ -484,7 +505,8 @@ SIMULATION_ABLATIONS = (
     ('press depth ∝ pitch', 'depth_scaled'),  # reproduce --press-depth-scaled
 )
 
-ABLATION_BEGIN = '<!-- ablation:begin (generated by tactile_experiments.report.ablation_markdown) -->'
+ABLATION_BEGIN = ('<!-- ablation:begin (generated by tactile_experiments.report.ablation_markdown) '
+                  '-->')
 ABLATION_END = '<!-- ablation:end -->'
 
 
@@ -502,15 +524,18 @@ def ablation_markdown(base: dict, variants: dict) -> str:
     order = list(rows['default'])
     names = list(rows)
     lines = [ABLATION_BEGIN, '',
-             '| statement | criterion | ' + ' | '.join(names) + ' |', '|---|---|' + '---|' * len(names)]
+             '| statement | criterion | ' + ' | '.join(names) + ' |',
+             '|---|---|' + '---|' * len(names)]
     for key in order:
         cells = []
         for name in names:
             r = rows[name].get(key)
             cells.append('not run' if r is None else f"{r['ours']} ({yes[r['holds']]})")
         lines.append(f'| {key[0]} | {key[1]} | ' + ' | '.join(cells) + ' |')
-    counts = {name: sum(1 for s in order if rows[name].get(s, {}).get('holds') is True) for name in names}
-    lines += ['', 'Statements that hold: ' + ', '.join(f'{n} {counts[n]} of {len(order)}' for n in names)
+    counts = {name: sum(1 for s in order if rows[name].get(s, {}).get('holds') is True)
+              for name in names}
+    lines += ['', 'Statements that '
+                  'hold: ' + ', '.join(f'{n} {counts[n]} of {len(order)}' for n in names)
               + '.', '', ABLATION_END]
     return '\n'.join(lines)
 

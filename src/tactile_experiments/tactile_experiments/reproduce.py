@@ -75,7 +75,8 @@ class Config:
 def quick_config(**overrides) -> Config:
     """Two splits, a coarse C grid and a subset of settings (seconds on a small dataset)."""
     base = dict(n_splits=2, C_step_log2=5, patience=1, signal_sizes=(4096, 16),
-                signal_train=(60, 9), training_sizes=(60, 9), training_features=('raw:64', 'sbhe:16'),
+                signal_train=(60, 9), training_sizes=(60, 9),
+                training_features=('raw:64', 'sbhe:16'),
                 confusion=('sbhe:16', 9), extra_features=('gaussian:16',), extra_train=(60,),
                 method_features=('sbhe:16',), methods=('ovo', 'ovr', 'rbf'),
                 std_cells=(('raw:4', 9), ('sbhe:16', 9)), comparisons=True, quick=True)
@@ -273,7 +274,8 @@ def _run_job(dataset, key, trains, cfg, C_grid, perts):
                         pred = model.predict_ovo_votes(X[test], exact=True)
                     conv = float(np.mean(model.converged_))
                 elif method in ('ovr', 'rbf'):
-                    fit = baselines.fit_predict_ovr if method == 'ovr' else baselines.fit_predict_rbf
+                    fit = (baselines.fit_predict_ovr if method == 'ovr'
+                           else baselines.fit_predict_rbf)
                     with timer('baselines'):
                         pred, best_C, val_scores = fit(X[dev], y[dev], X[val], y[val], X[test],
                                                        base_grid)
@@ -317,8 +319,10 @@ def _summary(values) -> dict:
 def _software() -> dict:
     import scipy
     import sklearn
-    return {'python': platform.python_version(), 'numpy': np.__version__, 'scipy': scipy.__version__,
-            'scikit-learn': sklearn.__version__, 'svm_solver': 'libsvm (sklearn.svm.SVC, precomputed)',
+    return {'python': platform.python_version(), 'numpy': np.__version__,
+            'scipy': scipy.__version__,
+            'scikit-learn': sklearn.__version__,
+            'svm_solver': 'libsvm (sklearn.svm.SVC, precomputed)',
             'platform': platform.platform(), 'machine': platform.machine()}
 
 
@@ -389,14 +393,16 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     conf_rs = [r for r in records if 'confusion' in r]
     counts = np.sum([r['confusion'] for r in conf_rs], axis=0) if conf_rs else np.zeros((M, M))
     # mean over splits of the row-normalised confusion (percent of each true class)
-    pct = np.mean([np.asarray(r['confusion']) / np.maximum(np.sum(r['confusion'], 1, keepdims=True), 1)
+    pct = np.mean([np.asarray(r['confusion']) / np.maximum(np.sum(r['confusion'], 1, keepdims=True),
+                                                           1)
                    for r in conf_rs], axis=0) * 100 if conf_rs else np.zeros((M, M))
     wall, cpu = time.perf_counter() - t_start, time.process_time() - cpu_start
     settings = asdict(cfg)
     if settings['chain'] is None:   # the ideal chain: the settings of a run without one
         del settings['chain']
     settings['C_grid'] = C_grid.tolist()
-    settings['baseline_C_grid'] = default_C_grid(cfg.baseline_C_step_log2, BASELINE_C_LOG2_RANGE).tolist()
+    settings['baseline_C_grid'] = default_C_grid(cfg.baseline_C_step_log2,
+                                                 BASELINE_C_LOG2_RANGE).tolist()
     settings['train_settings'] = {str(k): v for k, v in TRAIN_SETTINGS.items()}
     return {
         'settings': settings,

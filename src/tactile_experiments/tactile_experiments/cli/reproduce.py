@@ -32,22 +32,24 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--quick', action='store_true',
                    help='2 splits, coarse C grid, a subset of settings, comparisons included '
                         '(for tests)')
-    p.add_argument('--splits', type=int, default=None, help='number of splits (default 10; quick 2)')
+    p.add_argument('--splits', type=int, default=None,
+                   help='number of splits (default 10; quick 2)')
     p.add_argument('--split-seed', type=int, default=0, help='seed of the perturbation splits')
     p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
     p.add_argument('--workers', type=int, default=2, help='parallel jobs (threads)')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--taxel-radius-mm', type=float, default=None,
-                   help='simulation ablation: taxel sphere radius on every array (default: pitch/2; '
-                        '2 = the 64x64 array\'s spheres on the coarse arrays too)')
+                   help='simulation ablation: taxel sphere radius on every array (default: '
+                        'pitch/2; 2 = the 64x64 array\'s spheres on the coarse arrays too)')
     p.add_argument('--press-depth-scaled', action='store_true',
-                   help='simulation ablation: press depth proportional to the taxel pitch, 10 mm on '
-                        'the 64x64 array, capped at the 20 mm travel (20 mm on 32x32 and coarser); '
-                        'default: 10 mm on every array')
+                   help='simulation ablation: press depth proportional to the taxel pitch, 10 mm '
+                        'on the 64x64 array, capped at the 20 mm travel (20 mm on 32x32 and '
+                        'coarser); default: 10 mm on every array')
     p.add_argument('--comparisons', action='store_true',
                    help='also run the comparisons that are not the paper\'s protocol: one-vs-rest '
                         'and RBF-kernel classifiers and the standardisation ablation ("std" '
-                        'cells); about 1.7x the default run. The default cells are the same either way')
+                        'cells); about 1.7x the default run. The default cells are the same either '
+                        'way')
     p.add_argument('--standardize', action='store_true',
                    help='ablation: standardise every feature for every DAGSVM (the paper, and the '
                         'default, train on the measured values; the default run already reports '
@@ -86,7 +88,8 @@ def _commit() -> str:
     try:
         rev = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short', 'HEAD'],
                              capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--', str(here.parents[2])],
+        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--',
+                                str(here.parents[2])],
                                capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return '?'
@@ -117,7 +120,8 @@ def load_or_generate(args):
     if cache.exists():
         try:
             ds = read_dataset_bag(cache)
-            want_depth = {str(n): d for n, d in depth_kw['press_depth'].items()} if depth_kw else None
+            want_depth = {str(n): d for n,
+                          d in depth_kw['press_depth'].items()} if depth_kw else None
             if ds.meta.get('seed') == args.seed and ds.meta.get('taxel_radius') == \
                     (None if radius is None else radius * 1e-3) and \
                     (want_depth is None or ds.meta.get('press_depth') == want_depth):
