@@ -47,7 +47,8 @@ class DemoSetup:
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='tactile demo', description=__doc__.split('\n\n')[0])
     p.add_argument('--processes', action='store_true',
-                   help='one process per node of the graph (default: all in one process, one executor)')
+                   help='one process per node of the graph (default: all in one process, one '
+                        'executor)')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help="one-process mode: rclpy's C++ EventsExecutor (default) or the "
                         'SingleThreadedExecutor')
@@ -68,9 +69,11 @@ def parse_args(argv):
                         'deciding (sequential) (default 3)')
     p.add_argument('--m', type=int, default=64, help='SBHE measurements per frame (default 64)')
     p.add_argument('--seed', type=int, default=0,
-                   help='seed of the dataset, the split, the SBHE matrix and the stream noise (default 0)')
+                   help='seed of the dataset, the split, the SBHE matrix and the stream noise '
+                        '(default 0)')
     p.add_argument('--mesh-dir', default=None,
-                   help='directory with the real YCB meshes (banana.ply, ...); default: built-in stand-ins')
+                   help='directory with the real YCB meshes (banana.ply, ...); default: built-in '
+                        'stand-ins')
     p.add_argument('--catalogue', default=None, metavar='YAML',
                    help="object catalogue (tactile_sim YAML) to simulate, train on and stream; "
                         "default: the paper's 16 classes")
@@ -123,7 +126,8 @@ def prepare(args, log) -> DemoSetup:
     # the split train_on_split makes of the 360 perturbations: its test set is streamed live
     split = perturbation_splits(n_splits=1, seed=args.seed)[0]
     objects = demo_objects(args)
-    # 'libsvm-nostd': the paper's protocol (no standardisation); older cached models were standardised
+    # 'libsvm-nostd': the paper's protocol (no standardisation); older cached models were
+    # standardised
     calibrate = 'pairwise_coupling' if getattr(args, 'press', False) else None
     cal_tag = '_cal-coupling' if calibrate else ''
     setup = DemoSetup(model_path=args.cache_dir / f'model_m{args.m}_{_cache_tag(args)}_libsvm-nostd'
@@ -149,8 +153,8 @@ def prepare(args, log) -> DemoSetup:
             log(f'cached dataset unusable ({exc}); regenerating')
     if dataset is None:
         log(f'simulating the {len(objects) if objects else 16} objects x 360 poses at 64 x 64 ...')
-        dataset = generate_dataset(objects, resolutions=(64,), seed=args.seed, mesh_dir=args.mesh_dir,
-                                   progress=not args.quiet)
+        dataset = generate_dataset(objects, resolutions=(64,), seed=args.seed,
+                                   mesh_dir=args.mesh_dir, progress=not args.quiet)
         args.cache_dir.mkdir(parents=True, exist_ok=True)
         write_dataset_bag(dataset, bag, overwrite=True)
         log(f'cached dataset {bag}')
@@ -241,9 +245,9 @@ def _press_printer(quiet: bool):
         count[0] += 1
         if not quiet:
             mark = 'ok' if d.correct else 'XX'
-            print(f'press {count[0]:4d}  truth {d.truth or "?":<13} decided {d.decided:<13} {mark}  '
-                  f'confidence {d.confidence:.3f}  {d.time_since_onset_s * 1000:6.1f} ms after '
-                  'contact onset', flush=True)
+            print(f'press {count[0]:4d}  truth {d.truth or "?":<13} decided {d.decided:<13} '
+                  f'{mark}  confidence {d.confidence:.3f}  {d.time_since_onset_s * 1000:6.1f} ms '
+                  'after contact onset', flush=True)
     return on_decision
 
 
@@ -444,8 +448,8 @@ def _demo(argv, streaming):
           f"{summary['missing']} unlabelled, {report.duplicates} duplicate labels\n"
           f"end-to-end loss by stamp: {report.missing} frame(s) without a label; lost on the way "
           f"to the monitor: {report.lost_truths} truth(s), {report.lost_labels} label(s)\n"
-          f"{summary['frames_per_s']:.1f} frames/s, latency p50 {summary['latency_p50_ms']:.2f} ms, "
-          f"p99 {summary['latency_p99_ms']:.2f} ms (frame stamp -> label), "
+          f"{summary['frames_per_s']:.1f} frames/s, latency p50 {summary['latency_p50_ms']:.2f} "
+          f"ms, p99 {summary['latency_p99_ms']:.2f} ms (frame stamp -> label), "
           f"total {summary['wall_s']:.1f} s")
     if args.press:
         print(press_summary(report, expected // press_frames(args)))

@@ -1,22 +1,23 @@
 """``tactile fake-device``: a simulated tactile skin that speaks the serial frame format.
 
-    tactile fake-device --pty [--link PATH] [--objects banana cup ...] [--rate 100] [--encoding f32|u16]
+    tactile fake-device --pty [--link PATH] [--objects banana cup ...] [--rate 100]
+                [--encoding f32|u16]
                 [--measurements M --phi-seed S [--chain SPEC]]
                 [--garbage P --bit-flips P --truncate P --drop P]
     tactile fake-device --port /dev/ttyUSB0 ...   (write to an existing serial port / pty / file)
 
 ``--pty`` opens a pseudo-terminal (``os.openpty``, raw mode) and prints its slave path on the first
 line of stdout (``fake_device: /dev/pts/7``); it streams while a driver has the pty open and
-starts over (spec first) when the driver reconnects. ``--link`` also points a symlink at it, the way udev's
-``/dev/serial/by-id/...`` names a USB skin, so a driver configured with the link finds the device
-again after it is "replugged" on a new pty. Frames are the simulator's (``generate_dataset``: the
-chosen objects, a seeded subset of the paper's pose grid, sensor noise), in a seeded shuffled order,
-stamped with a device clock that starts at an arbitrary value and may run fast or slow
+starts over (spec first) when the driver reconnects. ``--link`` also points a symlink at it, the way
+udev's ``/dev/serial/by-id/...`` names a USB skin, so a driver configured with the link finds the
+device again after it is "replugged" on a new pty. Frames are the simulator's (``generate_dataset``:
+the chosen objects, a seeded subset of the paper's pose grid, sensor noise), in a seeded shuffled
+order, stamped with a device clock that starts at an arbitrary value and may run fast or slow
 (``--skew-ppm``). ``--measurements M`` makes it a compressed-sensing skin: it sends its SBHE spec
 each time a driver opens the port (and every ``--spec-every`` frames) and then y = Phi x per frame;
 ``--chain bits=12,full_scale=0.64,...`` measures through that chain (``tactile_cs.core.chain``)
-instead, names it in the spec and, with ADC bits, sends the codes and their scale (int16 counts up to 16 bits, int32
-above) rather than float32. Faults are injected
+instead, names it in the spec and, with ADC bits, sends the codes and their scale (int16 counts up
+to 16 bits, int32 above) rather than float32. Faults are injected
 per frame with a seeded generator. When it ends (``--max-frames`` reached, the line closed, or
 Ctrl-C / SIGTERM) it prints to stderr what it sent and what it corrupted, in words and as one
 JSON line for tests to hold against the driver's /diagnostics::
@@ -192,7 +193,8 @@ class FakeDevice:
         prefix = b''
         if r[3] < f.garbage:
             # garbage that contains no sync word (a real line glitch rarely forges one)
-            junk = self._rng.integers(0, 256, int(self._rng.integers(1, 64)), dtype=np.uint8).tobytes()
+            junk = self._rng.integers(0, 256, int(self._rng.integers(1, 64)),
+                                      dtype=np.uint8).tobytes()
             prefix = junk.replace(fmt.SYNC[:1], b'\x00')
             self.stats['garbage'] += 1
         if fault:
@@ -311,7 +313,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--mesh-dir', default=None, help='YCB meshes (default: built-in stand-ins)')
     p.add_argument('--seed', type=int, default=0, help='seed of poses, noise and order')
     p.add_argument('--rate', type=float, default=100.0, help='frames per second (0 = flat out)')
-    p.add_argument('--max-frames', type=int, default=0, help='stop after this many (0 = cycle forever)')
+    p.add_argument('--max-frames', type=int, default=0,
+                   help='stop after this many (0 = cycle forever)')
     p.add_argument('--encoding', choices=('f32', 'u16'), default='f32')
     p.add_argument('--scale', type=float, default=1e-6, help='newtons per count (u16)')
     p.add_argument('--rest-frames', type=int, default=0, help='untouched frames first (for tare)')
@@ -327,7 +330,8 @@ def _parser() -> argparse.ArgumentParser:
                         'sigma_y=0.001,... or a chain file; tactile_cs.core.chain); with bits '
                         'the skin sends ADC counts and their scale (default: ideal, float32 y)')
     p.add_argument('--spec-every', type=int, default=0,
-                   help='also resend the spec every K frames (0 = only when a driver opens the port)')
+                   help='also resend the spec every K frames (0 = only when a driver opens the '
+                        'port)')
     p.add_argument('--skew-ppm', type=float, default=0.0, help='device clock rate error')
     for name in FAULTS:
         p.add_argument('--' + name.replace('_', '-') + ('s' if name == 'bit_flip' else ''),
