@@ -79,7 +79,8 @@ class RecoveryNode(Node):
             return
         if spec.fingerprint != self.fingerprint:
             self.get_logger().info(f'measurement spec {spec.fingerprint} ({spec.kind}, n={spec.n}, '
-                                   f'm={spec.m}, seed={spec.seed}): recovering {side}x{side} images')
+                                   f'm={spec.m}, seed={spec.seed}): recovering {side}x{side} '
+                                   'images')
         self.fingerprint, self._recovery, self._previous = spec.fingerprint, recovery, None
         self._m, self._shape = spec.m, (side, side)
 
