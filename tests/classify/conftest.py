@@ -14,9 +14,10 @@ from tactile_sim.core.dataset import TactileDataset
 from tactile_sim.core.objects import CLASS_NAMES
 
 # (semi-axis a, semi-axis b) in taxels and shape (0 ellipse, 1 rectangle)
-_SHAPES = [(6, 2, 0), (4, 4, 0), (9, 3, 1), (8, 2, 1), (10, 4, 0), (3, 3, 0), (12, 6, 1), (14, 7, 1),
-           (5, 4, 1), (9, 2.5, 1), (2, 2, 0), (7, 7, 0), (7.6, 7.6, 0), (4.5, 4.5, 0), (5.5, 5.5, 0),
-           (5, 5, 0)]
+_SHAPES = [(6, 2, 0), (4, 4, 0), (9, 3, 1), (8, 2, 1), (10, 4, 0), (3, 3, 0), (12, 6, 1),
+           (14, 7, 1),
+           (5, 4, 1), (9, 2.5, 1), (2, 2, 0), (7, 7, 0), (7.6, 7.6, 0), (4.5, 4.5, 0),
+           (5.5, 5.5, 0), (5, 5, 0)]
 
 
 def perturbation_grid_360() -> np.ndarray:

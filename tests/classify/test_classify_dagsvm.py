@@ -1,4 +1,5 @@
-"""DAGSVM: DAG elimination, agreement with scikit-learn, libsvm training, model selection, errors."""
+"""DAGSVM: DAG elimination, agreement with scikit-learn, libsvm training, model selection,
+errors."""
 import subprocess
 import sys
 
@@ -80,7 +81,8 @@ def test_agrees_with_sklearn_ovo_on_separated_data():
     assert np.array_equal(m.predict(Xt), svc.predict(Xs))
     assert np.array_equal(m.predict_ovo_votes(Xt), svc.predict(Xs))
     # same pair order and sign: > 0 favours the lower class
-    np.testing.assert_allclose(m.decision_function(Xt), svc.decision_function(Xs), rtol=1e-3, atol=1e-3)
+    np.testing.assert_allclose(m.decision_function(Xt), svc.decision_function(Xs), rtol=1e-3,
+                               atol=1e-3)
 
 
 def test_binary_solver_matches_libsvm_on_overlapping_data():
@@ -167,7 +169,8 @@ def test_saturation_point_and_the_plateau_shortcut():
     # below the saturation point the decision does not depend on C
     for C in (1e-3 * sat, 0.1 * sat):
         assert np.array_equal(DAGSVM(C=C).fit(X, y).predict(Xv), below.predict(Xv))
-    assert not np.array_equal(above.predict(X), below.predict(X)) or above.score(X, y) >= below.score(X, y)
+    assert not np.array_equal(above.predict(X),
+                              below.predict(X)) or above.score(X, y) >= below.score(X, y)
     # the search fits one plateau C only, and scores as a full search does
     full = [DAGSVM(C=C).fit(X, y).score(Xv, yv) for C in default_C_grid() / np.mean(np.diag(K))]
     _, _, val = fit_with_validation(X, y, Xv, yv, default_C_grid())
@@ -184,7 +187,8 @@ def test_search_stops_at_a_perfect_score():
 @pytest.mark.processes
 def test_tactile_classify_imports_nothing_heavy():
     code = ('import sys, tactile_classify.core.model_io, tactile_classify.core.training; '
-            'print(sorted(m for m in ("numba", "sklearn", "scipy", "matplotlib") if m in sys.modules))')
+            'print(sorted(m for m in ("numba", "sklearn", "scipy", "matplotlib") if m in '
+            'sys.modules))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == '[]'
 
@@ -229,7 +233,8 @@ def test_grid_search_picks_best_validation_C_and_retrains_on_dev_plus_val():
 def test_early_stopping_skips_larger_C():
     X_all, y_all = blobs(n_classes=4, n_per=60, spread=3.0, seed=10)
     X, y, Xv, yv = X_all[::2], y_all[::2], X_all[1::2], y_all[1::2]
-    _, best_C, val = fit_with_validation(X, y, Xv, yv, default_C_grid(1), patience=1, relative_C=False)
+    _, best_C, val = fit_with_validation(X, y, Xv, yv, default_C_grid(1), patience=1,
+                                         relative_C=False)
     finite = val[~np.isnan(val)]
     assert best_C in default_C_grid(1)
     if np.isnan(val).any():
@@ -266,7 +271,8 @@ def test_search_ties_go_to_the_smallest_C_and_visit_ascending():
 def test_deterministic_bytes():
     X, y = blobs(n_classes=4, spread=1.5, seed=12)
     a, b = DAGSVM(C=2.0).fit(X, y), DAGSVM(C=2.0).fit(X, y)
-    assert a.coef_.tobytes() == b.coef_.tobytes() and a.intercept_.tobytes() == b.intercept_.tobytes()
+    assert (a.coef_.tobytes() == b.coef_.tobytes()
+            and a.intercept_.tobytes() == b.intercept_.tobytes())
 
 
 def test_string_labels():
@@ -314,7 +320,8 @@ def test_predict_time_errors():
 # The one check DAGSVM fails, and why. check_classifiers_train asserts that, for M > 2 classes,
 # decision_function has shape (n, M) and its argmax equals predict (sklearn's one-vs-rest shape).
 # A DAG's decision is not an argmax of per-class scores: decision_function returns the M(M-1)/2
-# pair scores, exactly as SVC(decision_function_shape='ovo') does (and matches SVC's sign for M = 2).
+# pair scores, exactly as SVC(decision_function_shape='ovo') does (and matches SVC's sign for M =
+# 2).
 EXPECTED_FAILED_CHECKS = {
     'check_classifiers_train': 'decision_function returns the M(M-1)/2 pair scores of '
                                "SVC(decision_function_shape='ovo'); the DAG decision is not their "

@@ -16,7 +16,8 @@ def sbhe16():
 
 
 def test_json_round_trip_and_dims(sbhe16):
-    specs = [FeatureSpec.compressed(sbhe16.spec), FeatureSpec('raw', 8), FeatureSpec('block_average', 4)]
+    specs = [FeatureSpec.compressed(sbhe16.spec), FeatureSpec('raw', 8),
+             FeatureSpec('block_average', 4)]
     for spec, dim in zip(specs, (16, 64, 16)):
         assert spec.dim == dim
         assert FeatureSpec.from_json(spec.to_json()) == spec
@@ -28,11 +29,12 @@ def test_make_features(synth_small, sbhe16):
     assert raw.shape == (k, 64) and raw.dtype == np.float64
     np.testing.assert_array_equal(raw, synth_small.raw[8].reshape(k, -1))
     block = make_features(synth_small, FeatureSpec('block_average', 4))
-    np.testing.assert_allclose(block[0], synth_small.raw[64][0].reshape(4, 16, 4, 16).mean((1, 3)).ravel(),
+    np.testing.assert_allclose(block[0],
+                               synth_small.raw[64][0].reshape(4, 16, 4, 16).mean((1, 3)).ravel(),
                                rtol=1e-6)
     comp = make_features(synth_small, FeatureSpec.compressed(sbhe16.spec))
-    np.testing.assert_allclose(comp, synth_small.raw[64].reshape(k, -1).astype(float) @ sbhe16.to_dense().T,
-                               rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(comp, synth_small.raw[64].reshape(k, -1).astype(float)
+                               @ sbhe16.to_dense().T, rtol=1e-4, atol=1e-6)
 
 
 def test_operator_mismatch_in_make_features(synth_small, sbhe16):

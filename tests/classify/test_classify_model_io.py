@@ -1,4 +1,5 @@
-"""Model save/load: round trip, identical bytes, and rejection of corrupt / tampered / wrong files."""
+"""Model save/load: round trip, identical bytes, and rejection of corrupt / tampered / wrong
+files."""
 import hashlib
 import io
 import json
@@ -120,7 +121,8 @@ def test_wrong_feature_spec_rejected(saved):
         load_model(saved)
     meta['feature_spec'] = FeatureSpec('raw', 8).to_dict()   # dim 64 != the arrays' 16
     js.write_text(json.dumps(meta))
-    with pytest.raises(InvalidFileError, match=r"array 'coef' has shape \(120, 16\), expected \(120, 64\)"):
+    with pytest.raises(InvalidFileError,
+                       match=r"array 'coef' has shape \(120, 16\), expected \(120, 64\)"):
         load_model(saved)
 
 
@@ -196,4 +198,5 @@ def test_standardised_model_round_trip_uses_folded_weights(synth_small, tmp_path
     assert loaded.standardize is True and np.any(loaded.scale_ != 1.0)
     assert np.array_equal(loaded.predict(X), model.predict(X))
     np.testing.assert_allclose(loaded._W, model.coef_ / model.scale_)
-    assert [loaded.predict(X[k:k + 1])[0] for k in range(0, len(X), 37)] == model.predict(X[::37]).tolist()
+    assert [loaded.predict(X[k:k + 1])[0] for k in range(0, len(X),
+                                                         37)] == model.predict(X[::37]).tolist()

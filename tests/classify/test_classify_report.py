@@ -19,7 +19,8 @@ def fake_results(acc: dict, confusion: dict | None = None, edges=()):
     for (key, train), a in acc.items():
         cells.append({'feature': key, 'train_pct': train, 'method': 'dagsvm',
                       'accuracy': {'mean': a / 100, 'std': 0.0, 'n': 10},
-                      'best_C': [2.0 ** -5] * 10, 'best_C_on_edge': 10 if (key, train) in edges else 0,
+                      'best_C': [2.0 ** -5] * 10,
+                      'best_C_on_edge': 10 if (key, train) in edges else 0,
                       'edge_low': 10 if (key, train) in edges else 0, 'edge_high': 0,
                       'edge_low_saturated': 9 if (key, train) in edges else 0})
     M = len(CLASS_NAMES)
@@ -97,4 +98,5 @@ def test_gap_claim_uses_the_papers_numbers():
     assert gap['holds'] is True and '4–10' in gap['criterion']
     grows_too_little = fake_results({('raw:64', 60): 100.0, ('sbhe:16', 60): 93.0,
                                      ('raw:64', 1): 95.0, ('sbhe:16', 1): 86.0})
-    assert [c for c in claims(grows_too_little) if c['claim'].startswith('gap')][0]['holds'] is False
+    assert [c for c in claims(grows_too_little)
+            if c['claim'].startswith('gap')][0]['holds'] is False

@@ -32,7 +32,8 @@ def test_outputs(quick_results, tmp_path):
                 'wall_time_s', 'paper_comparison', 'claims'):
         assert key in res
     assert res['wall_time_s'] > 0
-    planned = {(k, t, m) for k, trains in plan(quick_config()).items() for t, ms in trains.items() for m in ms}
+    planned = {(k, t, m) for k, trains in plan(quick_config()).items() for t,
+               ms in trains.items() for m in ms}
     assert {(c['feature'], c['train_pct'], c['method']) for c in res['cells']} == planned
     for c in res['cells']:
         assert 0.0 <= c['accuracy']['mean'] <= 1.0 and c['accuracy']['n'] == 2
@@ -58,8 +59,9 @@ def test_split_sizes_in_records(quick_results):
 
 
 def test_sanity_of_numbers(quick_results):
-    cells = {(c['feature'], c['train_pct'], c['method']): c['accuracy']['mean'] for c in quick_results['cells']}
-    assert cells[('raw:64', 60, 'dagsvm')] > 0.5            # well above chance (1/16) on synthetic shapes
+    cells = {(c['feature'], c['train_pct'],
+              c['method']): c['accuracy']['mean'] for c in quick_results['cells']}
+    assert cells[('raw:64', 60, 'dagsvm')] > 0.5  # well above chance (1/16) on synthetic shapes
     assert cells[('raw:4', 60, 'dagsvm')] < cells[('raw:64', 60, 'dagsvm')]
 
 
@@ -92,25 +94,27 @@ def test_train_cli_and_reproduce_cli(dataset_bag, synth_small, tmp_path, capsys)
     from tactile_experiments.cli import reproduce as reproduce_cli
 
     stem = tmp_path / 'model'
-    assert train_cli.main(['--dataset', str(dataset_bag), '--out', str(stem), '--m', '16', '--c-step', '5']) == 0
+    assert train_cli.main(['--dataset', str(dataset_bag), '--out', str(stem), '--m', '16',
+                           '--c-step', '5']) == 0
     model, spec = load_model(stem)
     assert spec.kind == 'compressed' and spec.dim == 16
     assert model.score(make_features(synth_small, spec), synth_small.labels) > 0.5
     first = stem.with_suffix('.npz').read_bytes()
-    assert train_cli.main(['--dataset', str(dataset_bag), '--out', str(tmp_path / 'again'), '--m', '16',
-                           '--c-step', '5']) == 0
+    assert train_cli.main(['--dataset', str(dataset_bag), '--out', str(tmp_path / 'again'), '--m',
+                           '16', '--c-step', '5']) == 0
     assert (tmp_path / 'again.npz').read_bytes() == first     # same seed -> same model bytes
     assert model.training_['split_by'] == 'perturbation'
     out = tmp_path / 'res'
-    assert reproduce_cli.main(['--dataset', str(dataset_bag), '--out', str(out), '--quick', '--splits', '1',
-                               '--quiet']) == 0
+    assert reproduce_cli.main(['--dataset', str(dataset_bag), '--out', str(out), '--quick',
+                               '--splits', '1', '--quiet']) == 0
     assert (out / 'results.md').exists() and (out / 'confusion.png').read_bytes()[:8] == PNG
     assert train_cli.main(['--dataset', str(tmp_path / 'nope'), '--out', str(stem)]) == 2
     assert 'error' in capsys.readouterr().err
 
 
 def test_train_cli_on_recorded_bag(synth_small, tmp_path):
-    """A bag recorded from the live graph (/tactile/image + /tactile/true_label, matched by stamp)."""
+    """A bag recorded from the live graph (/tactile/image + /tactile/true_label, matched by
+    stamp)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -128,16 +132,20 @@ def test_train_cli_on_recorded_bag(synth_small, tmp_path):
             st = t['builtin_interfaces/msg/Time'](sec=n + 1, nanosec=0)
             img = synth_small.raw[64][k].astype('<f4')
             msg = t['sensor_msgs/msg/Image'](
-                header=t['std_msgs/msg/Header'](stamp=st, frame_id='tactile_skin'), height=64, width=64,
+                header=t['std_msgs/msg/Header'](stamp=st, frame_id='tactile_skin'), height=64,
+                width=64,
                 encoding='32FC1', is_bigendian=0, step=256, data=img.reshape(-1).view(np.uint8))
             w.write(ci, n, ts.serialize_cdr(msg, 'sensor_msgs/msg/Image'))
-            label = t['std_msgs/msg/Header'](stamp=st, frame_id=synth_small.class_names[synth_small.labels[k]])
+            label = t['std_msgs/msg/Header'](stamp=st,
+                                             frame_id=synth_small.class_names[synth_small.labels[k]])
             w.write(cl, n, ts.serialize_cdr(label, 'std_msgs/msg/Header'))
     stem = tmp_path / 'rec_model'
-    assert train_cli.main(['--dataset', str(bag), '--out', str(stem), '--m', '16', '--c-step', '5']) == 0
+    assert train_cli.main(['--dataset', str(bag), '--out', str(stem), '--m', '16', '--c-step',
+                           '5']) == 0
     model, spec = load_model(stem)
     assert model.classes_.tolist() == [0, 1, 2, 3] and spec.dim == 16
-    assert model.training_['bag_kind'] == 'recorded' and model.training_['split_by'] == 'observation'
+    assert (model.training_['bag_kind'] == 'recorded'
+            and model.training_['split_by'] == 'observation')
     assert model.class_names_[:4] == synth_small.class_names[:4]
 
 

@@ -35,7 +35,8 @@ def test_generate_and_train_give_the_same_bits_on_any_blas_and_worker_count(tmp_
     for i, setup in enumerate(SETUPS):
         env = dict(os.environ, **{k: v for k, v in setup.items() if k != 'workers'})
         bag, stem = tmp_path / f'data{i}', tmp_path / f'model{i}'
-        _tactile('generate', '--objects', 'banana', 'drill', 'cereal_box', 'basketball', '--resolutions', '64', '--out',
+        _tactile('generate', '--objects', 'banana', 'drill', 'cereal_box', 'basketball',
+                 '--resolutions', '64', '--out',
                  str(bag), '--workers', setup['workers'], '--figure', 'none', '--quiet', env=env)
         _tactile('train', '--dataset', str(bag), '--out', str(stem), '--kind', 'gaussian',
                  '--m', '16', '--c-step', '3', env=env)

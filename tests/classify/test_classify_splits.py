@@ -2,7 +2,12 @@
 import numpy as np
 import pytest
 
-from tactile_classify.core.splits import PAPER_SETTINGS, n_of, observation_masks, perturbation_splits
+from tactile_classify.core.splits import (
+    PAPER_SETTINGS,
+    n_of,
+    observation_masks,
+    perturbation_splits,
+)
 
 pytestmark = pytest.mark.pure
 
@@ -17,7 +22,8 @@ def test_sizes_disjoint_cover(dev_pct, val_pct):
     n_dev, n_val = EXPECTED[(dev_pct, val_pct)]
     for s in splits:
         assert (len(s.dev), len(s.val), len(s.test)) == (n_dev, n_val, 360 - n_dev - n_val)
-        assert not set(s.dev) & set(s.val) and not set(s.dev) & set(s.test) and not set(s.val) & set(s.test)
+        assert (not set(s.dev) & set(s.val) and not set(s.dev) & set(s.test)
+                and not set(s.val) & set(s.test))
         assert sorted(np.concatenate([s.dev, s.val, s.test]).tolist()) == list(range(360))
 
 

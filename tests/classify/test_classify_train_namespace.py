@@ -44,7 +44,8 @@ def two_skin_bag(path, n_per_class=40):
                     t += 1_000_000
                     frame = f'{ns[1:]}/tactile_skin'
                     w.write(conns[(ns, 'image')], t, TS.serialize_cdr(_image(t, frame, a), IMAGE))
-                    w.write(conns[(ns, 'true_label')], t, TS.serialize_cdr(_header(t, name), HEADER))
+                    w.write(conns[(ns, 'true_label')], t,
+                            TS.serialize_cdr(_header(t, name), HEADER))
     return path
 
 

@@ -86,7 +86,8 @@ def test_no_package_names_a_package_above_or_beside_it_even_in_a_string():
                 continue
             pattern = re.compile(r'\b(' + '|'.join(sorted(banned)) + r')\b')
             for path in sorted((SRC / pkg).rglob('*')):
-                if path.suffix not in TEXT_SUFFIXES or '.egg-info' in str(path) or not path.is_file():
+                if (path.suffix not in TEXT_SUFFIXES or '.egg-info' in str(path)
+                    or not path.is_file()):
                     continue
                 for lineno, line in enumerate(path.read_text(errors='replace').splitlines(), 1):
                     match = pattern.search(line)
@@ -105,4 +106,5 @@ def test_the_package_picture_in_the_architecture_doc_is_the_import_graph():
     graph = grimp.build_graph(*PACKAGES)
     actual = {(a, b) for a in PACKAGES for b in PACKAGES
               if a != b and graph.direct_import_exists(importer=a, imported=b, as_packages=True)}
-    assert drawn == actual, f'missing: {sorted(actual - drawn)}; not in the code: {sorted(drawn - actual)}'
+    assert drawn == actual, (f'missing: {sorted(actual - drawn)}; '
+                             f'not in the code: {sorted(drawn - actual)}')

@@ -14,8 +14,8 @@ from tactile_common.core import cdr
 pytestmark = pytest.mark.pure
 
 
-@pytest.mark.parametrize('frame_id', ['', 'a', 'ab', 'abc', 'abcd', 'tactile_skin', 'left/tactile_skin',
-                                      'sbhe-0123456789abcdef', 'ünï'])
+@pytest.mark.parametrize('frame_id', ['', 'a', 'ab', 'abc', 'abcd', 'tactile_skin',
+                                      'left/tactile_skin', 'sbhe-0123456789abcdef', 'ünï'])
 @pytest.mark.parametrize('shape', [(1, 1), (1, 64), (3, 5), (64, 64)])
 def test_written_images_read_back_with_every_field(frame_id, shape):
     values = np.random.default_rng(len(frame_id)).normal(size=shape).astype(np.float32)
@@ -23,7 +23,8 @@ def test_written_images_read_back_with_every_field(frame_id, shape):
     data = w.serialize(values, -5, 999_999_999)
     v = cdr.read_image(data)
     assert (v.sec, v.nanosec, v.frame_id) == (-5, 999_999_999, frame_id)
-    assert (v.height, v.width, v.encoding, v.is_bigendian, v.step) == (*shape, '32FC1', 0, 4 * shape[1])
+    assert (v.height, v.width, v.encoding, v.is_bigendian, v.step) == (*shape, '32FC1', 0,
+                                                                       4 * shape[1])
     assert v.data_offset % 4 == 0 and len(v.data) == 4 * values.size
     np.testing.assert_array_equal(np.frombuffer(v.data, '<f4').reshape(shape), values)
     assert all(data[i] == 0 for i in w.padding)
@@ -52,10 +53,12 @@ def test_header_bytes_are_encapsulation_stamp_and_a_nul_terminated_string(frame_
 def test_a_big_endian_encapsulation_is_read_in_its_byte_order():
     fid, enc = b'be', b'32FC1'
     parts = [cdr.ENCAPSULATION_BE, struct.pack('>iII', 3, 4, len(fid) + 1), fid, b'\0', b'\0']
-    parts += [struct.pack('>III', 1, 2, len(enc) + 1), enc, b'\0', b'\1', b'\0', struct.pack('>II', 8, 8)]
+    parts += [struct.pack('>III', 1, 2, len(enc) + 1), enc, b'\0', b'\1', b'\0',
+              struct.pack('>II', 8, 8)]
     parts.append(struct.pack('>2f', 1.5, -2.0))
     v = cdr.read_image(b''.join(parts))
-    assert (v.sec, v.nanosec, v.frame_id, v.height, v.width, v.is_bigendian, v.step) == (3, 4, 'be', 1, 2, 1, 8)
+    assert (v.sec, v.nanosec, v.frame_id, v.height, v.width, v.is_bigendian, v.step) == (3, 4, 'be',
+                                                                                         1, 2, 1, 8)
     assert np.frombuffer(v.data, '>f4').tolist() == [1.5, -2.0]
 
 
@@ -67,7 +70,8 @@ def test_stamped_templates_rewrite_only_the_stamp():
     assert t.stamp == (12, 34)
     assert again[:4] + again[12:] == original[:4] + original[12:]
     assert (cdr.read_image(again).sec, cdr.read_image(again).nanosec) == (12, 34)
-    assert cdr.read_header(cdr.StampedTemplate(cdr.header_bytes(0, 0, 'cup')).with_stamp(5, 6)).sec == 5
+    assert cdr.read_header(cdr.StampedTemplate(cdr.header_bytes(0, 0,
+                                                                'cup')).with_stamp(5, 6)).sec == 5
 
 
 def test_every_truncation_of_an_image_is_a_cdr_error_not_a_read_past_the_end():
@@ -84,7 +88,7 @@ def test_every_truncation_of_an_image_is_a_cdr_error_not_a_read_past_the_end():
     lambda b: b'\x01' + b[1:],                                   # not an encapsulation
     lambda b: b[:12] + struct.pack('<I', 10_000) + b[16:],        # frame_id longer than the message
     lambda b: b[:12] + struct.pack('<I', 0) + b[16:],             # a string without its NUL
-    lambda b: b[:16] + b'X' + b[17:],                             # frame_id's NUL overwritten (length 1)
+    lambda b: b[:16] + b'X' + b[17:],  # frame_id's NUL overwritten (length 1)
 ])
 def test_inconsistent_lengths_are_cdr_errors_with_the_cdr_reason(mutate):
     data = cdr.ImageWriter('', 1, 1).serialize(np.ones((1, 1)), 1, 2)

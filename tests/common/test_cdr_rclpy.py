@@ -37,7 +37,8 @@ def _random_image(rng) -> Image:
     msg.encoding = str(rng.choice(['32FC1', 'mono8', '', '16UC1', 'bgr8', _random_text(rng, 9)]))
     msg.is_bigendian = int(rng.integers(0, 2))
     msg.step = int(rng.integers(0, 40))
-    msg.data = array.array('B', rng.integers(0, 256, size=int(rng.integers(0, 300))).astype(np.uint8).tobytes())
+    msg.data = array.array('B', rng.integers(0, 256, size=int(rng.integers(0, 300)))
+                           .astype(np.uint8).tobytes())
     return msg
 
 
@@ -52,7 +53,8 @@ def test_random_images_agree_with_rclpy_byte_for_byte_outside_the_padding():
         msg = _random_image(rng)
         theirs = serialize_message(msg)
         buf, offset, padding = cdr.image_layout(msg.header.frame_id, msg.height, msg.width,
-                                                msg.encoding, msg.step, len(msg.data), msg.is_bigendian)
+                                                msg.encoding, msg.step, len(msg.data),
+                                                msg.is_bigendian)
         buf[4:12] = theirs[4:12]                       # the stamp
         buf[offset:] = bytes(msg.data)
         ours = bytes(buf)
@@ -83,8 +85,10 @@ def test_written_32fc1_images_deserialise_in_rclpy_to_the_same_pixels():
     for frame_id in ('', 'a', 'ab', 'abc', 'tactile_skin', 'sbhe-0123456789abcdef'):
         for shape in ((1, 64), (64, 64), (7, 3)):
             values = rng.normal(size=shape).astype(np.float32)
-            msg = deserialize_message(cdr.ImageWriter(frame_id, *shape).serialize(values, 4, 5), Image)
-            assert msg.header.frame_id == frame_id and (msg.header.stamp.sec, msg.header.stamp.nanosec) == (4, 5)
+            msg = deserialize_message(cdr.ImageWriter(frame_id, *shape).serialize(values, 4, 5),
+                                      Image)
+            assert msg.header.frame_id == frame_id and (msg.header.stamp.sec,
+                                                        msg.header.stamp.nanosec) == (4, 5)
             np.testing.assert_array_equal(image_to_array(msg, shape), values)
 
 
@@ -95,7 +99,8 @@ def test_reading_the_cdr_accepts_and_refuses_exactly_what_image_to_array_does():
         if rng.random() < 0.5:              # many well-formed 32FC1 images too
             msg.encoding = '32FC1'
             msg.step = 4 * msg.width + int(rng.integers(0, 3)) * 4 * int(rng.integers(0, 2))
-            values = rng.normal(size=msg.step * msg.height // 4).astype('>f4' if msg.is_bigendian else '<f4')
+            values = rng.normal(size=msg.step * msg.height // 4).astype('>f4' if msg.is_bigendian
+                                                                        else '<f4')
             if rng.random() < 0.2 and values.size:
                 values[int(rng.integers(0, values.size))] = rng.choice([np.nan, np.inf])
             msg.data = array.array('B', values.tobytes())

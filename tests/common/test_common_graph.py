@@ -29,11 +29,14 @@ def test_a_node_gets_defaults_and_ros_args():
     (n,) = g.nodes
     assert (n.name, n.namespace, n.fqn) == ('compressor_node', '/left', '/left/compressor_node')
     assert n.entry == 'tactile_cs.nodes.compressor_node:CompressorNode'
-    assert n.ros_args('p.yaml') == ['--ros-args', '-r', '__ns:=/left', '-r', '__node:=compressor_node',
+    assert n.ros_args('p.yaml') == ['--ros-args', '-r', '__ns:=/left', '-r',
+                                    '__node:=compressor_node',
                                     '-r', 'tactile/image:=/palm/image', '--params-file', 'p.yaml']
-    assert params_yaml(g.nodes) == {'/left/compressor_node': {'ros__parameters': {'m': 16, 'kind': 'sbhe'}}}
+    assert params_yaml(g.nodes) == {'/left/compressor_node': {'ros__parameters': {'m': 16,
+                                                                                  'kind': 'sbhe'}}}
     root = parse_graph(node(namespace='/')).nodes[0]
-    assert root.fqn == '/compressor_node' and root.label == '/compressor_node (tactile_cs/compressor_node)'
+    assert (root.fqn == '/compressor_node'
+            and root.label == '/compressor_node (tactile_cs/compressor_node)')
 
 
 def test_python_entries_need_a_name():
@@ -49,7 +52,8 @@ def test_python_entries_need_a_name():
     ({'nodes': [], 'extra': 1}, "one key, 'nodes'"),
     ({'nodes': ['x']}, 'node 0: expected a mapping'),
     (node(colour='red'), 'unknown key.*colour'),
-    ({'nodes': [{'package': 'tactile_cs', 'executable': 'nope'}]}, 'unknown executable tactile_cs/nope'),
+    ({'nodes': [{'package': 'tactile_cs', 'executable': 'nope'}]},
+     'unknown executable tactile_cs/nope'),
     ({'nodes': [{'package': 'tactile_cs'}]}, 'needs package and executable'),
     ({'nodes': [{'python': 'a:B', 'package': 'x', 'executable': 'y', 'name': 'n'}]}, 'not both'),
     ({'nodes': [{'python': 'no-colon', 'name': 'n'}]}, "module:NodeClass"),
@@ -104,12 +108,14 @@ def test_load_graph_names_the_file(tmp_path):
 
 def test_shipped_graphs_parse_and_are_found_by_name():
     demo = load_graph(find_graph('demo'))
-    assert [n.fqn for n in demo.nodes] == ['/compressor_node', '/classifier_node', '/simulator_node']
+    assert [n.fqn for n in demo.nodes] == ['/compressor_node', '/classifier_node',
+                                           '/simulator_node']
     two = load_graph(find_graph('two_skins.yaml'))
     assert {n.namespace for n in two.nodes} == {'/left', '/right'}
     assert sorted(n.executable for n in two.nodes) == sorted(
         ['compressor_node', 'classifier_node', 'simulator_node'] * 2)
-    left, right = (set(n.parameters['objects']) for n in two.nodes if n.executable == 'simulator_node')
+    left, right = (set(n.parameters['objects']) for n in two.nodes
+                   if n.executable == 'simulator_node')
     assert not left & right   # the two skins touch different objects
     with pytest.raises(FileNotFoundError, match='no nope.yaml in'):
         find_graph('nope')

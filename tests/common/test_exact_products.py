@@ -1,5 +1,6 @@
 """Products whose bits do not depend on the BLAS: accuracy, exactness, and the same bits under
-every OpenBLAS kernel and thread count (the CPU-dependence that made runs differ between machines)."""
+every OpenBLAS kernel and thread count (the CPU-dependence that made runs differ between
+machines)."""
 import json
 import math
 import os
@@ -34,7 +35,8 @@ def test_ordered_matmul_is_as_accurate_as_a_blas_product():
 @pytest.mark.pure
 def test_ordered_matmul_is_exact_for_small_integers():
     rng = np.random.default_rng(2)
-    A, B = rng.integers(-1000, 1000, (30, 50)).astype(float), rng.integers(-9, 9, (50, 4)).astype(float)
+    A, B = rng.integers(-1000, 1000, (30, 50)).astype(float), rng.integers(-9, 9,
+                                                                           (50, 4)).astype(float)
     np.testing.assert_array_equal(ordered_matmul(A, B), A @ B)
 
 
@@ -113,7 +115,8 @@ for a in (X, exact_gram(images[:40]), ordered_matmul(images[:40], images[:40].T)
           model.predict(X[test], exact=True).astype(np.int64)):
     digest.update(np.ascontiguousarray(a).tobytes())
 plain = hashlib.sha256((images[:40] @ images[:40].T).tobytes()).hexdigest()
-arch = sorted(str(i.get('architecture')) for i in threadpool_info() if i.get('internal_api') == 'openblas')
+arch = sorted(str(i.get('architecture')) for i in threadpool_info()
+              if i.get('internal_api') == 'openblas')
 print(json.dumps({'arch': ','.join(arch), 'digest': digest.hexdigest(),
                   'plain': plain}))
 '''

@@ -40,7 +40,8 @@ def test_the_fastdds_profile_loads_unless_the_user_chose_otherwise(tmp_path):
     assert fastdds.profile_to_load({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'localhost'},
                                    cwd=str(tmp_path)) == fastdds.PROFILE_PATH
     for env in ({fastdds.PROFILE_ENV: 'off'}, {'FASTRTPS_DEFAULT_PROFILES_FILE': 'mine.xml'},
-                {'FASTDDS_DEFAULT_PROFILES_FILE': 'mine.xml'}, {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
+                {'FASTDDS_DEFAULT_PROFILES_FILE': 'mine.xml'},
+                {'FASTDDS_BUILTIN_TRANSPORTS': 'UDPv4'},
                 {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}):
         assert fastdds.profile_to_load(env, cwd=str(tmp_path)) is None, env
     (tmp_path / fastdds.CWD_PROFILE).write_text('<dds/>')

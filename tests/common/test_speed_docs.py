@@ -61,9 +61,12 @@ def test_node_cost_and_skins_rows(speed_docs, tmp_path):
     (tmp_path / 'node_cost.json').write_text(json.dumps({'runs': [_run({'summary': summary})]}))
     skins = {'skins_meeting_goal': {'processes': 2}, 'runs': [
         {'k': 1, 'mode': 'processes', 'target_rate_hz': 1000.0, 'rate_per_skin_hz': [999.6],
-         'unlabelled': 0, 'missing_truth': 0, 'simulator_overrun_slots': None, 'latency_p99_ms': 3.21},
-        {'k': 4, 'mode': 'processes', 'target_rate_hz': 1000.0, 'rate_per_skin_hz': [700.0, 640.0, 655.0, 690.0],
-         'unlabelled': 812, 'missing_truth': 30, 'simulator_overrun_slots': 9000, 'latency_p99_ms': 950.0}]}
+         'unlabelled': 0, 'missing_truth': 0, 'simulator_overrun_slots': None,
+         'latency_p99_ms': 3.21},
+        {'k': 4, 'mode': 'processes', 'target_rate_hz': 1000.0,
+         'rate_per_skin_hz': [700.0, 640.0, 655.0, 690.0],
+         'unlabelled': 812, 'missing_truth': 30, 'simulator_overrun_slots': 9000,
+         'latency_p99_ms': 950.0}]}
     (tmp_path / 'bench_skins.json').write_text(json.dumps({'runs': [_run(skins)]}))
     table = speed_docs.render(tmp_path)
     assert 'own process: compressor | ≤ 100 µs | **88 µs** (science of the frame 21.0 µs)' in table

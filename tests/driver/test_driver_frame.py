@@ -41,7 +41,8 @@ def test_round_trip_all_payload_types_and_uint16_scale():
     counts = fmt.counts_for(a, 1e-6)
     y = np.arange(5, dtype=np.float32)
     wire = (encode_frame(fmt.IMAGE_F32, 0, 10, a) + encode_frame(fmt.IMAGE_U16, 1, 20, counts, 1e-6)
-            + encode_frame(fmt.MEASUREMENTS_F32, 2, 30, y) + encode_frame(fmt.SPEC_JSON, 3, 40, '{"a": 1}'))
+            + encode_frame(fmt.MEASUREMENTS_F32, 2, 30, y) + encode_frame(fmt.SPEC_JSON, 3, 40,
+                                                                          '{"a": 1}'))
     dec = FrameDecoder()
     out = dec.feed(wire)
     assert [f.kind for f in out] == ['image_f32', 'image_u16', 'measurements_f32', 'spec_json']

@@ -187,7 +187,8 @@ def test_measurements_mode_publishes_what_compressor_node_would(graph, pty_skins
     graph.spin_until(lambda: len(probe.got[MEAS]) >= 8, 10.0, '8 measurement vectors')
     for msg, img in zip(probe.got[MEAS], frames.images):
         assert msg.header.frame_id == op.spec.fingerprint and (msg.height, msg.width) == (1, 16)
-        np.testing.assert_allclose(image_to_array(msg)[0], op.apply(img.reshape(-1).astype(np.float64)),
+        np.testing.assert_allclose(image_to_array(msg)[0],
+                                   op.apply(img.reshape(-1).astype(np.float64)),
                                    rtol=1e-6, atol=1e-7)
     # a frame whose m disagrees with the spec is dropped
     skin.write(fmt.encode_frame(fmt.MEASUREMENTS_F32, 500, 1, np.zeros(5, np.float32)))
@@ -280,7 +281,8 @@ def test_tare_service_zeroes_the_skin_and_saves_a_calibration(graph, pty_skins, 
     assert np.abs(image_to_array(probe.got[IMAGE][-1])).max() < 1e-4   # tared to ~0
     # a new driver with the saved calibration applies it from the first frame
     drv2 = SerialDriverNode(context=graph.ctx, parameter_overrides=[
-        Parameter('port', value='/nonexistent'), Parameter('calibration_path', value=str(cal_path))])
+        Parameter('port', value='/nonexistent'),
+        Parameter('calibration_path', value=str(cal_path))])
     try:
         np.testing.assert_array_equal(drv2.calibration.offset, cal.offset)
     finally:
@@ -301,7 +303,8 @@ def test_a_bad_calibration_file_refuses_to_start_naming_the_reason(graph, tmp_pa
                     '"offset": [[0]], "gain": [[-1]], "tare_frames": 0}')
     with pytest.raises(StartupError, match=r'calibration refused: .*cal.json: gain must be >= 0'):
         SerialDriverNode(context=graph.ctx, parameter_overrides=[
-            Parameter('port', value='/nonexistent'), Parameter('calibration_path', value=str(path))])
+            Parameter('port', value='/nonexistent'),
+            Parameter('calibration_path', value=str(path))])
 
 
 def test_calibration_of_another_size_drops_frames_as_calibration_shape(graph, pty_skins, tmp_path):

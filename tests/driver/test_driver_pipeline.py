@@ -29,8 +29,8 @@ def model_file(tmp_path_factory):
                           progress=False)
     op = make_operator('sbhe', n=4096, m=64, block_size=32, seed=0)
     model = DAGSVM(C=0.05).fit(op.apply(ds.raw[64].reshape(len(ds), -1)), ds.labels)
-    npz, _ = save_model(model, FeatureSpec.compressed(op.spec), tmp_path_factory.mktemp('m') / 'm64',
-                        class_names=ds.class_names)
+    npz, _ = save_model(model, FeatureSpec.compressed(op.spec),
+                        tmp_path_factory.mktemp('m') / 'm64', class_names=ds.class_names)
     return str(npz), op.spec
 
 

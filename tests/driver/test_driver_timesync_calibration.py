@@ -77,7 +77,8 @@ def cal_file(tmp_path, **override):
 
 def test_calibration_round_trip_and_apply(tmp_path):
     cal = load_calibration(cal_file(tmp_path))
-    np.testing.assert_allclose(cal.apply(np.ones((2, 2), np.float32)), [[1.0, 0.9], [1.6, 0.0]], rtol=1e-6)
+    np.testing.assert_allclose(cal.apply(np.ones((2, 2), np.float32)), [[1.0, 0.9], [1.6, 0.0]],
+                               rtol=1e-6)
     out = save_calibration(cal, tmp_path / 'again.json')
     again = load_calibration(out)
     np.testing.assert_array_equal(again.offset, cal.offset)

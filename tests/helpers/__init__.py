@@ -1,1 +1,2 @@
-"""Shared test helpers (importable as ``helpers.*``: tests/ is on sys.path via tests/conftest.py)."""
+"""Shared test helpers (importable as ``helpers.*``: tests/ is on sys.path via
+tests/conftest.py)."""

@@ -180,7 +180,8 @@ def compressor_graph(graph):
 
 
 @pytest.mark.parametrize('case,bad,reasons', IMAGE_CASES, ids=[c[0] for c in IMAGE_CASES])
-def test_compressor_drops_bad_image_and_processes_the_next(graph, compressor_graph, case, bad, reasons):
+def test_compressor_drops_bad_image_and_processes_the_next(graph, compressor_graph, case, bad,
+                                                           reasons):
     p, comp, pub = compressor_graph
     good = np.zeros((64, 64), np.float32)
     good[10:20, 30:40] = 0.01
@@ -280,14 +281,18 @@ ALL_MEAS = [(c[0], c[1], c[2]) for c in MEAS_CASES] + MEAS_EXTRA
 
 
 @pytest.mark.parametrize('case,bad,reasons', ALL_MEAS, ids=[c[0] for c in ALL_MEAS])
-def test_classifier_drops_bad_measurement_and_labels_the_next(graph, classifier_graph, case, bad, reasons):
+def test_classifier_drops_bad_measurement_and_labels_the_next(graph, classifier_graph, case, bad,
+                                                              reasons):
     p, clf, pub, _, spec = classifier_graph
-    msg = _fix_frame(bad, spec.fingerprint) if isinstance(bad, Image) else _extra_measurement(bad, spec.fingerprint)
+    msg = _fix_frame(bad, spec.fingerprint) if isinstance(bad, Image) else _extra_measurement(bad,
+                                                                                              spec.fingerprint)
     pub.publish(msg)
     pub.publish(_good_measurement(spec.fingerprint))
     labels = p.got['/tactile/label']
-    graph.spin_until(lambda: labels and clf.counter.received >= 2, 10.0, 'the good measurement\'s label')
-    assert [(stamp_to_ns(m.stamp), m.frame_id) for m in labels] == [(GOOD_SEC * 10 ** 9, CLASS_NAMES[2])]
+    graph.spin_until(lambda: labels and clf.counter.received >= 2, 10.0,
+                     'the good measurement\'s label')
+    assert [(stamp_to_ns(m.stamp), m.frame_id) for m in labels] == [(GOOD_SEC * 10 ** 9,
+                                                                     CLASS_NAMES[2])]
     _assert_dropped(clf, {}, 0, reasons, case)
 
 
@@ -365,7 +370,8 @@ def test_classifier_diagnostics_report_the_drops(graph, classifier_graph):
 @pytest.fixture
 def raw_classifier_graph(graph, raw_model):
     p = probe(graph, {'/tactile/label': Header})
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(model_path=raw_model)))
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   parameter_overrides=params(model_path=raw_model)))
     pub = p.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
     graph.spin_until(lambda: pub.get_subscription_count() >= 1
                      and clf._label_pub.get_subscription_count() >= 1, 10.0, 'matching')
@@ -373,7 +379,8 @@ def raw_classifier_graph(graph, raw_model):
 
 
 @pytest.mark.parametrize('case,bad,reasons', RAW_CASES, ids=[c[0] for c in RAW_CASES])
-def test_raw_classifier_drops_bad_image_and_labels_the_next(graph, raw_classifier_graph, case, bad, reasons):
+def test_raw_classifier_drops_bad_image_and_labels_the_next(graph, raw_classifier_graph, case, bad,
+                                                            reasons):
     p, clf, pub = raw_classifier_graph
     pub.publish(bad)
     good = np.zeros((RAW_SIDE, RAW_SIDE), np.float32)
@@ -381,7 +388,8 @@ def test_raw_classifier_drops_bad_image_and_labels_the_next(graph, raw_classifie
     pub.publish(image_msg(good, GOOD_SEC))
     labels = p.got['/tactile/label']
     graph.spin_until(lambda: labels and clf.counter.received >= 2, 10.0, 'the good image\'s label')
-    assert [(stamp_to_ns(m.stamp), m.frame_id) for m in labels] == [(GOOD_SEC * 10 ** 9, CLASS_NAMES[1])]
+    assert [(stamp_to_ns(m.stamp), m.frame_id) for m in labels] == [(GOOD_SEC * 10 ** 9,
+                                                                     CLASS_NAMES[1])]
     _assert_dropped(clf, {}, 0, reasons, case)
 
 
@@ -396,7 +404,8 @@ def recovery_graph(graph):
     p = probe(graph, {'/tactile/recovered': Image})
     spec_pub = spec_publisher(p, op.spec)
     rec = graph.add(RecoveryNode(context=graph.ctx, parameter_overrides=params(max_iter=50)))
-    graph.spin_until(lambda: rec.fingerprint == op.spec.fingerprint, 10.0, 'the recovery node to take the spec')
+    graph.spin_until(lambda: rec.fingerprint == op.spec.fingerprint, 10.0,
+                     'the recovery node to take the spec')
     pub = p.create_publisher(Image, '/tactile/measurements', PUBLISHER_QOS)
     graph.spin_until(lambda: pub.get_subscription_count() >= 1
                      and rec._pub.get_subscription_count() >= 1, 10.0, 'matching')
@@ -410,7 +419,8 @@ REC_CASES = [(c[0], c[1], c[2]) for c in bad_images((1, REC_M), frame_id='FINGER
 
 
 @pytest.mark.parametrize('case,bad,reasons', REC_CASES, ids=[c[0] for c in REC_CASES])
-def test_recovery_drops_bad_measurement_and_recovers_the_next(graph, recovery_graph, case, bad, reasons):
+def test_recovery_drops_bad_measurement_and_recovers_the_next(graph, recovery_graph, case, bad,
+                                                              reasons):
     p, rec, pub, _, op = recovery_graph
     if isinstance(bad, Image):
         msg = _fix_frame(bad, op.spec.fingerprint)
@@ -421,7 +431,8 @@ def test_recovery_drops_bad_measurement_and_recovers_the_next(graph, recovery_gr
     frame = np.zeros((REC_SIDE, REC_SIDE), np.float32)
     frame[8:24, 8:24] = 0.01
     pub.publish(msg)
-    pub.publish(image_msg(op.apply(frame.reshape(-1)).reshape(1, -1), GOOD_SEC, op.spec.fingerprint))
+    pub.publish(image_msg(op.apply(frame.reshape(-1)).reshape(1, -1), GOOD_SEC,
+                          op.spec.fingerprint))
     out = p.got['/tactile/recovered']
     graph.spin_until(lambda: out and rec.counter.received >= 2, 20.0, 'the recovered good frame')
     assert [stamp_to_ns(m.header.stamp) for m in out] == [GOOD_SEC * 10 ** 9]

@@ -23,10 +23,13 @@ DECLARED = {
 
 def test_demo_passes_only_declared_parameters():
     args = demo.parse_args(['--quiet'])
-    setup = demo.DemoSetup(model_path=demo.Path('m.json'), test_perturbations=[1, 2, 3], phi_seed=0, m=64)
+    setup = demo.DemoSetup(model_path=demo.Path('m.json'), test_perturbations=[1, 2, 3], phi_seed=0,
+                           m=64)
     graph = demo.demo_graph(args, setup)
-    assert sorted(n.executable for n in graph.nodes) == ['classifier_node', 'compressor_node', 'simulator_node']
-    unknown = {n.executable: sorted(set(n.parameters) - DECLARED[n.executable]) for n in graph.nodes}
+    assert sorted(n.executable for n in graph.nodes) == ['classifier_node', 'compressor_node',
+                                                         'simulator_node']
+    unknown = {n.executable: sorted(set(n.parameters) - DECLARED[n.executable])
+               for n in graph.nodes}
     unknown = {k: v for k, v in unknown.items() if v}
     assert not unknown, f'undeclared parameters (silently ignored by rclpy): {unknown}'
 

@@ -45,8 +45,8 @@ def run_limited(code: str, timeout: float = 60.0) -> subprocess.CompletedProcess
     prelude = ('import resource\n'
                f'resource.setrlimit(resource.RLIMIT_AS, ({AS_LIMIT}, {AS_LIMIT}))\n')
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    return subprocess.run([PY, '-c', prelude + textwrap.dedent(code)], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return subprocess.run([PY, '-c', prelude + textwrap.dedent(code)], capture_output=True,
+                          text=True, timeout=timeout, env=env)
 
 
 # ----------------------------------------------------------------------------------- models
@@ -86,7 +86,8 @@ def test_truncated_model_file(model_copy, which, keep):
     npz, js = model_copy
     path = npz if which == 'npz' else js
     data = path.read_bytes()
-    n = int(len(data) * keep) if isinstance(keep, float) else (len(data) + keep if keep < 0 else keep)
+    n = int(len(data) * keep) if isinstance(keep,
+                                            float) else (len(data) + keep if keep < 0 else keep)
     path.write_bytes(data[:n])
     err = expect_invalid(load_model, npz)
     assert Path(err.path).name == path.name
@@ -128,7 +129,8 @@ def test_model_json_absurd_feature_dims(model_copy, mutate):
     elif mutate == 'kind_unknown':
         meta['feature_spec']['kind'] = 'pickled'
     else:
-        fs['measurement']['m' if mutate == 'm_huge' else 'n'] = 10 ** 9 if mutate == 'm_huge' else 10 ** 12
+        fs['measurement']['m' if mutate == 'm_huge' else 'n'] = (10 ** 9 if mutate == 'm_huge'
+                                                                 else 10 ** 12)
         meta['feature_spec'] = fs
     js.write_text(json.dumps(meta))
     expect_invalid(load_model, js, 'feature spec')
@@ -227,7 +229,8 @@ def test_every_single_byte_flip_of_a_spec_file_is_refused_or_harmless(spec_file)
 
 @pytest.mark.parametrize('field,value,word', [('version', 2, 'version'), ('n', 10 ** 12, 'n must'),
                                               ('m', 10 ** 12, 'm must'), ('format', 'x', 'format'),
-                                              ('seed', -1, 'seed'), ('block_size', 3, 'block_size')])
+                                              ('seed', -1, 'seed'),
+                                              ('block_size', 3, 'block_size')])
 def test_spec_file_wrong_version_or_absurd_size_is_fast_and_clear(spec_file, field, value, word):
     obj = json.loads(spec_file.read_text())
     obj[field] = value
@@ -275,7 +278,8 @@ def test_truncated_dataset_bag(bag_copy, keep):
     bag, _ = bag_copy
     f = _mcap(bag)
     data = f.read_bytes()
-    n = int(len(data) * keep) if isinstance(keep, float) else (len(data) + keep if keep < 0 else keep)
+    n = int(len(data) * keep) if isinstance(keep,
+                                            float) else (len(data) + keep if keep < 0 else keep)
     f.write_bytes(data[:n])
     expect_invalid(read_dataset_bag, bag)
 
@@ -289,7 +293,8 @@ def test_damaged_dataset_metadata(bag_copy, damage):
     if damage == 'missing':
         meta.unlink()
     else:
-        meta.write_text({'empty': '', 'garbage': ': : [unclosed', 'truncated': text[:len(text) // 2]}[damage])
+        meta.write_text({'empty': '', 'garbage': ': : [unclosed',
+                         'truncated': text[:len(text) // 2]}[damage])
     expect_invalid(read_dataset_bag, bag)
 
 
@@ -303,7 +308,8 @@ def _rewrite_info(src: Path, dst: Path, edit) -> None:
             if c.topic == '/dataset/info':
                 info = json.loads(ts.deserialize_cdr(data, c.msgtype).data)
                 edit(info)
-                data = ts.serialize_cdr(ts.types['std_msgs/msg/String'](data=json.dumps(info)), c.msgtype)
+                data = ts.serialize_cdr(ts.types['std_msgs/msg/String'](data=json.dumps(info)),
+                                        c.msgtype)
             w.write(conns[c.id], t, data)
 
 
@@ -405,7 +411,8 @@ def recorded_bag(tmp_path_factory):
             h = t['std_msgs/msg/Header'](stamp=st, frame_id='tactile_skin')
             a = np.full((8, 8), 0.001 * k, '<f4')
             img = t['sensor_msgs/msg/Image'](header=h, height=8, width=8, encoding='32FC1',
-                                             is_bigendian=0, step=32, data=a.reshape(-1).view(np.uint8))
+                                             is_bigendian=0, step=32,
+                                             data=a.reshape(-1).view(np.uint8))
             w.write(ci, k, ts.serialize_cdr(img, 'sensor_msgs/msg/Image'))
             w.write(cl, k, ts.serialize_cdr(t['std_msgs/msg/Header'](stamp=st, frame_id='banana'),
                                             'std_msgs/msg/Header'))
@@ -419,7 +426,8 @@ def test_truncated_recorded_bag(recorded_bag, tmp_path, keep):
     shutil.copytree(recorded_bag, bag)
     f = _mcap(bag)
     data = f.read_bytes()
-    n = int(len(data) * keep) if isinstance(keep, float) else (len(data) + keep if keep < 0 else keep)
+    n = int(len(data) * keep) if isinstance(keep,
+                                            float) else (len(data) + keep if keep < 0 else keep)
     f.write_bytes(data[:n])
     expect_invalid(read_recorded_bag, bag)
 
@@ -449,7 +457,8 @@ def test_recorded_bag_mutations_only_raise_invalidfileerror(recorded_bag, tmp_pa
     assert not others, f'{len(others)} mutations raised other errors: {others[:5]}'
 
 
-# ----------------------------------------------------------------------------------- no code execution
+# ----------------------------------------------------------------------------------- no code
+# execution
 
 # 'job' + 'lib' is spelled in two parts so that repository greps for it find only real uses
 _BANNED_NAMES = {'pickle', 'cPickle', 'cloudpickle', 'dill', 'job' + 'lib', 'shelve', 'marshal'}
@@ -465,7 +474,8 @@ def _code_tokens(path: Path):
 
 def test_nothing_the_project_loads_can_execute_code():
     """No pickle-family module, no eval/exec, no allow_pickle set to True, no unsafe yaml.load,
-    anywhere in src/, tests/ or benchmarks/ (code tokens only: docstrings saying "no pickle" are fine)."""
+    anywhere in src/, tests/ or benchmarks/ (code tokens only: docstrings saying "no pickle" are
+    fine)."""
     me = Path(__file__).resolve()
     problems = []
     files = [p for d in ('src', 'tests', 'benchmarks') for p in (ROOT / d).rglob('*.py')]
@@ -480,7 +490,8 @@ def test_nothing_the_project_loads_can_execute_code():
             where = f'{path.relative_to(ROOT)}:{tok.start[0]}'
             if tok.type == tokenize.NAME and tok.string in _BANNED_NAMES:
                 problems.append(f'{where}: uses {tok.string}')
-            if tok.type == tokenize.NAME and tok.string in _BANNED_CALLS and nxt == '(' and prev != '.':
+            if (tok.type == tokenize.NAME and tok.string in _BANNED_CALLS and nxt == '('
+                and prev != '.'):
                 problems.append(f'{where}: calls {tok.string}()')
             if tok.string == 'allow_pickle' and nxt == '=' and i + 2 < len(toks) \
                     and toks[i + 2].string != 'False':

@@ -5,7 +5,8 @@ are subclasses) -- never another exception type, never a hang.
 
 Profiles (own names, applied per test, so other test modules' Hypothesis settings are untouched):
 ``HYPOTHESIS_PROFILE=ci`` (default: few examples, derandomized so CI is reproducible) or ``dev``
-(many examples, random): ``HYPOTHESIS_PROFILE=dev .venv/bin/python -m pytest tests/reliability/test_rel_fuzz.py``.
+(many examples, random): ``HYPOTHESIS_PROFILE=dev .venv/bin/python -m pytest
+tests/reliability/test_rel_fuzz.py``.
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ def images(draw):
         data = draw(st.binary(max_size=600))
     if draw(st.integers(0, 4)) == 0:
         data = data + draw(st.binary(min_size=1, max_size=8))
-    msg.data = list(data) if len(data) < 64 and draw(st.booleans()) else __import__('array').array('B', data)
+    msg.data = (list(data) if len(data) < 64 and draw(st.booleans())
+                else __import__('array').array('B', data))
     return msg
 
 
@@ -96,7 +98,8 @@ def test_image_to_array_returns_a_valid_view_or_messageerror(msg, shape, finite)
 JSON_SCALARS = st.one_of(st.none(), st.booleans(), st.integers(), st.integers(-2 ** 70, 2 ** 70),
                          st.floats(allow_nan=True), st.text(max_size=30))
 JSON_VALUES = st.recursive(JSON_SCALARS, lambda inner: st.one_of(
-    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=10), inner, max_size=4)), max_leaves=12)
+    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=10), inner, max_size=4)),
+                           max_leaves=12)
 VALID = make_operator('sbhe', n=4096, m=64, block_size=32, seed=0).spec
 VALID_OBJ = json.loads(VALID.to_json())
 SMALL_INTS = st.one_of(st.integers(-3, 70), st.sampled_from([1024, 2048, 4095, 4096, 4097, 2 ** 20,
@@ -116,7 +119,8 @@ def mutated_spec_obj(draw, base=VALID_OBJ):
         elif op == 'delete':
             obj.pop(key, None)
         elif op == 'kind':
-            obj['kind'] = draw(st.sampled_from(['sbhe', 'sbhe_stratified', 'gaussian', 'bernoulli', 'SBHE']))
+            obj['kind'] = draw(st.sampled_from(['sbhe', 'sbhe_stratified', 'gaussian', 'bernoulli',
+                                                'SBHE']))
         else:
             obj[draw(st.text(max_size=8))] = draw(JSON_VALUES)
     return obj
@@ -139,7 +143,8 @@ def test_spec_from_arbitrary_json(value):
 
 
 @fuzz(200)
-@given(text=st.one_of(st.text(max_size=200), st.binary(max_size=200).map(lambda b: b.decode('latin-1'))))
+@given(text=st.one_of(st.text(max_size=200),
+                      st.binary(max_size=200).map(lambda b: b.decode('latin-1'))))
 def test_spec_from_arbitrary_text(text):
     _check_spec_result(text)
 

@@ -79,10 +79,12 @@ def test_stale_and_slow_input_warn_once_and_recover_in_process(graph, capfd):
                      10.0, 'WARN for the silent input')
     frozen = comp.counter.received
     graph.spin_for(2.5)                                             # several WARN reports
-    assert level_is(probe, '/compressor_node', WARN, 'silent for') and comp.counter.received == frozen
+    assert level_is(probe, '/compressor_node', WARN,
+                    'silent for') and comp.counter.received == frozen
 
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=overrides(SIM)))  # restarts
-    graph.spin_until(lambda: comp.counter.received > frozen and level_is(probe, '/compressor_node', OK),
+    graph.spin_until(lambda: comp.counter.received > frozen and level_is(probe, '/compressor_node',
+                                                                         OK),
                      20.0, 'OK after the restart')
     log = ''.join(capfd.readouterr())
     assert input_changes(log) == ['slow', 'ok', 'stale', 'ok'], log   # once at each change

@@ -71,7 +71,8 @@ def test_compressor_measures_padded_and_big_endian_images_like_plain_ones():
         got = []
         src.create_subscription(Image, 'tactile/measurements', got.append, 100)
         pub = topics.IMAGE.publisher(src)
-        g.spin_until(lambda: pub.get_subscription_count() and comp._meas_pub.get_subscription_count(),
+        g.spin_until(lambda: pub.get_subscription_count()
+                     and comp._meas_pub.get_subscription_count(),
                      10.0, 'matching')
         pub.publish(array_to_image(FRAME, ns_to_stamp(10 ** 9), 'skin'))          # the reference
         pub.publish(padded(FRAME, 260, stamp_s=2))                             # padded rows

@@ -74,7 +74,8 @@ def tiny_bag(tmp_path_factory):
     path = tmp_path_factory.mktemp('netbag') / 'bag'
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         c = w.add_connection('/x', 'std_msgs/msg/String', typestore=ts)
-        w.write(c, 1, ts.serialize_cdr(ts.types['std_msgs/msg/String'](data='hi'), 'std_msgs/msg/String'))
+        w.write(c, 1,
+                ts.serialize_cdr(ts.types['std_msgs/msg/String'](data='hi'), 'std_msgs/msg/String'))
     return path
 
 
@@ -127,7 +128,8 @@ def _start(name, env_value, tmp_path, bag):
 
 @pytest.fixture(scope='module')
 def effective(tmp_path_factory, tiny_bag):
-    """All (entry point, user value) runs in parallel: {(name, value): (effective value | None, log)}."""
+    """All (entry point, user value) runs in parallel: {(name, value): (effective value | None,
+    log)}."""
     tmp = tmp_path_factory.mktemp('net')
     procs = {(n, v): _start(n, v, tmp, tiny_bag) for n in RCLPY_SCRIPTS for v in (None, 'SUBNET')}
     out = {}
@@ -149,7 +151,8 @@ def effective(tmp_path_factory, tiny_bag):
 @pytest.mark.parametrize('name', RCLPY_SCRIPTS)
 def test_entry_point_defaults_to_localhost_and_keeps_a_user_value(name, effective):
     value, log = effective[(name, None)]
-    assert value == 'LOCALHOST', f'{name} with the variable unset reached rclpy.init with {value}: {log}'
+    assert value == 'LOCALHOST', (f'{name} with the variable unset reached rclpy.init with '
+                                  f'{value}: {log}')
     # a user-set value is kept (the fake init exits before any DDS participant exists)
     value, log = effective[(name, 'SUBNET')]
     assert value == 'SUBNET', f'{name} with SUBNET set reached rclpy.init with {value}: {log}'

@@ -3,8 +3,8 @@
 (The tools' own tests cover SIGINT/SIGTERM after the stream is acknowledged and SIGKILL with
 per-message flushing.) Here the stream is still running when the signal arrives:
 
-* SIGINT / SIGTERM / a double SIGINT mid-stream -> exit 0, a complete bag (metadata.yaml, readable by
-  plain rosbags) holding exactly what the recorder reports, and that is an in-order, byte-exact
+* SIGINT / SIGTERM / a double SIGINT mid-stream -> exit 0, a complete bag (metadata.yaml, readable
+  by plain rosbags) holding exactly what the recorder reports, and that is an in-order, byte-exact
   PREFIX of what the publisher sent on each topic (nothing reordered, duplicated or corrupted);
 * SIGKILL mid-stream with the default 1 s flushing -> no metadata.yaml (documented), and
   ``record --recover`` yields an in-order, byte-exact prefix of the sent stream that contains at
@@ -104,7 +104,8 @@ def assert_exact_prefix(content, sent):
     imgs, labs = content[IMG], content[LAB]
     assert len(imgs) <= sent and len(labs) <= sent
     for i, m in enumerate(imgs):
-        assert stamp_to_ns(m.header.stamp) == 1_000_000_000 + i * 1_000_000, f'image {i} out of order'
+        assert stamp_to_ns(m.header.stamp) == 1_000_000_000 + i * 1_000_000, \
+            f'image {i} out of order'
         assert np.array_equal(m.data.view('<f4').reshape(64, 64), frame(i)), f'image {i} corrupted'
     for i, m in enumerate(labs):
         assert m.frame_id == f'label{i}', f'label {i} out of order or corrupted'
@@ -114,7 +115,8 @@ def _wait_recording(executor, stream, rec, bag):
     spin_until(executor, lambda: stream.matched(rec), 20.0, 'the recorder to subscribe both topics')
 
 
-@pytest.mark.parametrize('sigs', [[signal.SIGINT], [signal.SIGTERM], [signal.SIGINT, signal.SIGINT]],
+@pytest.mark.parametrize('sigs',
+                         [[signal.SIGINT], [signal.SIGTERM], [signal.SIGINT, signal.SIGINT]],
                          ids=['SIGINT', 'SIGTERM', 'double_SIGINT'])
 def test_signal_mid_stream_closes_a_complete_bag(ros, procs, tmp_path, sigs):
     node, executor = ros

@@ -58,7 +58,8 @@ def graph():
 
 
 def replay(*args):
-    return subprocess.Popen([str(BIN / 'tactile'), 'replay', *map(str, args)], stdout=subprocess.PIPE,
+    return subprocess.Popen([str(BIN / 'tactile'), 'replay', *map(str, args)],
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=dict(os.environ))
 
 
@@ -170,7 +171,8 @@ from std_msgs.msg import String
 rclpy.init()
 node = rclpy.create_node('stalled_subscriber')
 node.create_subscription(String, '/stall/chatter', lambda m: print('got', m.data, flush=True),
-                         QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE))
+                         QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                    reliability=ReliabilityPolicy.RELIABLE))
 print('ready', flush=True)
 rclpy.spin(node)
 '''
@@ -185,7 +187,8 @@ def test_replay_exits_3_when_reliable_subscribers_do_not_acknowledge(tmp_path):
         rec.add_topic('/stall/chatter', 'std_msgs/msg/String')
         for i in range(20):   # the first at 0 s, the others 2 s later
             t_ns = 0 if i == 0 else 2_000_000_000 + i * 1_000_000
-            rec.write('/stall/chatter', bytes(types.serialize_cdr(S(data=str(i)), S.__msgtype__)), t_ns)
+            rec.write('/stall/chatter', bytes(types.serialize_cdr(S(data=str(i)), S.__msgtype__)),
+                      t_ns)
     sub = subprocess.Popen([sys.executable, '-c', STALLED_SUBSCRIBER], stdout=subprocess.PIPE,
                            text=True, env=dict(os.environ))
     try:

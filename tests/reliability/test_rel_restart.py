@@ -86,7 +86,8 @@ def test_restart_compressor_and_classifier_mid_stream(procs, listener, model_pat
     comp = procs.start('compressor_node', 'm:=64', 'seed:=0')
     clf = procs.start('classifier_node', f'model_path:={model_path}', 'spec_timeout_s:=60.0')
     sim = procs.start('simulator_node', *SIM)
-    node.spin_until(lambda: len(node.labels) >= 5, 60.0, 'labels from the fresh graph', (comp, clf, sim))
+    node.spin_until(lambda: len(node.labels) >= 5, 60.0, 'labels from the fresh graph',
+                    (comp, clf, sim))
 
     # 1. compressor SIGKILLed and restarted with the same seed: labels resume
     procs.kill(comp)

@@ -82,8 +82,8 @@ def test_a_node_removes_the_empty_port_file_that_hangs_a_raw_participant(empty_p
     try:
         out, err = raw.communicate(timeout=5)
         pytest.fail(f'plain rclpy created its node despite the empty {path.name} (rc '
-                    f'{raw.returncode}): these wheels no longer hang, see tactile_common.ros.middleware.fastdds'
-                    f'\n{out}\n{err}')
+                    f'{raw.returncode}): these wheels no longer hang, see '
+                    f'tactile_common.ros.middleware.fastdds\n{out}\n{err}')
     except subprocess.TimeoutExpired:
         pass
     finally:

@@ -170,8 +170,8 @@ def replay_bag(tmp_path):
     with BagRecorder(bag) as rec:
         rec.add_topic('/shutdown/chatter', 'std_msgs/msg/String')
         for i in range(5000):   # 1 kHz recorded timing: 5 s of stream
-            rec.write('/shutdown/chatter', bytes(types.serialize_cdr(S(data=str(i)), S.__msgtype__)),
-                      i * 1_000_000)
+            rec.write('/shutdown/chatter',
+                      bytes(types.serialize_cdr(S(data=str(i)), S.__msgtype__)), i * 1_000_000)
     return bag
 
 

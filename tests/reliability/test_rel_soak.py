@@ -48,7 +48,8 @@ def test_short_soak_has_no_drops_and_bounded_memory(tmp_path):
 
 @pytest.mark.pure
 def test_soak_tally_counts_drops_duplicates_and_orphans():
-    """The benchmark's own bookkeeping, on hand-made records (so a broken tally cannot hide drops)."""
+    """The benchmark's own bookkeeping, on hand-made records (so a broken tally cannot hide
+    drops)."""
     soak = _load_soak()
     from tactile_classify.nodes.label_monitor import LabelRecord
 
@@ -62,5 +63,6 @@ def test_soak_tally_counts_drops_duplicates_and_orphans():
     assert sorted(FakeMonitor.records) == [int(5e9)]   # only settled frames are folded
     tally.prune(final=True)
     d = tally.as_dict()
-    assert (d['frames'], d['labelled'], d['dropped'], d['duplicates'], d['orphans'], d['correct']) == \
+    assert (d['frames'], d['labelled'], d['dropped'], d['duplicates'], d['orphans'],
+            d['correct']) == \
         (4, 3, 1, 1, 1, 2)

@@ -49,7 +49,8 @@ def workspace(tmp_path_factory):
     ws = tmp_path_factory.mktemp('ws')
     for pkg in PACKAGES:  # a copy: colcon must not write into the checkout
         shutil.copytree(REPO / 'src' / pkg, ws / 'src' / pkg,
-                        ignore=shutil.ignore_patterns('*.egg-info', '__pycache__', 'build', 'install'))
+                        ignore=shutil.ignore_patterns('*.egg-info', '__pycache__', 'build',
+                                                      'install'))
     build = subprocess.run([str(COLCON), 'build', '--base-paths', str(ws / 'src'), '--build-base',
                             str(ws / 'build'), '--install-base', str(ws / 'install')],
                            cwd=ws, capture_output=True, text=True, timeout=300)
@@ -70,11 +71,14 @@ def test_colcon_install_layout_and_ros2_run_lookup(workspace):
     assert ros2_run_lookup('tactile_classify', 'classifier_node', env['AMENT_PREFIX_PATH'])
     assert ros2_run_lookup('tactile_driver', 'serial_driver_node', env['AMENT_PREFIX_PATH'])
     share = ws / 'install/tactile_bringup/share/tactile_bringup'
-    assert (share / 'config/serial_driver.yaml').is_file() and (share / 'config/compressor.yaml').is_file()
+    assert ((share / 'config/serial_driver.yaml').is_file()
+            and (share / 'config/compressor.yaml').is_file())
     assert (ws / 'install/tactile_cs/share/tactile_cs/package.xml').is_file()
     # the installed copy is what the executable imports, not the checkout
-    where = subprocess.run([sys.executable, '-c', 'import tactile_cs.nodes.compressor_node as m; print(m.__file__)'],
-                           env=env, capture_output=True, text=True, timeout=60, check=True).stdout.strip()
+    where = subprocess.run([sys.executable, '-c',
+                            'import tactile_cs.nodes.compressor_node as m; print(m.__file__)'],
+                           env=env, capture_output=True, text=True, timeout=60,
+                           check=True).stdout.strip()
     assert where.startswith(str(ws / 'install')), where
 
 
@@ -84,7 +88,8 @@ def test_installed_share_files_and_graphs_are_found(workspace):
     ws, env = workspace
     for pkg in PACKAGES:
         assert (ws / f'install/{pkg}/share/{pkg}/package.xml').is_file(), pkg
-        assert (ws / f'install/{pkg}/share/ament_index/resource_index/packages/{pkg}').is_file(), pkg
+        assert (ws / f'install/{pkg}/share/ament_index/resource_index/packages/{pkg}').is_file(), \
+            pkg
     share = ws / 'install/tactile_bringup/share/tactile_bringup'
     for name in ('graphs/demo.yaml', 'graphs/two_skins.yaml', 'config/classifier.yaml'):
         assert (share / name).is_file(), name
@@ -99,8 +104,8 @@ def test_installed_share_files_and_graphs_are_found(workspace):
 def test_ros2_run_compressor_publishes_the_requested_width(workspace, tmp_path):
     ws, env = workspace
     exe = ros2_run_lookup('tactile_cs', 'compressor_node', env['AMENT_PREFIX_PATH'])
-    env = dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=os.environ['ROS_DOMAIN_ID'],
-               ROS_LOG_DIR=str(tmp_path / 'ros_log'))
+    env = dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ['ROS_DOMAIN_ID'], ROS_LOG_DIR=str(tmp_path / 'ros_log'))
     # its own namespace: nothing else on the domain (a compressor of another test whose context
     # is still closing) can answer, and ros2 run's __ns remap is exercised too
     proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'm:=16', '-r', '__ns:=/colcon_run'],
@@ -113,15 +118,18 @@ def test_ros2_run_compressor_publishes_the_requested_width(workspace, tmp_path):
     executor.add_node(node)
     try:
         got, specs = [], []
-        node.create_subscription(Image, '/colcon_run/tactile/measurements', got.append, QoSProfile(depth=10))
-        node.create_subscription(String, '/colcon_run/tactile/measurement_spec', specs.append, LATCHED_QOS)
+        node.create_subscription(Image, '/colcon_run/tactile/measurements', got.append,
+                                 QoSProfile(depth=10))
+        node.create_subscription(String, '/colcon_run/tactile/measurement_spec', specs.append,
+                                 LATCHED_QOS)
         pub = node.create_publisher(Image, '/colcon_run/tactile/image', PUBLISHER_QOS)
         frame = np.zeros((64, 64), np.float32)
         deadline = time.monotonic() + 30.0
         last = 0.0
         while not (got and specs):
             assert proc.poll() is None, proc.communicate()[1]
-            assert time.monotonic() < deadline, 'no measurement from the colcon-installed compressor'
+            assert time.monotonic() < deadline, \
+                'no measurement from the colcon-installed compressor'
             if pub.get_subscription_count() and time.monotonic() - last > 0.2:
                 pub.publish(array_to_image(frame, node.get_clock().now().to_msg(), 'tactile_skin'))
                 last = time.monotonic()

@@ -69,14 +69,16 @@ def test_no_absolute_topic_literals_left_in_the_nodes():
     """Every node (and the shared glue) takes names from the topic contract; only /diagnostics is
     absolute: no string literal starting with '/tactile' in a node module."""
     modules = [SRC / 'tactile_sim/tactile_sim/nodes', SRC / 'tactile_cs/tactile_cs/nodes',
-               SRC / 'tactile_classify/tactile_classify/nodes', SRC / 'tactile_common/tactile_common/ros',
+               SRC / 'tactile_classify/tactile_classify/nodes',
+               SRC / 'tactile_common/tactile_common/ros',
                SRC / 'tactile_driver/tactile_driver/nodes']
     found = []
     for folder in modules:
         for path in folder.glob('*.py'):
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.Constant) and isinstance(node.value, str) \
-                        and node.value.startswith('/') and not node.value.startswith(('/diagnostics', '/dev/')) \
+                        and node.value.startswith('/') \
+                        and not node.value.startswith(('/diagnostics', '/dev/')) \
                         and ' ' not in node.value and len(node.value) > 1:
                     found.append(f'{path.name}:{node.lineno}: {node.value!r}')
     assert not found, found
@@ -91,10 +93,12 @@ def test_namespace_moves_every_topic_log_line_and_diagnostics_name(graph):
     root = probe.got['/tactile/measurements'] = []
     probe.create_subscription(Image, '/tactile/measurements', root.append, 10)
     pub = probe.create_publisher(Image, '/left/tactile/image', PUBLISHER_QOS)
-    comp = graph.add(CompressorNode(context=graph.ctx, cli_args=['--ros-args', '-r', '__ns:=/left']))
+    comp = graph.add(CompressorNode(context=graph.ctx,
+                                    cli_args=['--ros-args', '-r', '__ns:=/left']))
     assert comp.get_fully_qualified_name() == '/left/compressor_node'
     graph.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0, 'the compressor on /left')
-    pub.publish(array_to_image(np.zeros((64, 64), np.float32), probe.get_clock().now().to_msg(), 'x'))
+    pub.publish(array_to_image(np.zeros((64, 64), np.float32), probe.get_clock().now().to_msg(),
+                               'x'))
     graph.spin_until(lambda: probe.got['/left/tactile/measurements']
                      and status(probe, '/left/compressor_node: messages')
                      and logged(probe, 'left.compressor_node', '/left/tactile/image'),
@@ -104,7 +108,8 @@ def test_namespace_moves_every_topic_log_line_and_diagnostics_name(graph):
     assert '/left/tactile/image (64x64) -> /left/tactile/measurements' in line
     assert 'spec latched on /left/tactile/measurement_spec' in line
     _, values = status(probe, '/left/compressor_node: messages')
-    assert (values['input'], values['output']) == ('/left/tactile/image', '/left/tactile/measurements')
+    assert (values['input'], values['output']) == ('/left/tactile/image',
+                                                   '/left/tactile/measurements')
     assert values['received'] == '1'
 
 
@@ -174,11 +179,13 @@ def test_params_files_apply_anywhere_and_match_the_parameter_table(module, confi
     assert list(data) == ['/**'], f'{config}: key the file /** so it applies under any namespace'
     values = data['/**']['ros__parameters']
     table = {p.name: p for p in module.PARAMS}
-    assert sorted(values) == sorted(table), (f'{config}: missing {sorted(set(table) - set(values))}, '
-                                             f'stale {sorted(set(values) - set(table))}')
+    assert sorted(values) == sorted(table), (f'{config}: missing '
+                                             f'{sorted(set(table) - set(values))}, stale '
+                                             f'{sorted(set(values) - set(table))}')
     for name, value in values.items():
         p = table[name]
-        assert type(value) is type(p.default), f'{config}: {name}: {value!r} is not a {type(p.default).__name__}'
+        assert type(value) is type(p.default), \
+            f'{config}: {name}: {value!r} is not a {type(p.default).__name__}'
         if p.range is not None:
             assert p.range[0] <= value <= p.range[1], f'{config}: {name} = {value} out of {p.range}'
         if name == 'model_path':
@@ -211,28 +218,33 @@ def test_classifier_started_first_waits_indefinitely_then_classifies(graph, mode
     labels = probe.got['/right/tactile/label'] = []
     probe.create_subscription(Header, '/right/tactile/label', labels.append, 100)
     ns = ['--ros-args', '-r', '__ns:=/right']
-    clf = graph.add(ClassifierNode(context=graph.ctx, cli_args=[*ns, '-p', f'model_path:={model_file}']))
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   cli_args=[*ns, '-p', f'model_path:={model_file}']))
     assert clf.p['spec_timeout_s'] == 0.0
-    graph.spin_until(lambda: len(logged(probe, 'right.classifier_node', 'still waiting')) >= 2, 15.0,
-                     'two "still waiting" log lines')
+    graph.spin_until(lambda: len(logged(probe, 'right.classifier_node', 'still waiting')) >= 2,
+                     15.0, 'two "still waiting" log lines')
     assert clf.startup_error is None and clf.spec_state == 'waiting'
     line = logged(probe, 'right.classifier_node', 'still waiting')[-1]
     assert f'measurement spec {clf.fingerprint} on /right/tactile/measurement_spec' in line
     assert '0 publisher(s)' in line and 'waiting indefinitely' in line
     graph.add(CompressorNode(context=graph.ctx, cli_args=ns))
     graph.spin_until(lambda: clf.spec_state == 'matched', 10.0, 'the classifier to accept the spec')
-    sim = graph.add(SimulatorNode(context=graph.ctx, cli_args=[*ns, *FAST_SIM, '-p', 'rate_hz:=50.0']))
+    sim = graph.add(SimulatorNode(context=graph.ctx,
+                                  cli_args=[*ns, *FAST_SIM, '-p', 'rate_hz:=50.0']))
     graph.spin_until(lambda: len(labels) >= 5, 10.0, 'labels')
     assert sim.counter.published >= 5 and clf.startup_error is None
 
 
-@pytest.mark.parametrize('order', [('sim', 'clf', 'comp'), ('comp', 'sim', 'clf'), ('clf', 'sim', 'comp')])
+@pytest.mark.parametrize('order',
+                         [('sim', 'clf', 'comp'), ('comp', 'sim', 'clf'), ('clf', 'sim', 'comp')])
 def test_any_start_order_gives_labels_for_the_simulators_frames(graph, model_file, order):
     probe = graph.probe({'/tactile/label': Header, '/tactile/true_label': Header})
     make = {
-        'sim': lambda: SimulatorNode(context=graph.ctx, cli_args=['--ros-args', *FAST_SIM, '-p', 'rate_hz:=50.0']),
+        'sim': lambda: SimulatorNode(context=graph.ctx,
+                                     cli_args=['--ros-args', *FAST_SIM, '-p', 'rate_hz:=50.0']),
         'comp': lambda: CompressorNode(context=graph.ctx),
-        'clf': lambda: ClassifierNode(context=graph.ctx, cli_args=['--ros-args', '-p', f'model_path:={model_file}']),
+        'clf': lambda: ClassifierNode(context=graph.ctx,
+                                      cli_args=['--ros-args', '-p', f'model_path:={model_file}']),
     }
     for name in order:
         graph.add(make[name]())
@@ -245,10 +257,12 @@ def test_any_start_order_gives_labels_for_the_simulators_frames(graph, model_fil
 def test_a_positive_spec_timeout_still_gives_up_with_exit_code_3(graph, model_file):
     """In-process half; the process exit code 3 is test_ros_nodes_processes."""
     clf = graph.add(ClassifierNode(context=graph.ctx, cli_args=[
-        '--ros-args', '-r', '__ns:=/nowhere', '-p', f'model_path:={model_file}', '-p', 'spec_timeout_s:=1.0']))
+        '--ros-args', '-r', '__ns:=/nowhere', '-p', f'model_path:={model_file}', '-p',
+        'spec_timeout_s:=1.0']))
     graph.spin_until(lambda: clf.startup_error is not None, 10.0, 'the classifier to give up')
     assert clf.startup_error.exit_code == classifier_node.EXIT_SPEC == 3
-    assert 'no /nowhere/tactile/measurement_spec within spec_timeout_s = 1 s' in str(clf.startup_error)
+    assert ('no /nowhere/tactile/measurement_spec within spec_timeout_s = 1 s'
+            in str(clf.startup_error))
 
 
 @pytest.mark.processes

@@ -35,15 +35,16 @@ PROBE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 
 @pytest.fixture(scope='module')
 def model_file(tmp_path_factory):
-    """A compressed (sbhe m=64 seed 0) DAGSVM trained on simulated frames; labels = global class ids."""
+    """A compressed (sbhe m=64 seed 0) DAGSVM trained on simulated frames; labels = global class
+    ids."""
     ds = generate_dataset(OBJECTS, resolutions=(64,), perturbations=np.arange(0, 360, 24), seed=11,
                           progress=False)
     op = make_operator('sbhe', n=4096, m=64, block_size=32, seed=0)
     X = op.apply(ds.raw[64].reshape(len(ds), -1))
     y = np.array([CLASS_NAMES.index(ds.class_names[k]) for k in ds.labels])
     model = DAGSVM(C=0.05).fit(X, y)
-    npz, _ = save_model(model, FeatureSpec.compressed(op.spec), tmp_path_factory.mktemp('model') / 'sbhe64',
-                        class_names=CLASS_NAMES)
+    npz, _ = save_model(model, FeatureSpec.compressed(op.spec),
+                        tmp_path_factory.mktemp('model') / 'sbhe64', class_names=CLASS_NAMES)
     return str(npz)
 
 
@@ -61,13 +62,16 @@ def test_pipeline_labels_every_frame_once_and_matches_offline_model(graph, model
     probe = probe_node(graph, {'/tactile/label': Header, '/tactile/true_label': Header,
                                '/tactile/image': Image, '/tactile/true_pose': PoseStamped})
     comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(model_path=model_file)))
-    graph.spin_until(lambda: clf.spec_state == 'matched' and comp._meas_pub.get_subscription_count() >= 1,
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   parameter_overrides=params(model_path=model_file)))
+    graph.spin_until(lambda: clf.spec_state == 'matched'
+                     and comp._meas_pub.get_subscription_count() >= 1,
                      10.0, 'the classifier to accept the spec and subscribe')
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(
         objects=OBJECTS, seed=5, max_frames=frames, rate_hz=100.0, wait_for_subscribers=2)))
     got = probe.got
-    graph.spin_until(lambda: len(got['/tactile/label']) >= frames and len(got['/tactile/true_label']) >= frames
+    graph.spin_until(lambda: len(got['/tactile/label']) >= frames
+                     and len(got['/tactile/true_label']) >= frames
                      and len(got['/tactile/image']) >= frames, 30.0, f'{frames} labels')
     graph.spin_for(0.3)
 
@@ -86,7 +90,8 @@ def test_pipeline_labels_every_frame_once_and_matches_offline_model(graph, model
              for k, (lab, pose) in enumerate(zip(ref.labels, ref.poses))}
     for ns, image in images.items():
         pose = poses[ns]
-        key = (truth[ns], (round(pose.pose.position.x * 1000, 6), round(pose.pose.position.y * 1000, 6),
+        key = (truth[ns], (round(pose.pose.position.x * 1000, 6),
+                           round(pose.pose.position.y * 1000, 6),
                            round(np.degrees(pose_yaw(pose)), 6)))
         np.testing.assert_array_equal(image, ref.raw[64][index[key]])
 
@@ -107,7 +112,8 @@ def test_bad_messages_are_dropped_counted_and_the_next_one_processed(graph, mode
     probe = probe_node(graph, {'/tactile/measurements': Image, '/tactile/label': Header,
                                '/diagnostics': DiagnosticArray})
     comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(model_path=model_file)))
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   parameter_overrides=params(model_path=model_file)))
     image_pub = probe.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
     meas_pub = probe.create_publisher(Image, '/tactile/measurements', PUBLISHER_QOS)
     graph.spin_until(lambda: clf.spec_state == 'matched' and image_pub.get_subscription_count() >= 1
@@ -121,20 +127,24 @@ def test_bad_messages_are_dropped_counted_and_the_next_one_processed(graph, mode
     wrong_encoding.encoding = 'mono8'
     nan = good.copy()
     nan[3, 4] = np.nan
-    for msg in (wrong_encoding, array_to_image(nan, stamp(2), 's'), array_to_image(good[:32, :32], stamp(3), 's'),
+    for msg in (wrong_encoding, array_to_image(nan, stamp(2), 's'),
+                array_to_image(good[:32, :32], stamp(3), 's'),
                 array_to_image(good, stamp(4), 'tactile_skin')):
         image_pub.publish(msg)
     graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 1, 10.0, 'the good frame\'s label')
-    assert [stamp_to_ns(m.header.stamp) for m in probe.got['/tactile/measurements']] == [4 * 10 ** 9]
+    assert [stamp_to_ns(m.header.stamp)
+            for m in probe.got['/tactile/measurements']] == [4 * 10 ** 9]
     assert dict(comp.counter.dropped) == {'encoding': 1, 'non_finite': 1, 'shape': 1}
     assert comp.counter.received == 4 and comp.counter.published == 1
 
-    # classifier: measurements from another Phi and of the wrong width are dropped; next one labelled
+    # classifier: measurements from another Phi and of the wrong width are dropped; next one
+    # labelled
     y = np.ones((1, 64), np.float32)
     meas_pub.publish(array_to_image(y, stamp(5), 'sbhe-0000000000000000'))
     meas_pub.publish(array_to_image(y[:, :16], stamp(6), clf.fingerprint))
     meas_pub.publish(array_to_image(y, stamp(7), clf.fingerprint))
-    graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 2, 10.0, 'a label for the good measurement')
+    graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 2, 10.0,
+                     'a label for the good measurement')
     assert stamp_to_ns(probe.got['/tactile/label'][-1].stamp) == 7 * 10 ** 9
     assert dict(clf.counter.dropped) == {'foreign_phi': 1, 'shape': 1}
 
@@ -165,30 +175,36 @@ def test_latched_spec_reaches_a_subscriber_created_later(graph):
 def test_classifier_drops_measurements_from_another_phi_and_reaccepts(graph, model_file):
     probe = probe_node(graph, {'/tactile/label': Header})
     comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(model_path=model_file)))
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   parameter_overrides=params(model_path=model_file)))
     image_pub = probe.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
-    graph.spin_until(lambda: clf.spec_state == 'matched' and comp._meas_pub.get_subscription_count() >= 1
+    graph.spin_until(lambda: clf.spec_state == 'matched'
+                     and comp._meas_pub.get_subscription_count() >= 1
                      and image_pub.get_subscription_count() >= 1, 10.0, 'matching')
     frame = np.zeros((64, 64), np.float32)
     frame[20:40, 25:35] = 0.01
 
     def send(sec):
-        image_pub.publish(array_to_image(frame, rclpy.time.Time(seconds=sec).to_msg(), 'tactile_skin'))
+        image_pub.publish(array_to_image(frame, rclpy.time.Time(seconds=sec).to_msg(),
+                                         'tactile_skin'))
 
     send(1)
     graph.spin_until(lambda: len(probe.got['/tactile/label']) == 1, 10.0, 'first label')
     # the compressor is reconfigured with another seed: a new Phi and a new latched spec
     assert comp.set_parameters(params(seed=1))[0].successful
-    graph.spin_until(lambda: clf.spec_state == 'mismatch', 10.0, 'the classifier to see the foreign spec')
+    graph.spin_until(lambda: clf.spec_state == 'mismatch', 10.0,
+                     'the classifier to see the foreign spec')
     send(2)
-    graph.spin_until(lambda: clf.counter.dropped['foreign_phi'] == 1, 10.0, 'the foreign measurement drop')
+    graph.spin_until(lambda: clf.counter.dropped['foreign_phi'] == 1, 10.0,
+                     'the foreign measurement drop')
     assert len(probe.got['/tactile/label']) == 1
     assert clf.startup_error is None  # a runtime change is reported, not fatal
     # back to the model's Phi: accepted again
     assert comp.set_parameters(params(seed=0))[0].successful
     graph.spin_until(lambda: clf.spec_state == 'matched', 10.0, 're-accepting the spec')
     send(3)
-    graph.spin_until(lambda: len(probe.got['/tactile/label']) == 2, 10.0, 'label after re-accepting')
+    graph.spin_until(lambda: len(probe.got['/tactile/label']) == 2, 10.0,
+                     'label after re-accepting')
     assert stamp_to_ns(probe.got['/tactile/label'][-1].stamp) == 3 * 10 ** 9
 
 
@@ -198,14 +214,17 @@ def test_recovery_node_recovers_with_the_source_stamp(graph):
     rec = graph.add(RecoveryNode(context=graph.ctx))
     image_pub = probe.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
     meas_pub = probe.create_publisher(Image, '/tactile/measurements', PUBLISHER_QOS)
-    graph.spin_until(lambda: rec.fingerprint == comp.fingerprint and image_pub.get_subscription_count() >= 1
+    graph.spin_until(lambda: rec.fingerprint == comp.fingerprint
+                     and image_pub.get_subscription_count() >= 1
                      and comp._meas_pub.get_subscription_count() >= 1, 10.0, 'matching')
     frame = np.zeros((64, 64), np.float32)
     frame[16:48, 16:48] = 0.01  # a flat box face: sparse in db2 wavelets
     image_pub.publish(array_to_image(frame, rclpy.time.Time(seconds=12).to_msg(), 'tactile_skin'))
-    meas_pub.publish(array_to_image(np.ones((1, 1024), np.float32), rclpy.time.Time(seconds=13).to_msg(),
+    meas_pub.publish(array_to_image(np.ones((1, 1024), np.float32),
+                                    rclpy.time.Time(seconds=13).to_msg(),
                                     'gaussian-ffffffffffffffff'))
-    graph.spin_until(lambda: probe.got['/tactile/recovered'] and rec.counter.dropped['foreign_spec'] == 1,
+    graph.spin_until(lambda: probe.got['/tactile/recovered']
+                     and rec.counter.dropped['foreign_spec'] == 1,
                      20.0, 'a recovered image and the foreign drop')
     msg = probe.got['/tactile/recovered'][0]
     assert stamp_to_ns(msg.header.stamp) == 12 * 10 ** 9 and (msg.height, msg.width) == (64, 64)
@@ -217,8 +236,8 @@ def test_recovery_node_recovers_with_the_source_stamp(graph):
 def test_press_sequence_mode_presses_deeper_frame_by_frame(graph):
     probe = probe_node(graph, {'/tactile/image': Image, '/tactile/true_label': Header})
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(
-        objects=['racquetball'], mode='press_sequence', press_steps=5, noise_sigma=0.0, max_frames=5,
-        rate_hz=200.0, wait_for_subscribers=1)))
+        objects=['racquetball'], mode='press_sequence', press_steps=5, noise_sigma=0.0,
+        max_frames=5, rate_hz=200.0, wait_for_subscribers=1)))
     graph.spin_until(lambda: len(probe.got['/tactile/image']) >= 5, 10.0, '5 frames')
     totals = [float(image_to_array(m).sum()) for m in probe.got['/tactile/image']]
     assert all(b > a for a, b in zip(totals, totals[1:])) and totals[0] > 0, totals
@@ -245,24 +264,27 @@ def test_late_timer_catches_up_on_the_schedule_or_skips_a_long_backlog(graph):
 @pytest.mark.parametrize('kind, n_side, resolution', [('raw', 16, 16), ('block_average', 8, 64)])
 def test_image_models_classify_the_image_stream_directly(graph, tmp_path, kind, n_side, resolution):
     objects = OBJECTS[:4]
-    train = generate_dataset(objects, resolutions=(resolution,), perturbations=np.arange(0, 360, 30),
-                             seed=3, progress=False)
+    train = generate_dataset(objects, resolutions=(resolution,),
+                             perturbations=np.arange(0, 360, 30), seed=3, progress=False)
     spec = FeatureSpec(kind=kind, n_side=n_side)
     y = np.array([CLASS_NAMES.index(train.class_names[k]) for k in train.labels])
     model = DAGSVM(C=1.0).fit(make_features(train, spec), y)
     npz, _ = save_model(model, spec, tmp_path / kind, class_names=CLASS_NAMES)
     probe = probe_node(graph, {'/tactile/label': Header, '/tactile/image': Image})
-    clf = graph.add(ClassifierNode(context=graph.ctx, parameter_overrides=params(model_path=str(npz))))
+    clf = graph.add(ClassifierNode(context=graph.ctx,
+                                   parameter_overrides=params(model_path=str(npz))))
     assert clf.spec_state == 'matched'  # no measurement spec needed
     frames = 20
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(
         objects=objects, resolution=resolution, poses_per_object=5, seed=8, max_frames=frames,
         rate_hz=200.0, wait_for_subscribers=2)))
-    graph.spin_until(lambda: len(probe.got['/tactile/label']) >= frames and len(probe.got['/tactile/image']) >= frames,
+    graph.spin_until(lambda: len(probe.got['/tactile/label']) >= frames
+                     and len(probe.got['/tactile/image']) >= frames,
                      20.0, f'{frames} labels')
     images = {stamp_to_ns(m.header.stamp): image_to_array(m) for m in probe.got['/tactile/image']}
     labels = {stamp_to_ns(m.stamp): m.frame_id for m in probe.got['/tactile/label']}
     assert set(labels) == set(images) and len(probe.got['/tactile/label']) == frames
     order = sorted(images)
-    X = make_features(type('D', (), {'raw': {resolution: np.stack([images[ns] for ns in order])}})(), spec)
+    X = make_features(type('D', (),
+                           {'raw': {resolution: np.stack([images[ns] for ns in order])}})(), spec)
     assert [labels[ns] for ns in order] == [CLASS_NAMES[int(c)] for c in model.predict(X)]

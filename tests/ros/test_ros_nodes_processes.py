@@ -66,8 +66,10 @@ def test_three_executables_label_every_frame(procs, probe, model_file):
     sim = procs('simulator_node', objects=f'[{",".join(OBJECTS)}]', seed=9, max_frames=frames,
                 rate_hz=50.0, wait_for_subscribers=2)  # the compressor + this probe
     got = probe.got
-    probe.spin_until(lambda: len(got['/tactile/label']) >= frames and len(got['/tactile/true_label']) >= frames
-                     and len(got['/tactile/image']) >= frames, 40.0, f'{frames} labels', (comp, clf, sim))
+    probe.spin_until(lambda: len(got['/tactile/label']) >= frames
+                     and len(got['/tactile/true_label']) >= frames
+                     and len(got['/tactile/image']) >= frames, 40.0, f'{frames} labels',
+                     (comp, clf, sim))
     probe.spin_for(0.5)  # nothing more may arrive
 
     labels = {stamp_to_ns(m.stamp): m.frame_id for m in got['/tactile/label']}
@@ -77,7 +79,8 @@ def test_three_executables_label_every_frame(procs, probe, model_file):
     assert set(labels) == set(truth) == set(images)
     model, spec = load_model(model_file)
     order = sorted(images)
-    offline = model.predict(spec.measurement.build().apply(np.stack([images[ns].reshape(-1) for ns in order])))
+    offline = model.predict(spec.measurement.build().apply(np.stack([images[ns].reshape(-1)
+                                                                     for ns in order])))
     assert [labels[ns] for ns in order] == [model.class_names_[int(c)] for c in offline]
     assert set(truth.values()) <= set(OBJECTS)
     for p in (comp, clf, sim):
@@ -107,10 +110,12 @@ def test_classifier_startup_failures_exit_nonzero_naming_the_problem(procs, tmp_
     err = no_file.log_path.read_text()
     assert no_file.returncode == 2 and str(tmp_path / 'nope') in err, err
     err = no_spec.log_path.read_text()
-    assert no_spec.returncode == 3 and 'no /tactile/measurement_spec within spec_timeout_s = 1 s' in err, err
+    assert (no_spec.returncode == 3
+            and 'no /tactile/measurement_spec within spec_timeout_s = 1 s' in err), err
 
 
-def test_classifier_process_started_first_waits_for_the_spec_then_classifies(procs, probe, model_file):
+def test_classifier_process_started_first_waits_for_the_spec_then_classifies(procs, probe,
+                                                                             model_file):
     """Start order: the classifier executable starts alone (default spec_timeout_s = 0: it waits
     indefinitely, saying so every 5 s; that it is still waiting after two such reports, > 10 s, is
     test_ros_names); then the compressor and the simulator start and labels flow."""
@@ -120,5 +125,7 @@ def test_classifier_process_started_first_waits_for_the_spec_then_classifies(pro
     rest = wait_for_output(clf, line, 60.0).split(line, 1)[1].split('\n', 1)[0]
     assert 'on /tactile/measurement_spec' in rest and 'waiting indefinitely' in rest, rest
     comp = procs('compressor_node')
-    sim = procs('simulator_node', objects=f'[{",".join(OBJECTS)}]', poses_per_object=2, rate_hz=50.0)
-    probe.spin_until(lambda: len(probe.got['/tactile/label']) >= 5, 40.0, 'labels', (clf, comp, sim))
+    sim = procs('simulator_node', objects=f'[{",".join(OBJECTS)}]', poses_per_object=2,
+                rate_hz=50.0)
+    probe.spin_until(lambda: len(probe.got['/tactile/label']) >= 5, 40.0, 'labels',
+                     (clf, comp, sim))

@@ -43,7 +43,8 @@ def measurement_width(ros, comp):
     pub = probe.create_publisher(Image, '/tactile/image', PUBLISHER_QOS)
     ros.spin_until(lambda: pub.get_subscription_count() >= 1
                    and probe.count_publishers('/tactile/measurements') >= 1, 10.0, 'matching')
-    pub.publish(array_to_image(np.zeros((64, 64), np.float32), probe.get_clock().now().to_msg(), 'skin'))
+    pub.publish(array_to_image(np.zeros((64, 64), np.float32), probe.get_clock().now().to_msg(),
+                               'skin'))
     ros.spin_until(lambda: got, 10.0, 'a measurement')
     return got[0].width
 
@@ -57,7 +58,8 @@ def test_ros_args_override_sets_the_measurement_width(ros):
 def test_params_file_is_applied(ros, tmp_path):
     f = tmp_path / 'p.yaml'
     f.write_text('/**:\n  ros__parameters:\n    m: 8\n    seed: 3\n')
-    comp = ros.add(CompressorNode(context=ros.context, cli_args=['--ros-args', '--params-file', str(f)]))
+    comp = ros.add(CompressorNode(context=ros.context,
+                                  cli_args=['--ros-args', '--params-file', str(f)]))
     assert (comp.p['m'], comp.p['seed']) == (8, 3)
     assert measurement_width(ros, comp) == 8
 
@@ -76,7 +78,8 @@ def test_shipped_config_files_load(ros, node_cls, config):
         expected.update(objects=['banana', 'cup'], poses_per_object=2)
     else:
         extra = []
-    node = ros.add(node_cls(context=ros.context, cli_args=['--ros-args', '--params-file', str(path), *extra]))
+    node = ros.add(node_cls(context=ros.context,
+                            cli_args=['--ros-args', '--params-file', str(path), *extra]))
     assert {k: node.get_parameter(k).value for k in expected} == expected
 
 
@@ -87,7 +90,8 @@ def test_classifier_needs_a_model_path(ros, tmp_path):
     with pytest.raises(StartupError, match='model_path.*required'):
         ClassifierNode(context=ros.context)
     with pytest.raises(StartupError, match=f'cannot load model_path.*{tmp_path}/x.json'):
-        ClassifierNode(context=ros.context, cli_args=['--ros-args', '-p', f'model_path:={tmp_path}/x.npz'])
+        ClassifierNode(context=ros.context,
+                       cli_args=['--ros-args', '-p', f'model_path:={tmp_path}/x.npz'])
 
 
 @pytest.mark.parametrize('node_cls, args, reason', [
@@ -141,14 +145,16 @@ def test_runtime_set_parameters_is_validated(ros):
     assert comp.p['m'] == 64 and comp.get_parameter('m').value == 64  # nothing changed
 
     # a valid change is applied: new Phi, new latched spec, new width
-    assert comp.set_parameters_atomically([Parameter('m', value=16), Parameter('seed', value=4)]).successful
+    assert comp.set_parameters_atomically([Parameter('m', value=16),
+                                           Parameter('seed', value=4)]).successful
     ros.spin_until(lambda: len(specs) >= 2, 10.0, 'the new spec')
     spec = MeasurementSpec.from_json(specs[-1].data)
     assert (spec.m, spec.seed, spec.fingerprint) == (16, 4, comp.fingerprint)
     assert measurement_width(ros, comp) == 16
 
     sim = ros.add(SimulatorNode(context=ros.context, cli_args=[
-        '--ros-args', '-p', 'objects:=[banana]', '-p', 'poses_per_object:=1', '-p', 'max_frames:=1']))
+        '--ros-args', '-p', 'objects:=[banana]', '-p', 'poses_per_object:=1', '-p',
+        'max_frames:=1']))
     bad = sim.set_parameters([Parameter('rate_hz', value=-1.0)])[0]
     assert not bad.successful and 'out of range' in bad.reason
     read_only = sim.set_parameters([Parameter('mode', value='press_sequence')])[0]

@@ -68,7 +68,8 @@ def assert_one_label_per_frame_in_its_own_namespace(got):
         labels = [stamp_to_ns(m.stamp) for m in got[f'{ns}/tactile/label']]
         images = got[f'{ns}/tactile/image']
         assert len(truth) == len(set(truth)) == FRAMES, ns
-        assert len(labels) == FRAMES, f'{ns}: {len(labels)} labels for {FRAMES} frames (crosstalk or loss)'
+        assert len(labels) == FRAMES, \
+            f'{ns}: {len(labels)} labels for {FRAMES} frames (crosstalk or loss)'
         assert sorted(labels) == sorted(truth), f'{ns}: labels are not one per frame of this skin'
         assert {m.header.frame_id for m in images} == {f'{ns[1:]}/tactile_skin'}
         stamps[ns] = set(truth)
@@ -85,10 +86,12 @@ def test_two_skins_composed_in_one_process_do_not_cross_talk(graph, model_file, 
         nodes = composed.start(chains)
         classifiers = [n for n in nodes if n.get_name() == 'classifier_node']
         graph.spin_until(lambda: all(c.spec_state == 'matched' for c in classifiers)
-                         and all(probe.count_subscribers(f'{ns}/tactile/measurements') >= 1 for ns in SKINS),
+                         and all(probe.count_subscribers(f'{ns}/tactile/measurements') >= 1
+                                 for ns in SKINS),
                          15.0, 'both classifiers to accept their spec')
         composed.start(sims)
-        graph.spin_until(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES for ns in SKINS),
+        graph.spin_until(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES
+                                     for ns in SKINS),
                          30.0, f'{FRAMES} labels per skin')
         graph.spin_for(0.5)
         composed.check()
@@ -113,9 +116,11 @@ def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, 
     try:
         procs.start(chains)
         graph.spin_until(ok(lambda: all(probe.count_subscribers(f'{ns}/tactile/measurements') >= 1
-                                        for ns in SKINS)), 40.0, 'both classifiers to accept their spec')
+                                        for ns in SKINS)), 40.0,
+                         'both classifiers to accept their spec')
         procs.start(sims)
-        graph.spin_until(ok(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES for ns in SKINS)),
+        graph.spin_until(ok(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES
+                                        for ns in SKINS)),
                          40.0, f'{FRAMES} labels per skin')
         graph.spin_for(0.5)
     finally:
@@ -152,10 +157,12 @@ def wait_for_line(proc, text, timeout):
 @pytest.mark.parametrize('mode, sig', [((), signal.SIGINT), (('--processes',), signal.SIGTERM)])
 def test_runner_stops_cleanly_on_a_signal(graph, model_file, tmp_path, mode, sig):
     labels = graph.probe({'/left/tactile/label': Header, '/right/tactile/label': Header}).got
-    proc = runner(['two_skins', *mode, '-p', f'model_path:={model_file}', '-p', 'poses_per_object:=2'],
+    proc = runner(['two_skins', *mode, '-p', f'model_path:={model_file}', '-p',
+                   'poses_per_object:=2'],
                   tmp_path)
     try:
-        spin_until(graph.executor, lambda: labels['/left/tactile/label'] and labels['/right/tactile/label'],
+        spin_until(graph.executor,
+                   lambda: labels['/left/tactile/label'] and labels['/right/tactile/label'],
                    60.0, 'labels from both skins', alive=[proc])
         proc.send_signal(sig)
         out, err = proc.communicate(timeout=30)
@@ -192,7 +199,8 @@ def test_params_file_writes_shared_values_without_yaml_aliases(tmp_path):
     graph = load_graph(find_graph('two_skins')).with_parameters({'perturbations': shared})
     text = open(write_params_file(graph.nodes, str(tmp_path))).read()
     assert '&' not in text and '*' not in text
-    assert all(v['ros__parameters']['perturbations'] == shared for v in yaml.safe_load(text).values())
+    assert all(v['ros__parameters']['perturbations'] == shared
+               for v in yaml.safe_load(text).values())
 
 
 def test_runner_rejects_a_bad_graph_file_naming_it(tmp_path):

@@ -72,14 +72,16 @@ def test_every_verb_has_help_and_bad_verbs_are_refused():
 def test_the_console_scripts_are_the_tactile_command_and_the_nodes():
     scripts = set()
     for dist in PACKAGES:
-        scripts |= {ep.name for ep in distribution(dist).entry_points if ep.group == 'console_scripts'}
+        scripts |= {ep.name for ep in distribution(dist).entry_points
+                    if ep.group == 'console_scripts'}
     assert scripts == {'tactile', *NODES}
     assert not [n for n in BARE_VERB_NAMES if (BIN / n).exists()]
 
 
 def test_a_missing_package_is_named(monkeypatch, capsys):
     from tactile_tools.cli import main as cli
-    monkeypatch.setattr(cli.plugins, 'verbs', lambda: {'ghost': ('tactile_ghost.cli:main', 'not installed')})
+    monkeypatch.setattr(cli.plugins, 'verbs',
+                        lambda: {'ghost': ('tactile_ghost.cli:main', 'not installed')})
     assert cli.main(['ghost']) == 2
     assert 'package tactile_ghost is not installed' in capsys.readouterr().err
 

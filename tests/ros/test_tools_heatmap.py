@@ -5,7 +5,15 @@ import re
 import numpy as np
 import pytest
 
-from tactile_tools.io.heatmap import CHARS, HALF_BLOCK, PALETTE, RESET, block_mean, downsample_factor, render_heatmap
+from tactile_tools.io.heatmap import (
+    CHARS,
+    HALF_BLOCK,
+    PALETTE,
+    RESET,
+    block_mean,
+    downsample_factor,
+    render_heatmap,
+)
 
 pytestmark = pytest.mark.pure
 

@@ -121,7 +121,8 @@ def test_commands_against_a_live_publisher(graph):
     assert sum('@' in ln for ln in view) == 4       # the 4 x 4 pressed patch at full scale
     assert '\x1b[38;5;231m' in out['view_colour']   # brightest palette colour present
     # stdout is a pipe here: no ANSI escapes unless asked for
-    assert '\x1b' not in out['view_auto'] and sum('@' in ln for ln in out['view_auto'].splitlines()) == 4
+    assert ('\x1b' not in out['view_auto']
+            and sum('@' in ln for ln in out['view_auto'].splitlines()) == 4)
 
 
 def test_topic_errors_are_reported_without_traceback():

@@ -216,7 +216,8 @@ def test_node_list_node_info_and_topic_info_with_qos(graph):
     listed, info, missing, spec, image = tactile_all(
         ('node', 'list'), ('node', 'info', f'{NS}/compressor_node'),
         ('node', 'info', f'{NS}/nobody', '--settle', '0.5', '--wait', '3'),
-        ('topic', 'info', f'{NS}/tactile/measurement_spec'), ('topic', 'info', f'{NS}/tactile/image'))
+        ('topic', 'info', f'{NS}/tactile/measurement_spec'),
+        ('topic', 'info', f'{NS}/tactile/image'))
     code, out, err = listed
     assert code == 0, err
     assert {f'{NS}/compressor_node', f'{NS}/recovery_node', f'{NS}/tig_camera'} <= set(out.split())
@@ -242,7 +243,8 @@ def test_node_list_node_info_and_topic_info_with_qos(graph):
         assert 'reliability=RELIABLE durability=TRANSIENT_LOCAL' in line, line
     code, out, err = image
     assert code == 0, err
-    assert re.search(rf'^  {NS}/tig_camera  reliability=RELIABLE durability=VOLATILE', out, re.M), out
+    assert re.search(rf'^  {NS}/tig_camera  reliability=RELIABLE durability=VOLATILE', out,
+                     re.M), out
     assert re.search(rf'^  {NS}/compressor_node  reliability=BEST_EFFORT durability=VOLATILE',
                      out, re.M), out
 
@@ -255,7 +257,8 @@ def test_param_list_describe_get_set_through_the_parameter_services(graph):
         ('param', 'get', node, 'nope'), ('param', 'get', f'{NS}/nobody', 'm', '--timeout', '2'))
     code, out, err = listed
     assert code == 0, err
-    assert {'m', 'kind', 'block_size', 'seed', 'resolution', 'min_force', 'max_force'} <= set(out.split())
+    assert {'m', 'kind', 'block_size', 'seed', 'resolution', 'min_force',
+            'max_force'} <= set(out.split())
     code, out, err = described
     assert code == 0, err
     assert out.startswith('m (integer, settable, range [1, 1048576]): Number of measurements'), out
@@ -288,7 +291,8 @@ def test_echo_prints_every_field_with_long_arrays_cut(graph):
     assert lines[:4] == ['header:', '  stamp:', lines[2], lines[3]]
     assert re.fullmatch(r'    sec: \d+', lines[2]) and re.fullmatch(r'    nanosec: \d+', lines[3])
     assert '  frame_id: tactile_skin' in lines
-    assert {'height: 64', 'width: 64', 'encoding: 32FC1', 'is_bigendian: 0', 'step: 256'} <= set(lines)
+    assert {'height: 64', 'width: 64', 'encoding: 32FC1', 'is_bigendian: 0',
+            'step: 256'} <= set(lines)
     data = [ln for ln in lines if ln.startswith('data: ')]
     assert data == ['data: [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, ...]  '
                     '# 16384 items, first 16 shown'], data

@@ -141,7 +141,8 @@ def test_viewers_bind_localhost_by_default(viewer):
 # -- Foxglove ------------------------------------------------------------------------------------
 
 def protobuf_fields(buf: bytes) -> dict[int, list]:
-    """Minimal protobuf wire decoder: field number -> values (int, or bytes for length-delimited)."""
+    """Minimal protobuf wire decoder: field number -> values (int, or bytes for
+    length-delimited)."""
     out, i = {}, 0
     while i < len(buf):
         key, i = _varint(buf, i)
@@ -188,7 +189,8 @@ def foxglove_receive(url, want, timeout_s=20.0):
 
     async def run():
         got: dict[str, list] = {}
-        async with websockets.connect(url, subprotocols=['foxglove.sdk.v1', 'foxglove.websocket.v1'],
+        async with websockets.connect(url,
+                                      subprotocols=['foxglove.sdk.v1', 'foxglove.websocket.v1'],
                                       proxy=None, max_size=None) as ws:
             channels, subs = {}, {}
             deadline = time.monotonic() + timeout_s
@@ -213,7 +215,8 @@ def foxglove_receive(url, want, timeout_s=20.0):
                 got.setdefault(c['topic'], []).append((c, log_time, value))
                 if want(got):
                     return got
-        raise AssertionError(f'foxglove: condition not met in {timeout_s} s; got topics {list(got)}')
+        raise AssertionError(f'foxglove: condition not met in {timeout_s} s; got topics '
+                             f'{list(got)}')
     return asyncio.run(run())
 
 
@@ -259,11 +262,13 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
         assert xyz == pytest.approx([0.002 * (kind + 1), -0.001])
         q = {k: struct.unpack('<d', struct.pack('<Q', v[0]))[0]
              for k, v in protobuf_fields(body[2][0]).items()}    # Quaternion x=1 y=2 z=3 w=4
-        assert (q[3], q[4]) == pytest.approx((math.sin(math.radians(15)), math.cos(math.radians(15))))
+        assert (q[3],
+                q[4]) == pytest.approx((math.sin(math.radians(15)), math.cos(math.radians(15))))
         stats = fresh(got, '/tactile/viewer_stats')[-1]
         assert 35 < stats['fps'] < 65, stats
         nodes = got['/diagnostics'][-1][2]['nodes']
-        assert nodes and nodes[0]['name'] == '/tv/compressor_node: messages' and nodes[0]['dropped'] == 3
+        assert (nodes and nodes[0]['name'] == '/tv/compressor_node: messages'
+                and nodes[0]['dropped'] == 3)
 
 
 @pytest.mark.pure
@@ -298,14 +303,16 @@ def test_web_page_heat_map_and_label_follow_the_graph(viewer, tmp_path):
             page.goto(urls['web'])
             for kind, label in ((0, 'cup'), (1, 'drill'), (0, 'tuna_can')):
                 pub.kind, pub.label = kind, label
-                page.wait_for_function(f"document.getElementById('truth').textContent === '{label}'",
+                page.wait_for_function("document.getElementById('truth').textContent === "
+                                       f"'{label}'",
                                        timeout=20_000)
                 page.wait_for_timeout(300)   # let a frame of the new kind be drawn everywhere
                 pixels = page.evaluate('''(taxels) => {
                     const c = document.getElementById('raw'); const s = c.width / 64;
                     const ctx = c.getContext('2d');
                     return taxels.map(([r, k]) => Array.from(
-                        ctx.getImageData(Math.floor((k + 0.5) * s), Math.floor((r + 0.5) * s), 1, 1).data));
+                        ctx.getImageData(Math.floor((k + 0.5) * s), Math.floor((r + 0.5) * s),
+                                         1, 1).data));
                 }''', TAXELS)
                 want = heatmap_rgb(pattern(kind), 0.0, VMAX)
                 for (r, c), px in zip(TAXELS, pixels):

@@ -17,7 +17,8 @@ def test_default_is_half_pitch_and_fixed_radius_changes_only_coarse_arrays():
         default = press_batch(ball, poses, n)
         np.testing.assert_array_equal(default, press_batch(ball, poses, n, taxel_radius=0.128 / n))
     # 64 x 64: pitch 4 mm, so R = 2 mm is the default
-    np.testing.assert_array_equal(press_batch(ball, poses, 64), press_batch(ball, poses, 64, taxel_radius=0.002))
+    np.testing.assert_array_equal(press_batch(ball, poses, 64),
+                                  press_batch(ball, poses, 64, taxel_radius=0.002))
     # 4 x 4: smaller spheres reach less of the ball (taxel centres 45 mm from the axis)
     small, big = press_batch(ball, poses, 4, taxel_radius=0.002), press_batch(ball, poses, 4)
     assert small.sum() < big.sum()

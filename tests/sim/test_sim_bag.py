@@ -28,7 +28,8 @@ def ball():
 
 def bar():
     x = np.arange(-0.06, 0.0601, 0.002)
-    return SphereObject('bar', np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]), np.full(len(x), 0.004))
+    return SphereObject('bar', np.column_stack([x, np.zeros_like(x), np.zeros_like(x)]),
+                        np.full(len(x), 0.004))
 
 
 @pytest.fixture(scope='module')
@@ -47,7 +48,8 @@ def assert_same(a, b):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert sorted(a.raw) == sorted(b.raw)
     for n in a.raw:
-        assert a.raw[n].tobytes() == b.raw[n].tobytes() and a.clean[n].tobytes() == b.clean[n].tobytes()
+        assert (a.raw[n].tobytes() == b.raw[n].tobytes()
+                and a.clean[n].tobytes() == b.clean[n].tobytes())
 
 
 def test_round_trip_through_the_loader(ds, bag):
@@ -82,16 +84,19 @@ def test_independent_rosbags_reader_decodes_every_topic(ds, bag):
     for n in RES:
         for suffix, images in (('image', ds.raw[n]), ('image_clean', ds.clean[n])):
             msgs = seen[f'/dataset/r{n}/{suffix}']
-            assert [t for t, _ in msgs] == stamps          # one message per observation, shared stamps
+            assert [t for t, _ in msgs] == stamps  # one message per observation, shared stamps
             for i, (t, m) in enumerate(msgs):
-                assert (m.encoding, m.height, m.width, m.step, m.is_bigendian) == ('32FC1', n, n, 4 * n, 0)
+                assert (m.encoding, m.height, m.width, m.step, m.is_bigendian) == ('32FC1', n, n,
+                                                                                   4 * n, 0)
                 assert m.header.frame_id == 'tactile_skin'
                 assert m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == t
                 assert m.data.tobytes() == images[i].astype('<f4').tobytes()
     assert [m.frame_id for _, m in seen['/dataset/label']] == [ds.class_names[i] for i in ds.labels]
     for (_t, m), pose in zip(seen['/dataset/pose'], ds.poses, strict=True):
-        assert m.pose.position.x == pytest.approx(pose[0] * 1e-3) and m.pose.position.y == pytest.approx(pose[1] * 1e-3)
-        assert 2 * np.degrees(np.arctan2(m.pose.orientation.z, m.pose.orientation.w)) == pytest.approx(pose[2])
+        assert (m.pose.position.x == pytest.approx(pose[0] * 1e-3)
+                and m.pose.position.y == pytest.approx(pose[1] * 1e-3))
+        assert 2 * np.degrees(np.arctan2(m.pose.orientation.z,
+                                         m.pose.orientation.w)) == pytest.approx(pose[2])
 
 
 def test_mcap_file_has_the_ros2_profile(bag):
@@ -182,10 +187,13 @@ def rewrite(src, dst, skip=lambda topic, i: False, edit=None, version=None, drop
     ({'drop': ['/dataset/info']}, 'missing or mistyped /dataset/info'),
     ({'skip': lambda topic, i: topic == '/dataset/info'}, 'exactly one message, found 0'),
     ({'skip': lambda topic, i: topic == '/dataset/label'}, '/dataset/label has 0 messages'),
-    ({'skip': lambda topic, i: topic == '/dataset/r8/image' and i == 2}, 'has 5 messages, expected 6'),
+    ({'skip': lambda topic, i: topic == '/dataset/r8/image' and i == 2},
+     'has 5 messages, expected 6'),
     ({'version': 99}, 'format_version 99 is not supported'),
-    ({'edit': ('/dataset/r8/image_clean', lambda m: setattr(m, 'encoding', 'mono8') or m)}, 'expected 32FC1'),
-    ({'edit': ('/dataset/label', lambda m: setattr(m, 'frame_id', 'teapot') or m)}, "label 'teapot'"),
+    ({'edit': ('/dataset/r8/image_clean', lambda m: setattr(m, 'encoding', 'mono8') or m)},
+     'expected 32FC1'),
+    ({'edit': ('/dataset/label', lambda m: setattr(m, 'frame_id', 'teapot') or m)},
+     "label 'teapot'"),
 ])
 def test_loader_rejects_broken_bags(bag, tmp_path, how, match):
     broken = rewrite(bag, tmp_path / 'broken', **how)
@@ -224,11 +232,12 @@ def test_cli_reports_user_errors_with_exit_code_2(tmp_path, capsys):
 def test_cli_generates_a_small_catalogue_bag(tmp_path, capsys):
     pytest.importorskip('tactile_sim.core.objects')
     out = tmp_path / 'data' / 'bag'
-    assert generate.main(['--out', str(out), '--objects', 'racquetball', 'tuna_can', '--resolutions', '64', '4',
-                          '--quiet']) == 0
+    assert generate.main(['--out', str(out), '--objects', 'racquetball', 'tuna_can',
+                          '--resolutions', '64', '4', '--quiet']) == 0
     line = capsys.readouterr().out
     assert '720 observations' in line and 'presses/s' in line
     loaded = read_dataset_bag(out)
     assert loaded.class_names == ('racquetball', 'tuna_can') and loaded.resolutions == (64, 4)
     assert Path(tmp_path / 'data' / 'bag_objects.png').is_file()
-    assert generate.main(['--out', str(out), '--objects', 'no_such_object', '--quiet', '--overwrite']) == 2
+    assert generate.main(['--out', str(out), '--objects', 'no_such_object', '--quiet',
+                          '--overwrite']) == 2

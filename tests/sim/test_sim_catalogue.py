@@ -62,9 +62,11 @@ classes:
     objs = cat.objects()
     assert [o.name for o in objs] == ['blob', 'pen', 'toy']
     assert objs[0].source.startswith('mesh:')
-    assert abs(objs[0].top() - (0.03 + objs[0].radii[0])) < 1e-6   # vertex top + the sphere radius rule
+    # vertex top + the sphere radius rule
+    assert abs(objs[0].top() - (0.03 + objs[0].radii[0])) < 1e-6
     ds = generate_dataset(objs, resolutions=(16,), perturbations=[0], progress=False)
-    assert ds.class_names == ('blob', 'pen', 'toy') and (ds.clean[16].reshape(3, -1).max(1) > 0).all()
+    assert ds.class_names == ('blob', 'pen',
+                              'toy') and (ds.clean[16].reshape(3, -1).max(1) > 0).all()
 
 
 GOOD = "format: tactile_sim.catalogue\nversion: 1\nclasses:\n"
@@ -72,7 +74,7 @@ GOOD = "format: tactile_sim.catalogue\nversion: 1\nclasses:\n"
 
 @pytest.mark.parametrize('classes, problem', [
     ('  - {name: mug, mesh: nowhere/mug.ply}', "classes[0] 'mug': mesh: file not found"),
-    ('  - {name: mug, mesh: big.ply}', "classes[0] 'mug': mesh: extent"),            # millimetres mesh
+    ('  - {name: mug, mesh: big.ply}', "classes[0] 'mug': mesh: extent"),  # millimetres mesh
     ('  - {name: box1, box: {size: [158, 60, 6], sphere_radius: 1.5}}',
      "classes[0] 'box1': box.size[0]: 158 m is larger than 1 m: this looks like millimetres"),
     ('  - {name: ball1, ball: {radius: 28.5}}', "classes[0] 'ball1': ball.radius: 28.5 m"),
@@ -85,12 +87,15 @@ GOOD = "format: tactile_sim.catalogue\nversion: 1\nclasses:\n"
     ('  - {name: a}', "classes[0] 'a': shape: needs exactly one of mesh, box"),
     ('  - {name: a, ball: {radius: 0.02}, box: {size: [0.1, 0.1, 0.1], sphere_radius: 0.001}}',
      "classes[0] 'a': shape: needs exactly one"),
-    ('  - {name: a, box: {size: [0.1, 0.1], sphere_radius: 0.001}}', "box.size: must be a list of 3"),
-    ('  - {name: a, can: {diameter: 0.05, height: 0.04}}', "classes[0] 'a': can.sphere_radius: missing"),
+    ('  - {name: a, box: {size: [0.1, 0.1], sphere_radius: 0.001}}',
+     "box.size: must be a list of 3"),
+    ('  - {name: a, can: {diameter: 0.05, height: 0.04}}',
+     "classes[0] 'a': can.sphere_radius: missing"),
     ('  - {name: a, can: {diameter: 0.05, height: 0.04, sphere_radius: 0.005, fill: full}}',
      "classes[0] 'a': can.fill: must be 'shell' (the default) or 'solid', got 'full'"),
     ('  - {name: a, ball: {radius: -0.02}}', 'ball.radius: must be positive'),
-    ('  - {name: a, ball: {radius: 0.02}, rotation: [[w, 90]]}', 'rotation[0]: must be [x|y|z, degrees]'),
+    ('  - {name: a, ball: {radius: 0.02}, rotation: [[w, 90]]}',
+     'rotation[0]: must be [x|y|z, degrees]'),
     ('  - {name: a, union: [{cone: {radius: 0.1}}]}', "union[0].cone: unknown primitive"),
     ('  - {name: a, mesh: m.ply, standin: teapot}', "standin: unknown built-in stand-in 'teapot'"),
     ('  []', 'classes: no classes'),
@@ -99,7 +104,8 @@ def test_bad_catalogues_name_the_entry_and_the_field(tmp_path, classes, problem)
     import trimesh
     trimesh.creation.box(extents=(150.0, 60.0, 200.0)).export(tmp_path / 'big.ply')   # mm
     path = tmp_path / 'cat.yaml'
-    path.write_text(GOOD + classes if not classes.strip() == '[]' else GOOD.replace('classes:\n', 'classes: []\n'))
+    path.write_text(GOOD + classes if not classes.strip() == '[]'
+                    else GOOD.replace('classes:\n', 'classes: []\n'))
     with pytest.raises(CatalogueError) as info:
         load_catalogue(path).objects()
     assert problem in str(info.value) and str(path) in str(info.value)

@@ -37,8 +37,10 @@ def made(tmp_path_factory):
 
 def test_class_names_travel_in_the_dataset_and_the_model(made):
     from tactile_sim.io.dataset_bag import read_dataset_bag
-    assert read_dataset_bag(made / 'ds', resolutions=(8,)).class_names == ('puck', 'brick', 'marble_big')
-    assert json.loads((made / 'model.json').read_text())['class_names'] == ['puck', 'brick', 'marble_big']
+    assert read_dataset_bag(made / 'ds', resolutions=(8,)).class_names == ('puck', 'brick',
+                                                                           'marble_big')
+    assert json.loads((made / 'model.json').read_text())['class_names'] == ['puck', 'brick',
+                                                                            'marble_big']
 
 
 def test_train_refuses_a_dataset_of_other_classes(made, capsys):
@@ -89,8 +91,8 @@ def test_classifier_refuses_a_model_of_other_classes_naming_both(made, ctx):
 def test_simulator_node_presses_the_catalogue_objects(made, ctx):
     from tactile_sim.nodes.simulator_node import SimulatorNode
     node = SimulatorNode(context=ctx, parameter_overrides=[
-        Parameter('catalogue', value=str(made / 'mine.yaml')), Parameter('poses_per_object', value=2),
-        Parameter('resolution', value=8)])
+        Parameter('catalogue', value=str(made / 'mine.yaml')),
+        Parameter('poses_per_object', value=2), Parameter('resolution', value=8)])
     try:
         assert {label.frame_id for _, label, _ in node._messages} == {'puck', 'brick', 'marble_big'}
     finally:

@@ -1,4 +1,5 @@
-"""The BubbleTouch contact rule (tactile_sim.core.contact) against closed forms and a brute force."""
+"""The BubbleTouch contact rule (tactile_sim.core.contact) against closed forms and a brute
+force."""
 
 import numpy as np
 import pytest
@@ -27,7 +28,8 @@ def brute_force(centers, radii, n, depth, travel=0.020):
     a = radii[:, None, None] + half
     rho2 = (x[None] - centers[:, 0, None, None]) ** 2 + (y[None] - centers[:, 1, None, None]) ** 2
     cand = rho2 < a ** 2
-    h = np.where(cand, centers[:, 2, None, None] + np.sqrt(np.where(cand, a ** 2 - rho2, 0.0)), -np.inf)
+    h = np.where(cand, centers[:, 2, None, None] + np.sqrt(np.where(cand, a ** 2 - rho2, 0.0)),
+                 -np.inf)
     g = h.max(axis=0)
     top = np.max(centers[:, 2] + radii)
     return np.clip(depth - (top + half - g), 0.0, travel)
@@ -35,7 +37,8 @@ def brute_force(centers, radii, n, depth, travel=0.020):
 
 def asymmetric_object():
     """An L of spheres, far from the array edges, with no rotational symmetry."""
-    pts = [(x, 0.0) for x in np.arange(-0.03, 0.031, 0.004)] + [(-0.03, y) for y in np.arange(0.004, 0.04, 0.004)]
+    pts = ([(x, 0.0) for x in np.arange(-0.03, 0.031, 0.004)]
+           + [(-0.03, y) for y in np.arange(0.004, 0.04, 0.004)])
     centers = np.array([(x, y, 0.0) for x, y in pts] + [(0.03, 0.0, 0.004)])
     return SphereObject('ell', centers, np.full(len(centers), 0.005))
 
@@ -46,7 +49,8 @@ def test_single_sphere_matches_closed_form():
     x, y = taxel_xy(64)
     a = r + SIZE / 128
     rho2 = (x - x0) ** 2 + (y - y0) ** 2
-    expected = np.where(rho2 < a * a, np.maximum(0.0, p - (a - np.sqrt(np.maximum(a * a - rho2, 0.0)))), 0.0)
+    expected = np.where(rho2 < a * a,
+                        np.maximum(0.0, p - (a - np.sqrt(np.maximum(a * a - rho2, 0.0)))), 0.0)
     assert img.dtype == np.float32 and img.shape == (64, 64)
     np.testing.assert_allclose(img, expected, rtol=0, atol=1e-9)
     # +x moves the peak to higher columns, +y to lower rows.
@@ -65,7 +69,7 @@ def test_flat_top_gives_exactly_press_depth_under_footprint():
     img = press(centers, np.full(len(centers), r), n, p)
     assert np.all(np.abs(img[rows, cols] - np.float32(p)) <= 1e-9)
     outside = np.ones((n, n), bool)
-    outside[8:22, 3:27] = False            # two taxels beyond the footprint is out of reach (r + R < 2 pitch)
+    outside[8:22, 3:27] = False  # two taxels beyond the footprint is out of reach (r + R < 2 pitch)
     assert np.all(img[outside] == 0)
 
 
@@ -84,8 +88,8 @@ def test_kernel_matches_brute_force(n):
     rng = np.random.default_rng(3)
     centers = rng.uniform([-0.14, -0.14, 0.0], [0.14, 0.14, 0.03], size=(300, 3))
     radii = rng.uniform(0.001, 0.02, size=300)
-    np.testing.assert_allclose(press(centers, radii, n, 0.012), brute_force(centers, radii, n, 0.012),
-                               rtol=0, atol=1e-8)
+    np.testing.assert_allclose(press(centers, radii, n, 0.012),
+                               brute_force(centers, radii, n, 0.012), rtol=0, atol=1e-8)
 
 
 @pytest.mark.parametrize('k', [1, 3])
@@ -121,7 +125,7 @@ def test_deformation_never_exceeds_travel_and_scales_with_stiffness():
     radii = rng.uniform(0.002, 0.01, size=500)
     img = press(centers, radii, 64, 0.020, travel=0.020)
     assert img.max() <= np.float32(0.020) and img.min() >= 0
-    assert img.max() == pytest.approx(0.020, abs=1e-3)      # the top sphere sits under a taxel's reach
+    assert img.max() == pytest.approx(0.020, abs=1e-3)  # the top sphere sits under a taxel's reach
     np.testing.assert_allclose(press(centers, radii, 64, 0.02, stiffness=3.0), 3.0 * img, rtol=1e-6)
 
 

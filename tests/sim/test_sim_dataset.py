@@ -34,7 +34,8 @@ def slab():
 
 @pytest.fixture(scope='module')
 def small():
-    return generate_dataset([ball(), slab()], RESOLUTIONS, perturbations=PERTURBATIONS, seed=7, progress=False)
+    return generate_dataset([ball(), slab()], RESOLUTIONS, perturbations=PERTURBATIONS, seed=7,
+                            progress=False)
 
 
 def test_perturbation_grid_is_the_papers_360_in_documented_order():
@@ -70,9 +71,10 @@ def test_each_resolution_is_its_own_simulated_array(small):
 
 
 def test_same_seed_same_bytes_different_seed_different_noise(small):
-    again = generate_dataset([ball(), slab()], RESOLUTIONS, perturbations=PERTURBATIONS, seed=7, progress=False,
-                             workers=1)
-    other = generate_dataset([ball(), slab()], RESOLUTIONS, perturbations=PERTURBATIONS, seed=8, progress=False)
+    again = generate_dataset([ball(), slab()], RESOLUTIONS, perturbations=PERTURBATIONS, seed=7,
+                             progress=False, workers=1)
+    other = generate_dataset([ball(), slab()], RESOLUTIONS, perturbations=PERTURBATIONS, seed=8,
+                             progress=False)
     for n in RESOLUTIONS:
         assert again.raw[n].tobytes() == small.raw[n].tobytes()
         assert again.clean[n].tobytes() == small.clean[n].tobytes()
@@ -82,7 +84,8 @@ def test_same_seed_same_bytes_different_seed_different_noise(small):
 
 
 def test_noise_of_a_resolution_does_not_depend_on_the_others(small):
-    only8 = generate_dataset([ball(), slab()], [8], perturbations=PERTURBATIONS, seed=7, progress=False)
+    only8 = generate_dataset([ball(), slab()], [8], perturbations=PERTURBATIONS, seed=7,
+                             progress=False)
     assert only8.raw[8].tobytes() == small.raw[8].tobytes()
 
 
@@ -116,7 +119,8 @@ def test_block_average_means_blocks():
         out = block_average(img, n)
         assert out.shape == (3, n, n) and out.dtype == np.float32
         i, j = n // 2, max(0, n // 2 - 1)
-        assert out[1, i, j] == pytest.approx(img[1, i * b:(i + 1) * b, j * b:(j + 1) * b].mean(), rel=1e-6)
+        assert out[1, i, j] == pytest.approx(img[1, i * b:(i + 1) * b, j * b:(j + 1) * b].mean(),
+                                             rel=1e-6)
     np.testing.assert_allclose(block_average(img, 1)[:, 0, 0], img.mean(axis=(1, 2)), rtol=1e-6)
     with pytest.raises(ValueError, match='dividing 64'):
         block_average(img, 3)
@@ -165,7 +169,8 @@ def test_custom_poses_are_used_verbatim():
 
 def test_dataset_validates_its_arrays():
     with pytest.raises(ValueError, match='float32'):
-        TactileDataset(('a',), [0], [[0, 0, 0]], [0], {2: np.zeros((1, 2, 2))}, {2: np.zeros((1, 2, 2))})
+        TactileDataset(('a',), [0], [[0, 0, 0]], [0], {2: np.zeros((1, 2, 2))},
+                       {2: np.zeros((1, 2, 2))})
     with pytest.raises(ValueError, match='labels'):
         TactileDataset(('a',), [1], [[0, 0, 0]], [0], {}, {})
 

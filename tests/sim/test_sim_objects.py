@@ -23,7 +23,8 @@ YCB_CLASSES = ('banana', 'cup', 'drill', 'large_clamp', 'mustard_side', 'mustard
 # Fact sheet 2.1: world extents x, y, z (mm) of the vertices in the ICRA17 pose.
 ICRA17_EXTENTS_MM = {
     'banana': (161.2, 125.1, 47.3), 'cup': (100.4, 101.4, 95.8), 'drill': (191.5, 180.3, 57.6),
-    'large_clamp': (197.6, 173.3, 42.1), 'mustard_side': (178.8, 90.2, 56.2), 'mustard_up': (56.2, 90.2, 178.8),
+    'large_clamp': (197.6, 173.3, 42.1), 'mustard_side': (178.8, 90.2, 56.2),
+    'mustard_up': (56.2, 90.2, 178.8),
 }
 MESH_FACTS = {   # file stem: vertex count, sphere radius (mm)
     'banana': (7451, 1.808), 'cup': (13914, 2.152), 'drill': (14298, 1.932),
@@ -33,14 +34,16 @@ MESH_FACTS = {   # file stem: vertex count, sphere radius (mm)
 
 def outer_extent(obj):
     """(3,) extent of the union of spheres, metres."""
-    return (obj.centers + obj.radii[:, None]).max(axis=0) - (obj.centers - obj.radii[:, None]).min(axis=0)
+    return ((obj.centers + obj.radii[:, None]).max(axis=0)
+            - (obj.centers - obj.radii[:, None]).min(axis=0))
 
 
 def test_class_ids_in_paper_figure_order():
     assert objects.CLASS_NAMES == (
-        'banana', 'cup', 'drill', 'large_clamp', 'mustard_side', 'mustard_up', 'cracker_box', 'cereal_box',
-        'jello_box', 'granola_box', 'racquetball', 'volleyball', 'basketball', 'gravy_can', 'tuna_can',
-        'salmon_can')
+        'banana', 'cup', 'drill', 'large_clamp', 'mustard_side', 'mustard_up', 'cracker_box',
+        'cereal_box',
+        'jello_box', 'granola_box', 'racquetball', 'volleyball', 'basketball', 'gravy_can',
+        'tuna_can', 'salmon_can')
     assert tuple(objects.DISPLAY_NAMES) == objects.CLASS_NAMES
     assert objects.DISPLAY_NAMES['large_clamp'] == 'large clamp'
     assert objects.YCB_MESH_FILES == {'banana': 'banana', 'cup': 'cup', 'drill': 'drill',
@@ -60,13 +63,15 @@ def test_boxes_are_icra17_slabs(name, count, size_mm):
     box = objects.load_object(name)
     assert len(box.radii) == count
     assert np.all(box.radii == 0.0015)
-    np.testing.assert_allclose(outer_extent(box), [size_mm[0] * 1e-3, size_mm[1] * 1e-3, 0.006], atol=1e-12)
+    np.testing.assert_allclose(outer_extent(box), [size_mm[0] * 1e-3, size_mm[1] * 1e-3, 0.006],
+                               atol=1e-12)
     np.testing.assert_allclose(box.centers.mean(axis=0), 0.0, atol=1e-12)
     # three centre layers of the 6 mm slab at -1.5, 0, +1.5 mm
     np.testing.assert_allclose(np.unique(np.round(box.centers[:, 2], 9)), [-0.0015, 0.0, 0.0015])
 
 
-@pytest.mark.parametrize('name, radius', [('racquetball', 0.0285), ('volleyball', 0.1035), ('basketball', 0.1194)])
+@pytest.mark.parametrize('name, radius',
+                         [('racquetball', 0.0285), ('volleyball', 0.1035), ('basketball', 0.1194)])
 def test_balls_are_single_spheres(name, radius):
     ball = objects.load_object(name)
     assert ball.radii.tolist() == [radius]
@@ -96,7 +101,7 @@ def test_cans_follow_init_cylinder_object(name):
     top_layer = can.centers[np.isclose(can.centers[:, 2], height / 2 - 0.005)]
     on_rim = np.isclose(np.hypot(top_layer[:, 0], top_layer[:, 1]), diameter / 2 - 0.005)
     natural = math.ceil(2 * math.pi * (diameter / 2 - 0.005) / 0.005)
-    assert on_rim.sum() == 2 * (math.floor(2 * math.pi * natural) + 1)    # side ring + end-disk ring
+    assert on_rim.sum() == 2 * (math.floor(2 * math.pi * natural) + 1)  # side ring + end-disk ring
 
 
 def test_can_tops_differ_by_several_taxels():
@@ -163,8 +168,9 @@ def test_real_mesh_objects_in_icra17_pose(name):
     stem = objects.YCB_MESH_FILES[name]
     assert obj.source == f'ycb-mesh:{(YCB_DIR / f"{stem}.ply").resolve()}'
     assert len(obj.radii) == MESH_FACTS[stem][0]
-    np.testing.assert_allclose(obj.centers.mean(axis=0), 0.0, atol=1e-9)        # vertex-centroid centring
-    np.testing.assert_allclose(np.ptp(obj.centers, axis=0) * 1e3, ICRA17_EXTENTS_MM[name], atol=0.06)
+    np.testing.assert_allclose(obj.centers.mean(axis=0), 0.0, atol=1e-9)  # vertex-centroid centring
+    np.testing.assert_allclose(np.ptp(obj.centers, axis=0) * 1e3, ICRA17_EXTENTS_MM[name],
+                               atol=0.06)
 
 
 @needs_ycb
@@ -210,7 +216,8 @@ def test_mesh_cache_reloads_a_changed_file(tmp_path):
 
 
 def test_missing_mesh_names_path_and_expected_files(tmp_path):
-    with pytest.raises(InvalidFileError, match=r'largeclamp\.\{ply,obj,stl\}.*largeclamp\.ply, largeclamp\.obj'):
+    with pytest.raises(InvalidFileError,
+                       match=r'largeclamp\.\{ply,obj,stl\}.*largeclamp\.ply, largeclamp\.obj'):
         objects.load_object('large_clamp', tmp_path)
     with pytest.raises(InvalidFileError, match='not a directory'):
         objects.load_object('cup', tmp_path / 'nowhere')
@@ -218,7 +225,8 @@ def test_missing_mesh_names_path_and_expected_files(tmp_path):
 
 def test_millimetre_mesh_is_rejected(tmp_path):
     trimesh.creation.box(extents=(150.0, 60.0, 200.0)).export(tmp_path / 'mustard.stl')
-    with pytest.raises(InvalidFileError, match=r'mustard\.stl.*looks like millimetres; meshes must be in metres'):
+    with pytest.raises(InvalidFileError,
+                       match=r'mustard\.stl.*looks like millimetres; meshes must be in metres'):
         objects.load_object('mustard_up', tmp_path)
 
 
@@ -230,7 +238,8 @@ def test_empty_mesh_is_rejected(tmp_path):
 
 def test_nan_vertex_is_rejected(tmp_path):
     write_obj(tmp_path / 'cup.obj', [(0, 0, 0), ('nan', 0, 0), (0, 0.01, 0)])
-    with pytest.raises(InvalidFileError, match=r'cup\.obj: 1 vertices are NaN or infinite \(first at index 1\)'):
+    with pytest.raises(InvalidFileError,
+                       match=r'cup\.obj: 1 vertices are NaN or infinite \(first at index 1\)'):
         objects.load_object('cup', tmp_path)
 
 

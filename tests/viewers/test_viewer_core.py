@@ -60,7 +60,8 @@ def test_latency_percentiles_and_rate():
     for i in range(200):
         w.add(i / 1000.0)           # only the last 100 (0.100 .. 0.199 s) are kept
     p = w.percentiles()
-    assert p['n'] == 100 and p['p50_ms'] == pytest.approx(149.5) and p['p99_ms'] == pytest.approx(198.01)
+    assert (p['n'] == 100 and p['p50_ms'] == pytest.approx(149.5)
+            and p['p99_ms'] == pytest.approx(198.01))
     r = ArrivalRate(window_s=2.0)
     for i in range(300):
         r.add(i * 0.01)             # 100 Hz for 3 s
@@ -96,7 +97,8 @@ def _header_cdr(sec, nanosec, frame, little=True):
     import struct
     e = '<' if little else '>'
     raw = frame.encode() + b'\0'
-    return bytes([0, 1 if little else 0, 0, 0]) + struct.pack(e + 'iII', sec, nanosec, len(raw)) + raw
+    return bytes([0, 1 if little else 0, 0, 0]) + struct.pack(e + 'iII', sec, nanosec,
+                                                              len(raw)) + raw
 
 
 def test_cdr_header_reads_stamp_and_frame():
