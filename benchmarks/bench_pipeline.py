@@ -4,7 +4,7 @@ Streams frames at a fixed rate for a fixed time through the same graph the live 
 one process (one executor) and as three processes, and prints dropped frames and the latency from
 each frame's acquisition stamp to its label (p50/p99).
 
-    .venv/bin/python benchmarks/bench_pipeline.py                 # 1,000 frames/s for 60 s, both modes
+    .venv/bin/python benchmarks/bench_pipeline.py    # 1,000 frames/s for 60 s, both modes
     .venv/bin/python benchmarks/bench_pipeline.py --seconds 10 --modes inprocess --executors events
 """
 
@@ -25,11 +25,14 @@ from tactile_bringup import demo  # noqa: E402  (after the ROS defaults)
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--rate', type=float, default=1000.0, help='frames per second (default 1000)')
-    p.add_argument('--seconds', type=float, default=60.0, help='stream duration per mode (default 60)')
+    p.add_argument('--seconds', type=float, default=60.0,
+                   help='stream duration per mode (default 60)')
     p.add_argument('--modes', nargs='+', default=['inprocess', 'processes'],
                    choices=['inprocess', 'processes'])
-    p.add_argument('--executors', nargs='+', choices=['events', 'single'], default=['events', 'single'],
-                   help="in-process executors to compare (default: rclpy's C++ EventsExecutor, then "
+    p.add_argument('--executors', nargs='+', choices=['events', 'single'],
+                   default=['events', 'single'],
+                   help="in-process executors to compare (default: rclpy's C++ EventsExecutor, "
+                        "then "
                         'the Python SingleThreadedExecutor as the baseline)')
     p.add_argument('--json', default=None, help='also write the results as JSON')
     args = p.parse_args(argv)

@@ -59,7 +59,8 @@ def node_counts(node, executor, names, timeout_s=15.0, settle_s=3.0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--bag', type=Path, required=True, help='dataset bag with /dataset/r64/image')
-    ap.add_argument('--lossy', action='store_true', help='best-effort node inputs (the default QoS)')
+    ap.add_argument('--lossy', action='store_true',
+                    help='best-effort node inputs (the default QoS)')
     add_out_argument(ap, 'bench_replay_loss')
     args = ap.parse_args(argv)
 
@@ -70,18 +71,22 @@ def main(argv=None):
     model = train_model(tmp / 'model', None, 64, 0, 5)
     reliable = 'false' if args.lossy else 'true'
     env = dict(os.environ, ROS_LOG_DIR=str(tmp / 'log'))
-    procs = [subprocess.Popen([str(BIN / 'compressor_node'), '--ros-args', '-p', f'reliable_input:={reliable}'],
+    procs = [subprocess.Popen([str(BIN / 'compressor_node'), '--ros-args', '-p',
+                               f'reliable_input:={reliable}'],
                               env=env),
-             subprocess.Popen([str(BIN / 'classifier_node'), '--ros-args', '-p', f'model_path:={model}',
+             subprocess.Popen([str(BIN / 'classifier_node'), '--ros-args', '-p',
+                               f'model_path:={model}',
                                '-p', f'reliable_input:={reliable}'], env=env)]
     rclpy.init()
     node = rclpy.create_node('bench_replay_loss')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    result = {'mode': 'lossy' if args.lossy else 'lossless', 'loadavg_before': open('/proc/loadavg').read().strip()}
+    result = {'mode': 'lossy' if args.lossy else 'lossless',
+              'loadavg_before': open('/proc/loadavg').read().strip()}
     try:
         deadline = time.monotonic() + 60
-        while not (node.count_subscribers('/tactile/image') and node.count_subscribers('/tactile/measurements')
+        while not (node.count_subscribers('/tactile/image')
+                   and node.count_subscribers('/tactile/measurements')
                    and node.count_publishers('/tactile/label')):
             assert time.monotonic() < deadline, 'nodes did not come up'
             assert all(p.poll() is None for p in procs), 'a node exited'
@@ -101,7 +106,8 @@ def main(argv=None):
                       measurements=int(comp.get('published', -1)),
                       compressor_lost=int(comp.get('lost', -1)),
                       classifier_received=int(clf.get('received', -1)),
-                      labels=int(clf.get('published', -1)), classifier_lost=int(clf.get('lost', -1)))
+                      labels=int(clf.get('published', -1)),
+                      classifier_lost=int(clf.get('lost', -1)))
     finally:
         for p in procs:
             p.terminate()
@@ -117,7 +123,8 @@ def main(argv=None):
                                    if t['topic_metadata']['name'] == '/dataset/r64/image')
     print(json.dumps(result, indent=2))
     Recorder('bench_replay_loss', args).save(result)
-    ok = result['replay_rc'] == 0 and result['measurements'] == result['labels'] == result['images_in_bag']
+    ok = (result['replay_rc'] == 0
+          and result['measurements'] == result['labels'] == result['images_in_bag'])
     return 0 if (ok or args.lossy) else 1
 
 

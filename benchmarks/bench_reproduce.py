@@ -1,6 +1,7 @@
 """End-to-end ``reproduce`` time per stage, and libsvm against the former in-house SMO, same run.
 
-    .venv/bin/python benchmarks/bench_reproduce.py [--mesh-dir ../shared/ycb] [--full [--comparisons]]
+    .venv/bin/python benchmarks/bench_reproduce.py [--mesh-dir ../shared/ycb]
+                                                   [--full [--comparisons]]
                                                    [--solvers libsvm smo] [--splits 3]
 
 Simulates the paper's dataset once (timed: the simulation stage), then runs ``reproduce``'s
@@ -81,7 +82,8 @@ def main():
                     help='YCB meshes (default ../shared/ycb; the built-in stand-ins if absent)')
     ap.add_argument('--full', action='store_true', help='the full default reproduce')
     ap.add_argument('--comparisons', action='store_true',
-                    help='with --full: also the ovr / rbf / std comparisons (reproduce --comparisons)')
+                    help='with --full: also the ovr / rbf / std comparisons (reproduce '
+                         '--comparisons)')
     ap.add_argument('--solvers', nargs='+', default=['libsvm', 'smo'], choices=['libsvm', 'smo'])
     ap.add_argument('--splits', type=int, default=3, help='splits of the subset run')
     ap.add_argument('--outputs', default=None, help='write the outputs (figures, results) here')
@@ -99,7 +101,8 @@ def main():
     ds = generate_dataset(seed=0, mesh_dir=mesh, progress=False)
     t_sim = time.perf_counter() - t0
     print(f'simulation: {t_sim:.1f} s ({len(ds)} observations, meshes: {mesh or "stand-ins"})')
-    cfg = reproduce.Config(comparisons=args.comparisons) if args.full else subset_config(args.splits)
+    cfg = (reproduce.Config(comparisons=args.comparisons) if args.full
+           else subset_config(args.splits))
     original = reproduce.fit_with_validation
     walls = {}
     for solver in args.solvers:
@@ -139,7 +142,8 @@ def main():
     rec.save(numbers)
     if {'libsvm', 'smo'} <= set(walls):
         print(f"\nend to end: smo {walls['smo']:.1f} s, libsvm {walls['libsvm']:.1f} s: "
-              f"libsvm / smo = {walls['libsvm'] / walls['smo']:.2f} (SMO kept only if this is >= 1.5)")
+              f"libsvm / smo = {walls['libsvm'] / walls['smo']:.2f} (SMO kept only if this is >= "
+              "1.5)")
     return 0
 
 

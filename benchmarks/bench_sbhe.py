@@ -1,6 +1,7 @@
 """SBHE apply / adjoint time per frame and per batch, vs a dense matrix product, same run.
 
-    .venv/bin/python benchmarks/bench_sbhe.py [--batch 256] [--repeat 5] [--out benchmarks/results/bench_sbhe.json]
+    .venv/bin/python benchmarks/bench_sbhe.py [--batch 256] [--repeat 5]
+                                              [--out benchmarks/results/bench_sbhe.json]
 
 Prints medians (microseconds) of ``--repeat`` timing runs on a shared machine (noisy), and the
 dense/fast ratio. The dense baseline is ``Phi @ x`` / ``X @ Phi.T`` with ``Phi = op.to_dense()``

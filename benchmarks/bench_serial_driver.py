@@ -42,8 +42,8 @@ def loadavg() -> str:
 
 
 def start_device(link: Path, *extra) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, '-m', 'tactile_bringup.fake_device', '--pty', '--link', str(link),
-                             '--objects', 'banana', 'cracker_box', 'racquetball',
+    proc = subprocess.Popen([sys.executable, '-m', 'tactile_bringup.fake_device', '--pty', '--link',
+                             str(link), '--objects', 'banana', 'cracker_box', 'racquetball',
                              '--poses-per-object', '4', *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     line = proc.stdout.readline()
@@ -133,7 +133,8 @@ def run(args) -> dict:
     print(f'loadavg {results["loadavg_start"]}', flush=True)
     base = decoder_only_rate(min(args.seconds, 5.0))
     results['decoder_only_fps'] = base
-    print(f'decoder alone through a pty (no ROS): {base:.0f} frames/s (64 x 64 float32)', flush=True)
+    print(f'decoder alone through a pty (no ROS): {base:.0f} frames/s (64 x 64 float32)',
+          flush=True)
 
     rclpy.init()
     node = Node('bench_serial_driver')
@@ -142,13 +143,14 @@ def run(args) -> dict:
     counter = Counter(node, ['/tactile/image', '/tactile/measurements'])
     diag = []
     node.create_subscription(DiagnosticArray, '/diagnostics',
-                             lambda m: diag.append(m) if any('serial_driver' in s.name for s in m.status)
+                             lambda m: diag.append(m)
+                             if any('serial_driver' in s.name for s in m.status)
                              else None, 10)
     tmp = Path(tempfile.mkdtemp(prefix='bench_serial_'))
 
     def with_driver(link, fn):
-        drv = subprocess.Popen([str(BIN / 'serial_driver_node'), '--ros-args', '-p', f'port:={link}',
-                                '-p', 'reconnect_min_s:=0.02'],
+        drv = subprocess.Popen([str(BIN / 'serial_driver_node'), '--ros-args', '-p',
+                                f'port:={link}', '-p', 'reconnect_min_s:=0.02'],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             return fn()
@@ -176,8 +178,8 @@ def run(args) -> dict:
     results['driver_fps_median'] = float(np.median(per_s))
     results['driver_vs_decoder_only'] = results['driver_fps_median'] / base
     print(f'driver -> tactile/image, 64 x 64 float32 through a pty: median {np.median(per_s):.0f} '
-          f'frames/s (per-second counts {per_s.tolist()}; {results["driver_vs_decoder_only"]:.2f} x '
-          f'the decoder alone)', flush=True)
+          f'frames/s (per-second counts {per_s.tolist()}; {results["driver_vs_decoder_only"]:.2f} '
+          f'x the decoder alone)', flush=True)
 
     # 2. bytes per second, raw vs compressed
     modes = [('raw f32 64x64', [], '/tactile/image'),

@@ -59,7 +59,8 @@ def numpy_press(centers, radii, n, depth, travel=0.020, chunk=256):
 
 def warmup_seconds(cache_dir: str) -> float:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    out = subprocess.run([sys.executable, '-c', WARMUP_SNIPPET], env=env, check=True, capture_output=True, text=True)
+    out = subprocess.run([sys.executable, '-c', WARMUP_SNIPPET], env=env, check=True,
+                         capture_output=True, text=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -74,7 +75,8 @@ def timed(fn, repeats):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--mesh-dir', default=DEFAULT_MESH_DIR if Path(DEFAULT_MESH_DIR).is_dir() else None)
+    ap.add_argument('--mesh-dir',
+                    default=DEFAULT_MESH_DIR if Path(DEFAULT_MESH_DIR).is_dir() else None)
     ap.add_argument('--repeats', type=int, default=3, help='full-dataset runs (median reported)')
     ap.add_argument('--press-repeats', type=int, default=500)
     add_out_argument(ap, 'bench_simulator')
@@ -87,8 +89,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as cache:
         cold = warmup_seconds(cache)
         cached = warmup_seconds(cache)
-    print(f'JIT warm-up (new process: import + first press + first batch): cold compile {cold:.2f} s, '
-          f'with numba cache {cached:.2f} s')
+    print(f'JIT warm-up (new process: import + first press + first batch): cold compile '
+          f'{cold:.2f} s, with numba cache {cached:.2f} s')
     res['warmup_cold_s'], res['warmup_cached_s'] = cold, cached
 
     t = time.perf_counter()
@@ -101,17 +103,19 @@ def main() -> None:
     base_reps = 5
     per_base, _, ref = timed(lambda: numpy_press(drill.centers, drill.radii, 64, 0.010), base_reps)
     assert np.allclose(img, ref, atol=1e-8), 'kernel and baseline disagree'
-    print(f'single 64x64 drill press: median {per_press * 1e3:.3f} ms over {args.press_repeats} repeats; '
-          f'numpy baseline median {per_base * 1e3:.1f} ms over {base_reps} repeats; '
+    print(f'single 64x64 drill press: median {per_press * 1e3:.3f} ms over {args.press_repeats} '
+          f'repeats; numpy baseline median {per_base * 1e3:.1f} ms over {base_reps} repeats; '
           f'speed-up x{per_base / per_press:.0f}')
     res['drill'] = {'spheres': int(len(drill.radii)), 'source': drill.source,
                     'press_ms': per_press * 1e3, 'press_repeats': args.press_repeats,
                     'numpy_baseline_ms': per_base * 1e3}
-    keep = drill.centers[:, 2] + drill.radii > drill.top() - 0.010     # spheres that can touch at 10 mm
-    per_filt, _, ref2 = timed(lambda: numpy_press(drill.centers[keep], drill.radii[keep], 64, 0.010), base_reps)
+    # spheres that can touch at 10 mm
+    keep = drill.centers[:, 2] + drill.radii > drill.top() - 0.010
+    per_filt, _, ref2 = timed(lambda: numpy_press(drill.centers[keep], drill.radii[keep], 64,
+                                                  0.010), base_reps)
     assert np.allclose(img, ref2, atol=1e-8), 'kernel and filtered baseline disagree'
-    print(f'  numpy baseline on the {keep.sum()} reachable spheres only: median {per_filt * 1e3:.1f} ms, '
-          f'speed-up x{per_filt / per_press:.0f}')
+    print(f'  numpy baseline on the {keep.sum()} reachable spheres only: median '
+          f'{per_filt * 1e3:.1f} ms, speed-up x{per_filt / per_press:.0f}')
     poses = perturbation_grid()
     per_batch, _, _ = timed(lambda: press_batch(drill, poses, 64), 5)
     print(f'drill 360 poses at 64x64 (press_batch, parallel): median {per_batch:.3f} s '
@@ -122,8 +126,8 @@ def main() -> None:
 
     med, runs, ds = timed(full, args.repeats)
     presses = len(ds) * len(ds.resolutions)
-    print(f'full dataset ({len(ds.class_names)} objects x 360 poses x {len(ds.resolutions)} resolutions = '
-          f'{presses} presses, simulation + noise): median {med:.2f} s of '
+    print(f'full dataset ({len(ds.class_names)} objects x 360 poses x {len(ds.resolutions)} '
+          f'resolutions = {presses} presses, simulation + noise): median {med:.2f} s of '
           f'{[round(t, 2) for t in runs]}, {presses / med:.0f} presses/s')
     one, _, _ = timed(lambda: full(workers=1), 1)
     print(f'full dataset with workers=1: {one:.2f} s (parallel speed-up x{one / med:.2f})')

@@ -58,7 +58,8 @@ def skin_graph(k: int, setup, rate: float, frames: int):
         for n in base.nodes:
             params = dict(n.parameters)
             if n.executable == 'simulator_node':
-                params.update(rate_hz=float(rate), seed=1 + i, perturbations=setup.test_perturbations,
+                params.update(rate_hz=float(rate), seed=1 + i,
+                              perturbations=setup.test_perturbations,
                               max_frames=frames, wait_for_subscribers=1)
             elif n.executable == 'compressor_node':
                 params.update(m=setup.m, seed=setup.phi_seed)
@@ -184,7 +185,8 @@ def run(k: int, mode: str, setup, rate: float, seconds: float, log) -> dict:
         'latency_p99_ms': float(np.percentile(lat, 99)) if lat.size else float('nan'),
         'cpu_percent': cpu,
         'message_bytes': sizes,
-        'bytes_per_s': {'image': rate_sum * sizes['image'], 'measurements': rate_sum * sizes['measurements']},
+        'bytes_per_s': {'image': rate_sum * sizes['image'],
+                        'measurements': rate_sum * sizes['measurements']},
         'loadavg_before': None,
     }
 
@@ -194,8 +196,10 @@ def main(argv=None):
     p.add_argument('--skins', type=int, nargs='+', default=[1, 2, 4])
     p.add_argument('--modes', nargs='+', default=['inprocess', 'processes'],
                    choices=['inprocess', 'processes'])
-    p.add_argument('--rate', type=float, default=1000.0, help='frames per second per skin (default 1000)')
-    p.add_argument('--seconds', type=float, default=60.0, help='stream duration per run (default 60)')
+    p.add_argument('--rate', type=float, default=1000.0,
+                   help='frames per second per skin (default 1000)')
+    p.add_argument('--seconds', type=float, default=60.0,
+                   help='stream duration per run (default 60)')
     p.add_argument('--cache-dir', type=Path, default=demo.DEFAULT_CACHE)
     p.add_argument('--out', '--json', dest='out', default=None, metavar='JSON',
                    help='append this run to a results file (the docs quote '
@@ -220,10 +224,10 @@ def main(argv=None):
             cpu = ', '.join(f'{n} {c:.0f}%' for n, c in r['cpu_percent'].items())
             print(f"k={k} {mode:9s}: rate/skin {rates} Hz (target {args.rate:g}), "
                   f"unlabelled {r['unlabelled']}, missing truth {r['missing_truth']}, duplicates "
-                  f"{r['duplicates']}, sim overrun slots {r['simulator_overrun_slots']}, latency p50 "
-                  f"{r['latency_p50_ms']:.2f} ms p99 {r['latency_p99_ms']:.2f} ms, wall {r['wall_s']:.1f} s; "
-                  f"bytes/s image {r['bytes_per_s']['image'] / 1e6:.2f} MB/s vs measurements "
-                  f"{r['bytes_per_s']['measurements'] / 1e6:.3f} MB/s "
+                  f"{r['duplicates']}, sim overrun slots {r['simulator_overrun_slots']}, latency "
+                  f"p50 {r['latency_p50_ms']:.2f} ms p99 {r['latency_p99_ms']:.2f} ms, wall "
+                  f"{r['wall_s']:.1f} s; bytes/s image {r['bytes_per_s']['image'] / 1e6:.2f} MB/s "
+                  f"vs measurements {r['bytes_per_s']['measurements'] / 1e6:.3f} MB/s "
                   f"({r['message_bytes']['image']} vs {r['message_bytes']['measurements']} B/msg); "
                   f"CPU {cpu}; load {r['loadavg_before']} -> {r['loadavg_after']}", flush=True)
     fits = {}

@@ -1,4 +1,5 @@
-"""What watching costs: the 1 kHz graph with and without ``tactile view --web --foxglove`` connected.
+"""What watching costs: the 1 kHz graph with and without ``tactile view --web --foxglove``
+connected.
 
 Each run streams frames through simulator -> compressor -> classifier as three processes (the
 demo's graph, ``demo.run_processes``) for ``--seconds``. In the "viewer" runs a ``tactile view
@@ -163,7 +164,8 @@ def one_run(args, params, frames, viewer: bool) -> dict:
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--rate', type=float, default=1000.0, help='frames per second (default 1000)')
-    p.add_argument('--seconds', type=float, default=20.0, help='stream duration per run (default 20)')
+    p.add_argument('--seconds', type=float, default=20.0,
+                   help='stream duration per run (default 20)')
     p.add_argument('--repeats', type=int, default=2, help='runs per variant (default 2)')
     p.add_argument('--fps', type=float, default=30.0, help='viewer update rate (default 30)')
     p.add_argument('--browser', action='store_true', help='headless chromium on the page '
@@ -183,12 +185,14 @@ def main(argv=None):
         for viewer in (False, True):
             r = one_run(args, params, frames, viewer)
             results.append(r)
-            extra = (f", viewer CPU {r['viewer_cpu_s']:.1f} s ({100 * r['viewer_cpu_s'] / r['stream_wall_s']:.0f} % "
-                     f"of a core), clients got {r['client_updates']}" if viewer else '')
+            extra = (f", viewer CPU {r['viewer_cpu_s']:.1f} s "
+                     f"({100 * r['viewer_cpu_s'] / r['stream_wall_s']:.0f} % of a core), "
+                     f"clients got {r['client_updates']}" if viewer else '')
             print(f"run {i + 1} {'with viewer   ' if viewer else 'without viewer'}: "
                   f"{r['labelled']:6d}/{frames} labelled ({r['labelled'] / frames:.2%}) at "
                   f"{r['frames_per_s']:.1f} frames/s, latency p50 {r['latency_p50_ms']:.2f} ms "
-                  f"p99 {r['latency_p99_ms']:.2f} ms, loadavg {r['loadavg_before']}{extra}", flush=True)
+                  f"p99 {r['latency_p99_ms']:.2f} ms, loadavg {r['loadavg_before']}{extra}",
+                  flush=True)
     base = [r['labelled'] / frames for r in results if not r['viewer']]
     view = [r['labelled'] / frames for r in results if r['viewer']]
     ratio = statistics.median(view) / statistics.median(base)

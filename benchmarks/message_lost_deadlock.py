@@ -1,7 +1,8 @@
 """Why subscriptions do not register the middleware's ``message_lost`` event on Fast DDS.
 
     .venv/bin/python benchmarks/message_lost_deadlock.py [--modes raw-event raw-plain project]
-        [--trials 10] [--concurrent 1] [--seconds 20] [--out benchmarks/results/message_lost_deadlock.json]
+        [--trials 10] [--concurrent 1] [--seconds 20]
+        [--out benchmarks/results/message_lost_deadlock.json]
 
 A publisher floods ``tactile/image`` (bursts of 50 64x64 images every ~1 ms, the contract's
 reliable publisher QoS); subscriber processes with the contract's best-effort QoS, a ~0.1 ms
@@ -185,7 +186,8 @@ def run_trial(mode: str, concurrent: int, seconds: float) -> list[dict]:
         s['line'] = lines[-1] if lines else s['line']
         main_stack = ''
         if s['wedged']:
-            marker = err.find('Current thread') if 'Current thread' in err else err.rfind('Thread 0x')
+            marker = err.find('Current '
+                              'thread') if 'Current thread' in err else err.rfind('Thread 0x')
             main_stack = err[marker:marker + 1500] if marker >= 0 else err[-1500:]
         results.append({'mode': mode, 'wedged': s['wedged'], 'returncode': p.returncode,
                         'last_line': s['line'], 'stack': main_stack})
@@ -194,7 +196,8 @@ def run_trial(mode: str, concurrent: int, seconds: float) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    ap.add_argument('--role', choices=['bench', 'pub', 'sub'], default='bench', help=argparse.SUPPRESS)
+    ap.add_argument('--role', choices=['bench', 'pub', 'sub'], default='bench',
+                    help=argparse.SUPPRESS)
     ap.add_argument('--mode', default='project', help=argparse.SUPPRESS)
     ap.add_argument('--modes', nargs='+', default=['raw-event', 'raw-plain', 'project'],
                     choices=['raw-event', 'raw-plain', 'project'])

@@ -59,7 +59,8 @@ def train_model(path_stem, objects, m: int, phi_seed: int, train_seed: int):
     op = make_operator('sbhe', n=4096, m=m, block_size=32, seed=phi_seed)
     X = op.apply(ds.raw[64].reshape(len(ds), -1))
     y = np.array([CLASS_NAMES.index(ds.class_names[k]) for k in ds.labels])
-    # the soak tests the graph, not the protocol: keep the model its README numbers were measured with
+    # the soak tests the graph, not the protocol: keep the model its README numbers were measured
+    # with
     model = DAGSVM(C=0.05, standardize=True).fit(X, y)
     npz, _ = save_model(model, FeatureSpec.compressed(op.spec), path_stem, class_names=CLASS_NAMES)
     return str(npz)
@@ -124,7 +125,8 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     def overrides(d):
         return [Parameter(k, value=v) for k, v in d.items()]
 
-    sim_params = {'objects': list(objects) if objects else list(CLASS_NAMES), 'rate_hz': float(rate),
+    sim_params = {'objects': list(objects) if objects else list(CLASS_NAMES),
+                  'rate_hz': float(rate),
                   'seed': sim_seed, 'poses_per_object': poses_per_object, 'max_frames': frames}
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -133,8 +135,10 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
     samples = []
     try:
         monitor = LabelMonitor(context=context)
-        compressor = CompressorNode(context=context, parameter_overrides=overrides({'m': m, 'seed': phi_seed}))
-        classifier = ClassifierNode(context=context, parameter_overrides=overrides({'model_path': model_path}))
+        compressor = CompressorNode(context=context,
+                                    parameter_overrides=overrides({'m': m, 'seed': phi_seed}))
+        classifier = ClassifierNode(context=context,
+                                    parameter_overrides=overrides({'model_path': model_path}))
         nodes += [monitor, compressor, classifier]
         for node in nodes:
             executor.add_node(node)
@@ -178,10 +182,12 @@ def run_soak(frames: int, rate: float, *, model_path: str, objects=None, poses_p
         out.update(frames_requested=frames, frames_published=simulator.counter.published,
                    target_rate_hz=rate, wall_s=wall, rss_start_mb=rss_start, rss_end_mb=rss_end,
                    rss_max_mb=max(s[1] for s in samples),
-                   rss_growth_mb=rss_end - rss_start, rss_growth_frac=(rss_end - rss_start) / rss_start,
-                   rss_samples=samples,
-                   simulator=simulator.counter.snapshot(),  # dropped.overrun = slots skipped, never published
-                   compressor=compressor.counter.snapshot(), classifier=classifier.counter.snapshot(),
+                   rss_growth_mb=rss_end - rss_start,
+                   rss_growth_frac=(rss_end - rss_start) / rss_start, rss_samples=samples,
+                   # dropped.overrun = slots skipped, never published
+                   simulator=simulator.counter.snapshot(),
+                   compressor=compressor.counter.snapshot(),
+                   classifier=classifier.counter.snapshot(),
                    classifier_spec_state=classifier.spec_state)
         # frames the simulator published whose truth never reached the monitor also count as drops
         out['dropped'] += max(0, out['frames_published'] - out['frames'])
@@ -199,15 +205,19 @@ def main(argv=None) -> int:
     from pathlib import Path
 
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    p.add_argument('--frames', type=int, default=1_000_000, help='frames to stream (default 1,000,000)')
+    p.add_argument('--frames', type=int, default=1_000_000,
+                   help='frames to stream (default 1,000,000)')
     p.add_argument('--rate', type=float, default=1000.0, help='simulator rate, Hz (default 1000)')
     p.add_argument('--objects', nargs='+', default=None, help='class ids (default: all 16)')
     p.add_argument('--poses-per-object', type=int, default=10,
                    help='distinct poses per object, cycled (default 10)')
-    p.add_argument('--model', default=None, help='compressed model to use (default: train a small one)')
+    p.add_argument('--model', default=None,
+                   help='compressed model to use (default: train a small one)')
     p.add_argument('--report-every', type=int, default=100_000, help='RSS sample interval, frames')
-    p.add_argument('--max-growth', type=float, default=0.10, help='allowed RSS growth fraction (0.10)')
-    p.add_argument('--max-growth-mb', type=float, default=None, help='allowed RSS growth in MiB instead')
+    p.add_argument('--max-growth', type=float, default=0.10,
+                   help='allowed RSS growth fraction (0.10)')
+    p.add_argument('--max-growth-mb', type=float, default=None,
+                   help='allowed RSS growth in MiB instead')
     p.add_argument('--executor', choices=['single', 'events'], default='events',
                    help='in-process executor (default events: rclpy\'s C++ EventsExecutor)')
     add_out_argument(p, 'soak')
@@ -225,16 +235,17 @@ def main(argv=None) -> int:
             log('[soak] training a small compressed model (m = 64, every 24th pose) ...')
             model = train_model(Path(tmp) / 'soak_model', args.objects, 64, 0, 11)
         r = run_soak(args.frames, args.rate, model_path=model, objects=args.objects,
-                     poses_per_object=args.poses_per_object, report_every=args.report_every, log=log,
-                     executor_kind=args.executor)
+                     poses_per_object=args.poses_per_object, report_every=args.report_every,
+                     log=log, executor_kind=args.executor)
     growth_ok = (r['rss_growth_mb'] < args.max_growth_mb if args.max_growth_mb is not None
                  else r['rss_growth_frac'] < args.max_growth)
     ok = r['dropped'] == 0 and r['duplicates'] == 0 and growth_ok
-    print(f"soak: {r['frames_published']} frames published at {r['rate_achieved_hz']:.1f} Hz achieved "
-          f"(target {args.rate:g}) in {r['wall_s']:.1f} s; dropped {r['dropped']}, duplicates "
-          f"{r['duplicates']}, orphans {r['orphans']}, accuracy {r['accuracy']:.1%}; VmRSS "
-          f"{r['rss_start_mb']:.1f} -> {r['rss_end_mb']:.1f} MiB ({100 * r['rss_growth_frac']:+.1f} %, "
-          f"max {r['rss_max_mb']:.1f}) -> {'PASS' if ok else 'FAIL'}")
+    print(f"soak: {r['frames_published']} frames published at {r['rate_achieved_hz']:.1f} Hz "
+          f"achieved (target {args.rate:g}) in {r['wall_s']:.1f} s; dropped {r['dropped']}, "
+          f"duplicates {r['duplicates']}, orphans {r['orphans']}, accuracy {r['accuracy']:.1%}; "
+          f"VmRSS {r['rss_start_mb']:.1f} -> {r['rss_end_mb']:.1f} MiB "
+          f"({100 * r['rss_growth_frac']:+.1f} %, max {r['rss_max_mb']:.1f}) -> "
+          f"{'PASS' if ok else 'FAIL'}")
     rec.save(dict(r, passed=ok))
     return 0 if ok else 1
 

@@ -55,7 +55,8 @@ def cpu_seconds(pid: int) -> float:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--repeats', type=int, default=30)
-    ap.add_argument('--kinds', nargs='+', default=['simulator', 'compressor', 'recovery', 'classifier'])
+    ap.add_argument('--kinds', nargs='+',
+                    default=['simulator', 'compressor', 'recovery', 'classifier'])
     ap.add_argument('--seed', type=int, default=0)
     add_out_argument(ap, 'stress_shutdown')
     ap.add_argument('--from-start', action='store_true',
@@ -68,10 +69,12 @@ def main(argv=None):
 
     import rclpy
     model = train_model(Path(tempfile.mkdtemp()) / 'model', None, 64, 0, 5)
-    params = {'simulator': ('simulator_node', ('objects:=[banana]', 'poses_per_object:=4', 'rate_hz:=1000.0')),
+    params = {'simulator': ('simulator_node',
+                            ('objects:=[banana]', 'poses_per_object:=4', 'rate_hz:=1000.0')),
               'compressor': ('compressor_node', ()), 'recovery': ('recovery_node', ()),
               'classifier': ('classifier_node', (f'model_path:={model}',))}
-    stream = [start('simulator_node', 'objects:=[banana]', 'poses_per_object:=4', 'rate_hz:=1000.0'),
+    stream = [start('simulator_node', 'objects:=[banana]', 'poses_per_object:=4',
+                    'rate_hz:=1000.0'),
               start('compressor_node')]
     rclpy.init()
     node = rclpy.create_node('stress_shutdown')
@@ -113,8 +116,8 @@ def main(argv=None):
                         if p.returncode == 0 and not any(b in out + err for b in BAD):
                             r['clean'] += 1
                         else:
-                            r['failures'].append({'rep': rep, 'signal': sig.name, 'rc': p.returncode,
-                                                  'tail': (out + err)[-600:]})
+                            r['failures'].append({'rep': rep, 'signal': sig.name,
+                                                  'rc': p.returncode, 'tail': (out + err)[-600:]})
                         del procs[name]
                 time.sleep(0.02)
             for kind, p, _ in procs.values():
@@ -124,7 +127,8 @@ def main(argv=None):
                 results[kind]['failures'].append({'rep': rep, 'signal': sig.name, 'rc': None,
                                                   'tail': 'never appeared in the graph'})
             print(f'repetition {rep + 1}/{args.repeats}: ' +
-                  ', '.join(f"{k} {v['clean']}/{v['total']}" for k, v in results.items()), flush=True)
+                  ', '.join(f"{k} {v['clean']}/{v['total']}" for k, v in results.items()),
+                  flush=True)
     finally:
         for p in stream:
             p.send_signal(signal.SIGINT)

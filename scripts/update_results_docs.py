@@ -4,9 +4,9 @@
 
 RUN_DIR is the ``--out`` of ``tactile reproduce --mesh-dir ../shared/ycb --comparisons``; each
 ablation is the ``--out`` of one of ``report.SIMULATION_ABLATIONS`` (slugs taxel2mm, solid_cans,
-other_can_sizes, depth_scaled). Copies results.md and the figures into docs/, writes the trimmed results.json
-fixtures that ``tests/classify/test_classify_docs_numbers.py`` checks the docs against, and
-regenerates the results and ablation blocks of README.md and docs/classification.md. Prose that
+other_can_sizes, depth_scaled). Copies results.md and the figures into docs/, writes the trimmed
+results.json fixtures that ``tests/classify/test_classify_docs_numbers.py`` checks the docs against,
+and regenerates the results and ablation blocks of README.md and docs/classification.md. Prose that
 quotes numbers outside the generated blocks is not touched: reread it.
 """
 
@@ -46,7 +46,8 @@ def main(argv=None) -> int:
     names = {slug: name for name, slug in report.SIMULATION_ABLATIONS}
     base = _load(args.run_dir)
     if not base['settings'].get('comparisons'):
-        print('warning: the run has no --comparisons; results.md will lack those tables', file=sys.stderr)
+        print('warning: the run has no --comparisons; results.md will lack those tables',
+              file=sys.stderr)
     shutil.copy(args.run_dir / 'results.md', ROOT / 'docs' / 'reproduction' / 'results.md')
     for png in ('signal_size', 'training_size', 'confusion'):
         shutil.copy(args.run_dir / f'{png}.png', ROOT / 'docs' / 'images' / f'{png}.png')
@@ -57,7 +58,8 @@ def main(argv=None) -> int:
         if slug not in names:
             ap.error(f'unknown ablation {slug!r}; expected one of {sorted(names)}')
         res = _load(Path(run_dir))
-        shutil.copy(Path(run_dir) / 'results.md', ROOT / 'docs' / 'reproduction' / f'results_{slug}.md')
+        shutil.copy(Path(run_dir) / 'results.md',
+                    ROOT / 'docs' / 'reproduction' / f'results_{slug}.md')
         _write_fixture(res, f'results_fixture_{slug}.json')
         variants[names[slug]] = res
     for name, slug in report.SIMULATION_ABLATIONS:
@@ -69,7 +71,8 @@ def main(argv=None) -> int:
         text = report.replace_block(path.read_text(encoding='utf-8'), report.summary_markdown(base),
                                     report.README_BEGIN, report.README_END)
         if doc.startswith('docs/') and variants:
-            ordered = {name: variants[name] for name, _ in report.SIMULATION_ABLATIONS if name in variants}
+            ordered = {name: variants[name] for name,
+                       _ in report.SIMULATION_ABLATIONS if name in variants}
             text = report.replace_block(text, report.ablation_markdown(base, ordered),
                                         report.ABLATION_BEGIN, report.ABLATION_END)
         path.write_text(text, encoding='utf-8')

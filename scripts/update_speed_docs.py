@@ -178,8 +178,8 @@ ROWS = (
     ('bench_reproduce', 'benchmarks/bench_reproduce.py --full --solvers libsvm', row_reproduce),
     ('soak', 'benchmarks/soak.py --frames 60000 --report-every 20000', row_soak),
     ('node_cost', 'benchmarks/bench_node_cost.py --seconds 20', row_node_cost),
-    ('bench_skins', 'benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20',
-     row_skins),
+    ('bench_skins',
+     'benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20', row_skins),
     ('bench_serial_driver', 'benchmarks/bench_serial_driver.py', row_serial_driver),
 )
 
