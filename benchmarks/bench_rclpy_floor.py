@@ -82,10 +82,10 @@ def run_publisher(args) -> int:
                and time.monotonic() - start > args.warmup)
     state['mark'] = (_cpu_s(), state['n'], time.monotonic())
     spin_until(executor, lambda: time.monotonic() - state['mark'][2] >= args.seconds + 1.0)
+    cpu0, n0, t0 = state['mark']
     cpu, n, t = _cpu_s(), state['n'], time.monotonic()
-    print(json.dumps({'role': 'publisher', 'messages': n - state['mark'][1],
-                      'rate_hz': (n - state['mark'][1]) / (t - state['mark'][2]),
-                      'cpu_us_per_msg': 1e6 * (cpu - state['mark'][0]) / max(1, n - state['mark'][1])}))
+    print(json.dumps({'role': 'publisher', 'messages': n - n0, 'rate_hz': (n - n0) / (t - t0),
+                      'cpu_us_per_msg': 1e6 * (cpu - cpu0) / max(1, n - n0)}))
     node.destroy_node()
     rclpy.shutdown()
     return 0
