@@ -208,3 +208,9 @@ def test_never_stores_dense_matrix():
     assert isinstance(op, MeasurementOperator)
     assert all(np.asarray(v).size <= 2 * 4096 for v in vars(op).values()
                if isinstance(v, np.ndarray))
+
+
+@pytest.mark.parametrize('b', [1, 2, 4, 32, 256])
+def test_sylvester_hadamard_is_scipys(b):
+    from tactile_cs.core.sbhe import sylvester_hadamard
+    np.testing.assert_array_equal(sylvester_hadamard(b), scipy.linalg.hadamard(b))

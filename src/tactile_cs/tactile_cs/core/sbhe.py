@@ -45,10 +45,7 @@ from __future__ import annotations
 
 import functools
 
-import numba
 import numpy as np
-import scipy.linalg
-import scipy.sparse.linalg
 
 from tactile_cs.core.spec import (
     KINDS,
@@ -64,6 +61,21 @@ __all__ = ['KINDS', 'MeasurementOperator', 'as_signal_batch', 'make_operator']
 # Walsh-Hadamard transforms of the touched blocks (<= n log2 B adds) are cheaper
 # (benchmarks/bench_sbhe.py: rows faster for m <= 256, FWHT faster at m = 1024).
 _ROWS_PATH_MAX_M = 256
+
+
+def sylvester_hadamard(b: int) -> np.ndarray:
+    """The (b, b) Sylvester Hadamard matrix of +-1 (float64; b a power of two), in
+    ``scipy.linalg.hadamard``'s order: ``H_2k = [[H_k, H_k], [H_k, -H_k]]``, row 0 all ones."""
+    h = np.ones((1, 1))
+    while h.shape[0] < b:
+        h = np.block([[h, h], [h, -h]])
+    return h
+
+
+def _kernels():
+    # numba costs a node ~0.25 s to import: loaded when a matrix-free operator first applies
+    from tactile_cs.core import sbhe_kernels
+    return sbhe_kernels
 
 
 class MeasurementOperator:
@@ -90,7 +102,7 @@ class MeasurementOperator:
             b = spec.block_size
             self._perm = perm
             self._rows = rows
-            self._hadamard = {np.dtype(np.float64): scipy.linalg.hadamard(b) / np.sqrt(b)}
+            self._hadamard = {np.dtype(np.float64): sylvester_hadamard(b) / np.sqrt(b)}
             self._hadamard[np.dtype(np.float32)] = self._hadamard[np.dtype(np.float64)].astype(
                 np.float32)
             block_of_row, row_in_block = np.divmod(rows, b)
@@ -165,6 +177,8 @@ class MeasurementOperator:
         a = self._dense
         if self.m <= 1024:              # small Gram matrix: exact
             return float(np.linalg.eigvalsh(a @ a.T)[-1])
+        import scipy.sparse.linalg
+
         gram = scipy.sparse.linalg.LinearOperator((self.n, self.n), dtype=np.float64,
                                                   matvec=lambda v: a.T @ (a @ v))
         # A fixed start vector keeps the estimate (and so recovery) deterministic.
@@ -178,7 +192,7 @@ class MeasurementOperator:
         if self._dense is not None:
             return (x @ self._dense.T - y) @ self._dense
         out = np.zeros(x.shape)
-        _sbhe_normal_residual(x, y, self._hit_taxels, self._rows_local, self._scale, out)
+        _kernels().sbhe_normal_residual(x, y, self._hit_taxels, self._rows_local, self._scale, out)
         return out
 
     def __repr__(self) -> str:
@@ -205,9 +219,9 @@ class MeasurementOperator:
             return y.astype(x.dtype, copy=False)
         out = np.empty((x.shape[0], self.m), dtype=x.dtype)
         if self.m <= _ROWS_PATH_MAX_M:
-            _sbhe_rows(x, self._row_taxels, self._row_signs[x.dtype], out)
+            _kernels().sbhe_rows(x, self._row_taxels, self._row_signs[x.dtype], out)
             return out
-        _sbhe_forward(x, self._hit_taxels, self._rows_local, x.dtype.type(self._scale),
+        _kernels().sbhe_forward(x, self._hit_taxels, self._rows_local, x.dtype.type(self._scale),
                       np.empty(self._hit_taxels.size, dtype=x.dtype), out)
         return out
 
@@ -215,84 +229,9 @@ class MeasurementOperator:
         if self._dense is not None:
             return y @ self._dense.astype(y.dtype, copy=False)
         out = np.zeros((y.shape[0], self.n), dtype=y.dtype)
-        _sbhe_adjoint(y, self._hit_taxels, self._rows_local, y.dtype.type(self._scale),
+        _kernels().sbhe_adjoint(y, self._hit_taxels, self._rows_local, y.dtype.type(self._scale),
                       np.empty(self._hit_taxels.size, dtype=y.dtype), out)
         return out
-
-
-@numba.njit(cache=True)
-def _fwht_blocks(v, size):
-    """In place: unnormalised Sylvester Walsh-Hadamard transform of every consecutive block of
-    ``size`` entries of ``v`` (all blocks per butterfly stage, for long inner loops)."""
-    h = 1
-    while h < size:
-        for i in range(0, v.shape[0], 2 * h):
-            for j in range(i, i + h):
-                a = v[j]
-                c = v[j + h]
-                v[j] = a + c
-                v[j + h] = a - c
-        h *= 2
-
-
-@numba.njit(cache=True)
-def _sbhe_normal_residual(x, y, hit_taxels, rows_local, scale, out):
-    """``out[f] = Phi.T @ (Phi @ x[f] - y[f])``; ``out`` must be zero outside the touched
-    blocks."""
-    nh, b = hit_taxels.shape
-    u = np.empty(nh * b)
-    r = np.empty(nh * b)
-    for f in range(x.shape[0]):
-        for h in range(nh):
-            for c in range(b):
-                u[h * b + c] = x[f, hit_taxels[h, c]]
-        _fwht_blocks(u, b)
-        r[:] = 0.0
-        for i in range(rows_local.shape[0]):
-            r[rows_local[i]] = scale * u[rows_local[i]] - y[f, i]
-        _fwht_blocks(r, b)
-        for h in range(nh):
-            for c in range(b):
-                out[f, hit_taxels[h, c]] = scale * r[h * b + c]
-
-
-@numba.njit(cache=True)
-def _sbhe_rows(x, row_taxels, row_signs, out):
-    """Only the kept rows: ``out[f, i] = sum_c row_signs[i, c] * x[f, row_taxels[i, c]]``."""
-    for f in range(x.shape[0]):
-        for i in range(row_taxels.shape[0]):
-            acc = 0.0
-            for c in range(row_taxels.shape[1]):
-                acc += row_signs[i, c] * x[f, row_taxels[i, c]]
-            out[f, i] = acc
-
-
-@numba.njit(cache=True)
-def _sbhe_forward(x, hit_taxels, rows_local, scale, u, out):
-    """``out[f] = (scale * H_B applied per touched block of x[f, hit_taxels])[rows_local]``."""
-    nh, b = hit_taxels.shape
-    for f in range(x.shape[0]):
-        for h in range(nh):
-            for c in range(b):
-                u[h * b + c] = x[f, hit_taxels[h, c]]
-        _fwht_blocks(u, b)
-        for i in range(rows_local.shape[0]):
-            out[f, i] = scale * u[rows_local[i]]
-
-
-@numba.njit(cache=True)
-def _sbhe_adjoint(y, hit_taxels, rows_local, scale, u, out):
-    """``out[f, hit_taxels] = scale * H_B per block of (y[f] zero-filled at rows_local)``;
-    ``out`` must be zero outside the touched blocks."""
-    nh, b = hit_taxels.shape
-    for f in range(y.shape[0]):
-        u[:] = 0.0
-        for i in range(rows_local.shape[0]):
-            u[rows_local[i]] = y[f, i]
-        _fwht_blocks(u, b)
-        for h in range(nh):
-            for c in range(b):
-                out[f, hit_taxels[h, c]] = scale * u[h * b + c]
 
 
 def as_signal_batch(a, length: int, name: str) -> tuple[np.ndarray, bool]:

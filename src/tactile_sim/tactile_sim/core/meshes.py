@@ -16,8 +16,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-import trimesh
-from scipy.spatial import cKDTree
 
 from tactile_common.core.errors import InvalidFileError
 
@@ -50,6 +48,8 @@ def find_mesh_file(mesh_dir: str | os.PathLike, stem: str) -> Path:
 def vertex_sphere_radius(vertices: np.ndarray) -> float:
     """Twice the mean nearest-neighbour distance of ``vertices`` ((K, 3) float64, metres; K >=
     2)."""
+    from scipy.spatial import cKDTree  # about 0.35 s to import: only mesh objects need it
+
     distances, _ = cKDTree(vertices).query(vertices, k=2)
     return float(2.0 * distances[:, 1].mean())
 
@@ -57,6 +57,8 @@ def vertex_sphere_radius(vertices: np.ndarray) -> float:
 @functools.lru_cache(maxsize=32)
 def _cached_mesh_spheres(resolved_path: str, mtime_ns: int, size: int) -> tuple[np.ndarray, float]:
     """Load and validate once per file version; the key includes mtime and size so edits reload."""
+    import trimesh  # about 0.45 s: paid by the processes that load a mesh, not by every node
+
     try:
         mesh = trimesh.load(resolved_path, process=False, force='mesh', maintain_order=True)
     except Exception as error:  # trimesh raises many types (ValueError, KeyError, struct.error...)
