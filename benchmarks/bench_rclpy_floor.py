@@ -8,7 +8,11 @@ the nodes can use:
 - ``events``: rclpy's C++ EventsExecutor, spun as the nodes spin it
   (``tactile_common.ros.middleware.rclpy_events.spin_until``), message deserialised;
 - ``events_raw``: the same with a raw subscription (CDR bytes, nothing deserialised);
-- ``single``: the Python SingleThreadedExecutor, message deserialised.
+- ``events_raw_info``: raw, and the callback takes the message info too (as the nodes' callbacks
+  do, for the publisher's sequence numbers);
+- ``single``: the Python SingleThreadedExecutor, message deserialised;
+- ``paced_thread``: the publisher publishes from a Python thread that sleeps until each frame's
+  deadline instead of an rclpy timer (its executor only spins idle); raw subscriber.
 
 Each process measures its own CPU (user + system, all threads: ``resource.getrusage``) over the
 messages of the window after a warm-up, so the cost is CPU seconds / messages in one process.
@@ -22,10 +26,12 @@ rclpy's and the middleware's, which no node can go below without leaving rclpy.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import resource
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -35,8 +41,9 @@ apply_ros_defaults()
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))     # benchlib
 
-VARIANTS = {'events': ('events', False), 'events_raw': ('events', True),
-            'single': ('single', False)}
+VARIANTS = {'events': ('events', False, False), 'events_raw': ('events', True, False),
+            'events_raw_info': ('events', True, True), 'single': ('single', False, False),
+            'paced_thread': ('events', True, False)}
 SIDE = 64
 TOPIC = 'floor/image'
 
@@ -74,7 +81,21 @@ def run_publisher(args) -> int:
         pub.publish(msg)
         state['n'] += 1
 
-    node.create_timer(1.0 / args.rate, tick)
+    if args.paced:
+        def pace():
+            period, due = 1.0 / args.rate, time.monotonic()
+            while not done.is_set():
+                due += period
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    due = time.monotonic()      # late: no burst to catch up
+                tick()
+        done = threading.Event()
+        threading.Thread(target=pace, daemon=True).start()
+    else:
+        node.create_timer(1.0 / args.rate, tick)
     executor = make_executor(args.executor)
     executor.add_node(node)
     start = time.monotonic()
@@ -84,6 +105,8 @@ def run_publisher(args) -> int:
     spin_until(executor, lambda: time.monotonic() - state['mark'][2] >= args.seconds + 1.0)
     cpu0, n0, t0 = state['mark']
     cpu, n, t = _cpu_s(), state['n'], time.monotonic()
+    if args.paced:
+        done.set()
     print(json.dumps({'role': 'publisher', 'messages': n - n0, 'rate_hz': (n - n0) / (t - t0),
                       'cpu_us_per_msg': 1e6 * (cpu - cpu0) / max(1, n - n0)}))
     node.destroy_node()
@@ -106,7 +129,18 @@ def run_subscriber(args) -> int:
     def on_message(msg):
         count[0] += 1
 
-    node.create_subscription(Image, TOPIC, on_message, SENSOR_SUBSCRIBER_QOS, raw=args.raw)
+    def on_message_and_info(msg, info=None):
+        count[0] += 1
+
+    # two required parameters make rclpy take the message info; the EventsExecutor then calls
+    # the callback with one (msg, info) tuple (tactile_common.ros.middleware.rclpy_events)
+    if args.info:
+        callback = on_message_and_info
+        callback.__signature__ = inspect.Signature([
+            inspect.Parameter(name, inspect.Parameter.POSITIONAL_ONLY) for name in ('m', 'i')])
+    else:
+        callback = on_message
+    node.create_subscription(Image, TOPIC, callback, SENSOR_SUBSCRIBER_QOS, raw=args.raw)
     executor = make_executor(args.executor)
     executor.add_node(node)
     start = time.monotonic()
@@ -123,12 +157,15 @@ def run_subscriber(args) -> int:
 
 def measure(variant: str, args) -> dict:
     """One publisher and one subscriber process of ``variant``; their JSON lines."""
-    executor, raw = VARIANTS[variant]
+    executor, raw, info = VARIANTS[variant]
     common = [sys.executable, __file__, '--seconds', str(args.seconds), '--rate', str(args.rate),
               '--warmup', str(args.warmup), '--executor', executor]
-    sub = subprocess.Popen(common + ['--role', 'sub'] + (['--raw'] if raw else []),
+    sub = subprocess.Popen(common + ['--role', 'sub'] + (['--raw'] if raw else [])
+                           + (['--info'] if info else []),
                            stdout=subprocess.PIPE, text=True)
-    pub = subprocess.Popen(common + ['--role', 'pub'], stdout=subprocess.PIPE, text=True)
+    pub = subprocess.Popen(common + ['--role', 'pub']
+                           + (['--paced'] if variant == 'paced_thread' else []),
+                           stdout=subprocess.PIPE, text=True)
     limit = args.warmup + args.seconds + 60
     out_sub, _ = sub.communicate(timeout=limit)
     out_pub, _ = pub.communicate(timeout=limit)
@@ -148,6 +185,8 @@ def main(argv=None) -> int:
     p.add_argument('--role', choices=('pub', 'sub'), help=argparse.SUPPRESS)
     p.add_argument('--executor', default='events', help=argparse.SUPPRESS)
     p.add_argument('--raw', action='store_true', help=argparse.SUPPRESS)
+    p.add_argument('--info', action='store_true', help=argparse.SUPPRESS)
+    p.add_argument('--paced', action='store_true', help=argparse.SUPPRESS)
     p.add_argument('--out', help='append the run to this results JSON (benchlib)')
     args = p.parse_args(argv)
     if args.role == 'pub':
@@ -160,7 +199,7 @@ def main(argv=None) -> int:
     for variant in args.variants:
         results[variant] = measure(variant, args)
         r = results[variant]
-        print(f"{variant:11s} publisher {r['publisher']['cpu_us_per_msg']:6.1f} us/msg "
+        print(f"{variant:15s} publisher {r['publisher']['cpu_us_per_msg']:6.1f} us/msg "
               f"({r['publisher']['rate_hz']:.0f} Hz)   subscriber "
               f"{r['subscriber']['cpu_us_per_msg']:6.1f} us/msg "
               f"({r['subscriber']['rate_hz']:.0f} Hz)", flush=True)

@@ -19,6 +19,7 @@ declare -A cmd=(
   [bench_classifier]="benchmarks/bench_classifier.py"
   [bench_reproduce]="benchmarks/bench_reproduce.py --full --solvers libsvm"
   [soak]="benchmarks/soak.py --frames 60000 --report-every 20000"
+  [rclpy_floor]="benchmarks/bench_rclpy_floor.py --seconds 20"
   [node_cost]="benchmarks/bench_node_cost.py --seconds 20"
   [bench_skins]="benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20"
   [bench_serial_driver]="benchmarks/bench_serial_driver.py"
@@ -31,7 +32,7 @@ declare -A cmd=(
     --rounds 2 --baseline HEAD --baseline-env TACTILE_EXECUTOR=single"
 )
 runs_of() { case "$1" in *_ab) echo 1 ;; *) echo "1 2" ;; esac; }
-order=(bench_sbhe bench_classifier bench_serial_driver bench_simulator bench_recovery node_cost
+order=(bench_sbhe bench_classifier bench_serial_driver bench_simulator bench_recovery rclpy_floor node_cost
        bench_skins soak bench_reproduce node_cost_fastdds_profile_ab node_cost_async_publishing_ab
        node_cost_single_executor_ab)
 names=("$@")

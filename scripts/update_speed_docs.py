@@ -168,6 +168,27 @@ def row_serial_driver(runs):
              f"{_both([b / 1e3 for b in m64], '{:,.1f}')} kB/s")]
 
 
+FLOOR_LABELS = (('events', 'EventsExecutor, message deserialised'),
+                ('events_raw_info', 'EventsExecutor, raw subscription with message info'),
+                ('paced_thread', 'EventsExecutor, publisher paced by a thread, raw subscription'),
+                ('single', 'SingleThreadedExecutor, message deserialised'))
+
+
+def row_rclpy_floor(runs):
+    res = [r['results'] for r in runs]
+    out = []
+    for variant, label in FLOOR_LABELS:
+        if not all(variant in x for x in res):
+            continue
+        pub = [x[variant]['publisher']['cpu_us_per_msg'] for x in res]
+        sub = [x[variant]['subscriber']['cpu_us_per_msg'] for x in res]
+        out.append((f'bare rclpy at 1 kHz, a 64×64 Image, no project code: {label}',
+                    'the floor under ≤ 100 µs',
+                    f"publisher **{_both(pub, '{:.0f}')} µs**, subscriber "
+                    f"**{_both(sub, '{:.0f}')} µs** of CPU per message"))
+    return out
+
+
 #: (results file, command that makes it, formatter) in table order; scripts/run_benchmarks.sh runs
 #: the same commands
 ROWS = (
@@ -177,6 +198,7 @@ ROWS = (
     ('bench_classifier', 'benchmarks/bench_classifier.py', row_classifier),
     ('bench_reproduce', 'benchmarks/bench_reproduce.py --full --solvers libsvm', row_reproduce),
     ('soak', 'benchmarks/soak.py --frames 60000 --report-every 20000', row_soak),
+    ('rclpy_floor', 'benchmarks/bench_rclpy_floor.py --seconds 20', row_rclpy_floor),
     ('node_cost', 'benchmarks/bench_node_cost.py --seconds 20', row_node_cost),
     ('bench_skins',
      'benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20', row_skins),
