@@ -15,6 +15,13 @@ accuracy on the held-out rest is printed and stored in the model's training summ
 With ``--calibrate pairwise_coupling`` (or ``softmax``) the model also carries a calibrator of
 class probabilities (fitted on validation scores; its calibration error on the held-out rest is
 printed): the classifier node then publishes class probabilities and one decision per press.
+
+With ``--depth-binned`` no bag is read: presses in time are simulated (``tactile_sim.core.press``,
+as the early-decision experiment: 10 mm over ``--press-duration-ms`` at ``--rate``, every
+``--poses-step``-th pose of the paper's grid, noise seed ``--seed``) and one calibrated DAGSVM per
+bin of the arm's travel past the object's top is trained (``partial.DepthBinnedClassifier``,
+saved by ``save_depth_binned_model``); the classifier node picks a frame's bin by the travel the
+simulator publishes on ``tactile/press_travel``.
 """
 
 from __future__ import annotations
@@ -36,7 +43,8 @@ def chain_arg(text: str):
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='tactile train', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--dataset', required=True, metavar='BAG', help='dataset bag or recorded bag')
+    p.add_argument('--dataset', metavar='BAG',
+                   help='dataset bag or recorded bag (required unless --depth-binned)')
     p.add_argument('--out', required=True, metavar='STEM', help='output path without suffix')
     p.add_argument('--features', choices=('compressed', 'raw', 'block_average'), default='compressed')
     p.add_argument('--kind', default='sbhe', help="measurement kind for compressed features "
@@ -69,7 +77,53 @@ def _parser() -> argparse.ArgumentParser:
                    default='none',
                    help='also fit and store a calibrator of class probabilities '
                         '(tactile_classify.core.calibration; default none)')
+    g = p.add_argument_group('presses in time (--depth-binned)')
+    g.add_argument('--depth-binned', action='store_true',
+                   help='simulate presses in time and train one calibrated DAGSVM per bin of the '
+                        "arm's travel past the object's top (compressed features only)")
+    g.add_argument('--press-duration-ms', type=float, default=100.0,
+                   help='milliseconds from the top to the full 10 mm depth (default 100)')
+    g.add_argument('--rate', type=float, default=1000.0, help='frames per second (default 1000)')
+    g.add_argument('--poses-step', type=int, default=3,
+                   help="every k-th pose of the paper's 360 (default 3: 120 poses per object)")
+    g.add_argument('--mesh-dir', default=None, help='YCB meshes (default: built-in stand-ins)')
+    g.add_argument('--seed', type=int, default=0, help='seed of the press noise (default 0)')
     return p
+
+
+def train_depth_binned_cli(args) -> int:
+    """``--depth-binned``: simulate the presses, train, save, print the held-out numbers."""
+    import numpy as np
+
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import save_depth_binned_model
+    from tactile_classify.core.training import train_depth_binned
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.press import PressProfile, generate_press_dataset, press_schedule
+
+    op = make_operator(args.kind, 4096, args.m, args.block_size, args.phi_seed)
+    profile = PressProfile(depth=0.010, press_s=args.press_duration_ms / 1000.0)
+    objects = None
+    if args.catalogue is not None:
+        from tactile_sim.core.catalogue import load_catalogue
+        objects = load_catalogue(args.catalogue).objects(args.mesh_dir)
+    ds = generate_press_dataset(objects, press_schedule(profile, args.rate),
+                                perturbations=np.arange(0, 360, args.poses_step),
+                                seed=args.seed, mesh_dir=args.mesh_dir, transform=op.apply,
+                                transform_name=op.spec.fingerprint)
+    trained = train_depth_binned(ds, FeatureSpec.compressed(op.spec), split_seed=args.split_seed,
+                                 dev_frac=args.dev_frac, val_frac=args.val_frac,
+                                 c_step=args.c_step, seed=args.seed)
+    npz, js = save_depth_binned_model(trained.model, trained.spec, args.out,
+                                      class_names=ds.class_names, training=trained.summary)
+    t = trained.summary.get('test')
+    held = ('' if t is None else
+            f"; held-out presses: one frame at full depth {t['frame_accuracy_at_full_depth']:.1%}"
+            f", sequential rule (w = {trained.summary['evidence_weight']:.2f}, threshold "
+            f"{t['sequential_threshold']:g}) decides {t['presses_correct']:.1%} correctly")
+    print(f'train: depth-binned {trained.spec.name}, {len(trained.model.models_)} bins, '
+          f'{len(ds)} presses{held} -> {npz}, {js}')
+    return 0
 
 
 def skin_topics(namespace: str) -> tuple[str, str, str]:
@@ -112,6 +166,20 @@ def read_any_bag(path, class_names=None, namespace: str = '/'):
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.depth_binned:
+        if args.features != 'compressed' or args.chain is not None or args.standardize:
+            parser.error('--depth-binned trains on ideal compressed features (no --features, '
+                         '--chain or --standardize)')
+        if args.poses_step < 1 or not 1.0 <= args.press_duration_ms <= 10000.0 or args.rate <= 0:
+            parser.error('--poses-step and --rate must be positive, --press-duration-ms in '
+                         '1 .. 10000')
+        try:
+            return train_depth_binned_cli(args)
+        except (ValueError, OSError) as exc:
+            print(f'train: error: {exc}', file=sys.stderr)
+            return 2
+    if args.dataset is None:
+        parser.error('--dataset is required (or --depth-binned)')
     if args.chain is not None and not args.chain.is_ideal and args.features != 'compressed':
         parser.error(f'--chain applies to compressed features, not --features {args.features}')
     from tactile_classify.core.features import FeatureSpec

@@ -6,7 +6,14 @@ from typing import Annotated, Any
 
 from tactile_classify.core import features_schema
 from tactile_classify.core.features_schema import FeatureSpecDocument
-from tactile_classify.core.model_io import FORMAT, FORMAT_VERSION, MAX_CLASSES
+from tactile_classify.core.model_io import (
+    DEPTH_BINNED_FORMAT,
+    DEPTH_BINNED_VERSION,
+    FORMAT,
+    FORMAT_VERSION,
+    MAX_BINS,
+    MAX_CLASSES,
+)
 from tactile_common.core.schema import (
     MISSING,
     UNKNOWN,
@@ -18,6 +25,7 @@ from tactile_common.core.schema import (
     below,
     const,
     fields_with,
+    model_validator,
     on_error,
 )
 
@@ -90,4 +98,88 @@ def describe(found: list[Issue]) -> str:
         return f'unknown field(s) {sorted(map(str, unknown))}'
     if first.loc[:1] == ('feature_spec',):
         return f"bad feature spec: {features_schema.describe(below(found, ('feature_spec',)))}"
+    return first.problem if first.whole else f'{first.field} {first.problem}'
+
+
+# ---------------------------------------------------------------- depth-binned models
+BinnedFormat = const(DEPTH_BINNED_FORMAT, f'not a depth-binned model: format {{input}} != '
+                                          f'{DEPTH_BINNED_FORMAT!r}')
+BinnedVersion = const(DEPTH_BINNED_VERSION, f'unsupported format_version {{input}} (this build '
+                                            f'reads {DEPTH_BINNED_VERSION})')
+
+
+def _class_indices(value: list[int]) -> list[int]:
+    if len(value) < 2 or len(value) > MAX_CLASSES:
+        raise Problem(f'must hold 2..{MAX_CLASSES} class indices, got {len(value)}')
+    if value[0] < 0 or any(b <= a for a, b in zip(value[:-1], value[1:], strict=True)):
+        raise Problem(f'must be strictly increasing non-negative class indices, got {value}')
+    return value
+
+
+def _edges(value: list[float]) -> list[float]:
+    if len(value) < 2 or len(value) > MAX_BINS + 1:
+        raise Problem(f'must hold 2..{MAX_BINS + 1} depths, got {len(value)}')
+    if any(b <= a for a, b in zip(value[:-1], value[1:], strict=True)):
+        raise Problem(f'must be strictly increasing depths (m), got {value}')
+    return value
+
+
+ClassIndices = Annotated[list[int], AfterValidator(_class_indices)]
+Probability = Annotated[float, Field(gt=0, lt=1), on_error('must lie in (0, 1), got {input}')]
+
+
+class DepthBinDocument(Schema):
+    """One depth bin: its DAGSVM's classes (a subset of the model's), C, and the calibration
+    of its pair scores (as a DAGSVM model's ``calibration``)."""
+
+    classes: ClassIndices
+    C: PositiveNumber
+    calibration: CalibrationDocument
+
+
+class DepthBinnedModelDocument(Schema):
+    """A :class:`~tactile_classify.core.partial.DepthBinnedClassifier`: bin b holds depths in
+    ``(edges_m[b], edges_m[b + 1]]``; its arrays are ``bin<b>_*`` in the ``.npz``."""
+
+    format: BinnedFormat
+    format_version: BinnedVersion
+    class_names: Annotated[list[str], Field(min_length=2, max_length=MAX_CLASSES)]
+    classes: ClassIndices
+    edges_m: Annotated[list[float], AfterValidator(_edges)]
+    absent_proba: Probability
+    bins: Annotated[list[DepthBinDocument], Field(min_length=1, max_length=MAX_BINS)]
+    feature_spec: FeatureSpecDocument
+    npz_sha256: Sha256
+    training: dict[str, Any]
+
+    @model_validator(mode='after')
+    def _one_bin_per_interval(self):
+        if len(self.bins) != len(self.edges_m) - 1:
+            raise ValueError(f'bins has {len(self.bins)} entries but edges_m has '
+                             f'{len(self.edges_m)} edges ({len(self.edges_m) - 1} bins)')
+        return self
+
+
+def describe_binned(found: list[Issue]) -> str:
+    """As :func:`describe`, entries named by their place: ``bins[3].C must be ...``."""
+    first = found[0]
+    if first.kind == 'model_type' and not first.loc:
+        return 'top level must be a JSON object'
+    if first.loc in (('format',), ('format_version',)) and first.whole:
+        return first.problem
+    missing, unknown = fields_with(found, MISSING), fields_with(found, UNKNOWN)
+    if missing:
+        return f'missing field(s) {missing}'
+    if unknown:
+        return f'unknown field(s) {sorted(map(str, unknown))}'
+    if first.loc[:1] == ('feature_spec',):
+        return f"bad feature spec: {features_schema.describe(below(found, ('feature_spec',)))}"
+    for at in sorted({i.loc[:2] for i in found if i.loc[:1] == ('bins',) and len(i.loc) > 2}):
+        inner = below(found, at)
+        missing, unknown = fields_with(inner, MISSING), fields_with(inner, UNKNOWN)
+        name = f'bins[{at[1]}]'
+        if missing:
+            return f'{name}: missing field(s) {missing}'
+        if unknown:
+            return f'{name}: unknown field(s) {sorted(map(str, unknown))}'
     return first.problem if first.whole else f'{first.field} {first.problem}'

@@ -226,3 +226,21 @@ class DepthBinnedClassifier(_EstimatorProtocol):
         model.n_train_ = np.zeros(edges.size - 1, dtype=np.int64)
         model.n_features_in_ = model.models_[0].n_features_in_
         return model
+
+    @classmethod
+    def from_bins(cls, edges, classes, models, calibrators, *,
+                  absent_proba=1e-4) -> 'DepthBinnedClassifier':
+        """A fitted classifier from its parts (the model file): per bin a fitted DAGSVM and its
+        calibrator over that DAGSVM's classes, a subset of ``classes``."""
+        model = cls(edges=np.asarray(edges, dtype=np.float64), absent_proba=float(absent_proba))
+        n_bins = model._edges().size - 1
+        if len(models) != n_bins or len(calibrators) != n_bins:
+            raise ValueError(f'{n_bins} bins need as many models and calibrators, got '
+                             f'{len(models)} and {len(calibrators)}')
+        model.classes_ = np.asarray(classes)
+        model.models_, model.calibrators_ = list(models), list(calibrators)
+        model.bin_classes_ = [np.asarray(m.classes_) for m in models]
+        model.best_C_ = np.array([float(m.C) for m in models])
+        model.n_train_ = np.zeros(n_bins, dtype=np.int64)
+        model.n_features_in_ = models[0].n_features_in_
+        return model
