@@ -68,3 +68,25 @@ def calibrated_model(directory, objects, seed: int = 11, m: int = 64, phi_seed: 
     npz, _ = save_model(model, FeatureSpec.compressed(op.spec), f'{directory}/sbhe{m}_calibrated',
                         class_names=CLASS_NAMES, calibrator=calibrator)
     return str(npz)
+
+
+def depth_binned_model(directory, objects, profile, rate_hz: float, perturbations,
+                       edges_mm, seed: int = 11, m: int = 64, phi_seed: int = 0):
+    """A DepthBinnedClassifier (``train_depth_binned``) of presses in time of ``objects`` at
+    ``perturbations`` (the ``profile`` sampled at ``rate_hz``), bins ``edges_mm``, saved by
+    ``save_depth_binned_model``. Returns (the .npz path, the training summary)."""
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import save_depth_binned_model
+    from tactile_classify.core.training import train_depth_binned
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.press import generate_press_dataset, press_schedule
+    op = make_operator('sbhe', n=4096, m=m, block_size=32, seed=phi_seed)
+    ds = generate_press_dataset(list(objects), press_schedule(profile, rate_hz),
+                                perturbations=perturbations, seed=seed, transform=op.apply,
+                                progress=False)
+    trained = train_depth_binned(ds, FeatureSpec.compressed(op.spec), seed=seed,
+                                 edges_m=np.asarray(edges_mm) * 1e-3)
+    npz, _ = save_depth_binned_model(trained.model, trained.spec,
+                                     f'{directory}/sbhe{m}_depth_binned',
+                                     class_names=ds.class_names, training=trained.summary)
+    return str(npz), trained.summary

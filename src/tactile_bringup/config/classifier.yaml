@@ -10,6 +10,8 @@
     decision_threshold: 0.9     # probability a decision needs
     decision_frames: 3          # consecutive: frames in a row; sequential: frames since onset before deciding
     evidence_weight: 1.0        # sequential: weight of each frame's log-probabilities
+    travel_buffer: 2000         # depth-binned models: travels kept for frames on their way
+    travel_tolerance_s: 0.0     # depth-binned models: 0 = a frame takes its own stamp's travel
     min_force: -0.02      # raw/block_average models: frames with a taxel below (N) are dropped
     max_force: 0.2        # raw/block_average models: frames with a taxel above (N) are dropped
     stale_timeout_s: 1.0  # s: /diagnostics WARN when the input is silent longer (docs/reliability.md)

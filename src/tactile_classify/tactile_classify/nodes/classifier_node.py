@@ -20,6 +20,13 @@ predicted class id) and ``/diagnostics``. A model that carries a calibrator (``t
 one ``tactile/decision`` per press (``std_msgs/String`` JSON): presses are the simulator's
 ``tactile/true_press`` (press id, contact onset); frames before the onset are not fed to the rule,
 and the decision's time is measured from the onset.
+
+A depth-binned model (``tactile train --depth-binned``: one calibrated DAGSVM per bin of the
+arm's travel past the object's top) also reads ``tactile/press_travel``: each measurement frame
+takes the travel of its stamp (``travel_tolerance_s``: or the nearest within it) from a bounded
+buffer (``travel_buffer``), is labelled and given probabilities by its bin's model and
+calibrator, and feeds the press's decision rule while the travel is past the top. A frame with
+no travel is dropped (``dropped.no_travel`` on /diagnostics; WARN while frames find none).
 """
 
 from __future__ import annotations
@@ -27,14 +34,16 @@ from __future__ import annotations
 import json
 import sys
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from dataclasses import replace
 
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from tactile_classify.core.model_io import load_model
+from tactile_classify.core.model_io import load_any_model
+from tactile_classify.core.partial import DepthBinnedClassifier
+from tactile_classify.core.stamps import StampBuffer
 from tactile_common.core.images import block_average
 from tactile_common.ros import topics
 from tactile_common.ros.conversions import (
@@ -74,6 +83,8 @@ SPEC_FIELDS = ('kind', 'n', 'm', 'block_size', 'seed', 'version', 'checksum')
 DECISION_RULES = ('consecutive', 'sequential', 'none')
 #: press truths kept for frames still on their way (a frame's truth usually comes first)
 MAX_PENDING_PRESS_TRUTHS = 10000
+#: depth-binned models: frames held for their travel (it may come a moment after the frame)
+MAX_WAITING_FRAMES = 50
 
 PARAMS = (
     Param('model_path', '', 'Model to load (the .npz or .json written by train/save_model). Required.',
@@ -95,6 +106,13 @@ PARAMS = (
     Param('decision_frames', 3, "Rule 'consecutive': frames in a row over the threshold; rule "
           "'sequential': frames since contact onset before it may decide.", range=(1, 100000),
           read_only=True),
+    Param('travel_buffer', 2000, 'Depth-binned models: travels (tactile/press_travel) kept for '
+          'frames still on their way (2 s at 1 kHz); the oldest stamps go first.',
+          range=(1, 1000000), read_only=True),
+    Param('travel_tolerance_s', 0.0, "Depth-binned models: a frame takes the travel of its own "
+          'stamp (0, as the simulator stamps them) or the nearest within this many seconds (an '
+          'arm sampled on its own clock); a frame with none is dropped (dropped.no_travel).',
+          range=(0.0, 1.0), read_only=True),
     Param('evidence_weight', 1.0, "Rule 'sequential': weight of each frame's log-probabilities "
           '(1: frames taken as independent; below 1 tempers the evidence of correlated frames).',
           range=(1e-6, 1.0), read_only=True),
@@ -121,7 +139,7 @@ class ClassifierNode(Node):
         super().__init__('classifier_node', **kwargs)
         self.p = declare(self, PARAMS, cross_check=force_limits_problem)
         try:
-            self.model, self.features = load_model(self.p['model_path'])
+            self.model, self.features = load_any_model(self.p['model_path'])
         except (ValueError, OSError) as exc:  # InvalidFileError names the file
             raise StartupError(f'cannot load model_path {self.p["model_path"]!r}: {exc}') from None
         names = self.model.class_names_  # saved with the model (load_model validates them)
@@ -129,10 +147,16 @@ class ClassifierNode(Node):
             self._check_catalogue(tuple(names))
         self._names = {c: names[int(c)] for c in self.model.classes_}
         self.counter = DropCounter()
-        self.calibrator = getattr(self.model, 'calibrator_', None)
+        self.binned = isinstance(self.model, DepthBinnedClassifier)
+        # a depth-binned model calibrates each bin itself
+        self.calibrator = None if self.binned else getattr(self.model, 'calibrator_', None)
         self._proba_pub = self._decision_pub = self._press_sub = self._stream = None
+        self._travel_sub = None
         self.decisions = 0
-        if self.calibrator is not None:
+        if self.binned:
+            self._setup_travel()
+        if self.calibrator is not None or self.binned:
+            self._proba_classes = (self.model if self.binned else self.calibrator).classes_
             self._setup_probabilities()
         self.spec_state = 'waiting'       # 'waiting' | 'matched' | 'mismatch' | 'chain_mismatch'
         self.startup_error = None         # StartupError when the first spec is not the model's
@@ -143,6 +167,9 @@ class ClassifierNode(Node):
                                           extra_fn=lambda: {'model': self.p['model_path'],
                                                             'spec_state': self.spec_state,
                                                             'decisions': self.decisions,
+                                                            'model_kind': ('depth_binned'
+                                                                           if self.binned
+                                                                           else 'dagsvm'),
                                                             'input': self._input_topic,
                                                             'output': self._label_pub.topic_name})
         kind = self.features.kind
@@ -173,12 +200,17 @@ class ClassifierNode(Node):
                                    f'{self._label_pub.topic_name}')
         else:
             raise StartupError(f'model {self.p["model_path"]}: unsupported feature kind {kind!r}')
-        if self.calibrator is None:
+        if self.binned:
+            self.get_logger().info(
+                f'depth-binned model: {len(self.model.models_)} bins of the travel on '
+                f'{self._travel_sub.topic_name} over ({self.model._edges()[0] * 1000:g}, '
+                f'{self.model._edges()[-1] * 1000:g}] mm')
+        if self.calibrator is None and not self.binned:
             self.get_logger().info('the model has no calibrator (tactile train --calibrate): '
                                    'labels only, no class probabilities or decisions')
         else:
             self.get_logger().info(
-                f'class probabilities ({type(self.calibrator).__name__}) on '
+                f'class probabilities ({type(self.calibrator or self.model).__name__}) on '
                 f'{self._proba_pub.topic_name}' + (
                     '' if self._decision_pub is None else
                     f'; one decision per press of {self._press_sub.topic_name} '
@@ -190,7 +222,7 @@ class ClassifierNode(Node):
         from tactile_classify.core.calibration import pair_scores
         from tactile_classify.core.early import ConsecutiveRule, SequentialRule
         self._pair_scores = pair_scores
-        self._class_order = ','.join(self._names[c] for c in self.calibrator.classes_)
+        self._class_order = ','.join(self._names[c] for c in self._proba_classes)
         self._proba_pub = topics.PROBABILITIES.publisher(self)
         self._proba_out = ImageOut(self._proba_pub)
         p = self.p
@@ -212,6 +244,32 @@ class ClassifierNode(Node):
         self._press_sub = topics.TRUE_PRESS.subscription(self, self._on_press_truth,
                                                          counter=DropCounter())
 
+    def _setup_travel(self):
+        """Depth-binned models: the travel per frame, matched by stamp."""
+        p = self.p
+        self._travel = StampBuffer(p['travel_buffer'], round(p['travel_tolerance_s'] * 1e9))
+        edges = self.model._edges()
+        # a travel outside the bins labels with the nearest bin; only travel past the top
+        # (the first edge) feeds the decision rule
+        self._top, self._lo, self._hi = edges[0], np.nextafter(edges[0], np.inf), edges[-1]
+        self.unmatched_run = 0       # frames in a row dropped without a travel (health)
+        self._waiting = deque()      # (stamp ns, features, sec, nanosec) in arrival order
+        self._newest_travel = -1
+        self._travel_sub = topics.PRESS_TRAVEL.subscription(self, self._on_travel)
+
+    def _on_travel(self, msg):
+        z = msg.point.z
+        if not np.isfinite(z):
+            count = self.counter.drop('bad_travel')
+            self.get_logger().warning(f'dropped {self._travel_sub.topic_name}: travel {z!r} is '
+                                      f'not finite ({count} dropped)', throttle_duration_sec=5.0)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._travel.add(stamp, z)
+        self._newest_travel = max(self._newest_travel, stamp)
+        if self._waiting:
+            self._flush_waiting()
+
     def _on_press_truth(self, msg):
         try:
             press_id = int(msg.source)
@@ -228,8 +286,9 @@ class ClassifierNode(Node):
         if len(truths) > MAX_PENDING_PRESS_TRUTHS:
             truths.popitem(last=False)
 
-    def _decide(self, proba: np.ndarray, sec: int, nanosec: int):
-        """Feed one frame's probabilities to the press's rule; publish its decision once."""
+    def _decide(self, proba: np.ndarray, sec: int, nanosec: int, feed: bool = True):
+        """Feed one frame's probabilities to the press's rule (unless not ``feed``: a frame
+        before the top) and publish its decision once; every frame keeps the press current."""
         stamp = sec * 1_000_000_000 + nanosec
         truth = self._press_truths.pop(stamp, None)
         if truth is not None and (self._press is None or truth[0] != self._press[0]):
@@ -238,12 +297,12 @@ class ClassifierNode(Node):
         if self._press is None:
             return
         press_id, onset = self._press
-        if onset == 0 or stamp < onset:   # no contact (yet): nothing to decide on
+        if onset == 0 or stamp < onset or not feed:   # no contact (yet): nothing to decide on
             return
         d = self._stream.update(proba, (stamp - onset) / 1e9)
         if d is None:
             return
-        name = self._names[self.calibrator.classes_[d.label]]
+        name = self._names[self._proba_classes[d.label]]
         msg = String()
         msg.data = json.dumps({
             'press': press_id, 'class': name, 'confidence': round(d.confidence, 6),
@@ -308,6 +367,11 @@ class ClassifierNode(Node):
             return WARN, (f'waiting for the measurement spec {self.fingerprint} on {topic} '
                           f'({time.monotonic() - self._wait_started:.0f} s, '
                           f'{self.count_publishers(topic)} publisher(s)): labelling nothing')
+        if self.binned and self.unmatched_run:
+            topic = self._travel_sub.topic_name
+            return WARN, (f'depth-binned model: no travel on {topic} for the last '
+                          f'{self.unmatched_run} frame(s) ({self.count_publishers(topic)} '
+                          'publisher(s)): dropping them')
         return None
 
     def _on_spec(self, msg: String):
@@ -391,7 +455,47 @@ class ClassifierNode(Node):
             x = block_average(x[None], self._block)[0]
         self._publish(x.reshape(1, -1), view.sec, view.nanosec)
 
+    def _publish_binned(self, features: np.ndarray, sec: int, nanosec: int):
+        """Depth-binned model: frames queue in arrival order until their travel is known."""
+        self._waiting.append((sec * 1_000_000_000 + nanosec, features, sec, nanosec))
+        self._flush_waiting()
+
+    def _flush_waiting(self):
+        """Classify the waiting frames whose travel came, in order; drop (``no_travel``) a
+        frame whose travel was passed by a newer one (travels come in order) or that waited
+        longer than MAX_WAITING_FRAMES frames."""
+        tol = self._travel.tolerance_ns
+        while self._waiting:
+            stamp, features, sec, nanosec = self._waiting[0]
+            travel = self._travel.match(stamp)
+            if travel is not None:
+                self._waiting.popleft()
+                self._classify_binned(features, sec, nanosec, travel)
+            elif stamp + tol < self._newest_travel or len(self._waiting) > MAX_WAITING_FRAMES:
+                self._waiting.popleft()
+                self.unmatched_run += 1
+                count = self.counter.drop('no_travel')
+                self.get_logger().warning(
+                    f'dropped a frame: no travel of its stamp on {self._travel_sub.topic_name} '
+                    f'({count} dropped)', throttle_duration_sec=5.0)
+            else:
+                return
+
+    def _classify_binned(self, features: np.ndarray, sec: int, nanosec: int, travel: float):
+        """The frame's travel picks the bin's model and calibrator."""
+        self.unmatched_run = 0
+        depth = np.array([min(max(travel, self._lo), self._hi)])
+        labels, proba = self.model.predict_with_proba(features, depth)
+        self._label_out.publish(sec, nanosec, self._names[labels[0]])
+        self.counter.published += 1
+        self._proba_out.publish(proba.astype(np.float32), sec, nanosec, self._class_order)
+        if self._stream is not None:
+            self._decide(proba[0], sec, nanosec, feed=travel > self._top)
+
     def _publish(self, features: np.ndarray, sec: int, nanosec: int):
+        if self.binned:
+            self._publish_binned(features, sec, nanosec)
+            return
         # DAGSVM.predict is the one evaluator (~8 us for one frame: folded weights cached at load)
         label = self.model.predict(features)[0]
         self._label_out.publish(sec, nanosec, self._names[label])

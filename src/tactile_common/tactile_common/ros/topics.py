@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Image, TimeReference
@@ -112,6 +112,11 @@ TRUE_PRESS = _stream('tactile/true_press', TimeReference,
                      "press truth of a simulated frame (mode press_in_time): header = the frame's "
                      "stamp and skin frame, time_ref = the press's contact-onset stamp (0 = the "
                      "press never touches), source = press id (decimal, counts up from 0)")
+PRESS_TRAVEL = _stream('tactile/press_travel', PointStamped,
+                       "the arm's travel past the object's top at a frame (simulator mode "
+                       "press_in_time; on a robot, its arm): header = the frame's stamp and skin "
+                       'frame, point.z = travel along the press direction, m (negative while '
+                       'approaching), x = y = 0')
 PROBABILITIES = _stream('tactile/class_probabilities', Image,
                         "calibrated class probabilities of a frame, 32FC1 1 x M summing to 1; the "
                         "source frame's stamp; frame_id = the M class ids of the columns, joined "
@@ -143,6 +148,6 @@ def frame_id_problem(value: str) -> str | None:
 
 
 #: Every topic of the contract, in graph order.
-ALL = (IMAGE, TRUE_LABEL, TRUE_POSE, TRUE_PRESS, MEASUREMENTS, MEASUREMENT_SPEC, LABEL,
-       PROBABILITIES, DECISION, RECOVERED, DIAGNOSTICS)
+ALL = (IMAGE, TRUE_LABEL, TRUE_POSE, TRUE_PRESS, PRESS_TRAVEL, MEASUREMENTS, MEASUREMENT_SPEC,
+       LABEL, PROBABILITIES, DECISION, RECOVERED, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL}

@@ -9,7 +9,9 @@ contact onset, deepening to ``press_depth`` over ``press_duration_s``, hold, rel
 per ``1 / rate_hz`` (the schedule is sampled at the startup ``rate_hz``). It also publishes
 ``tactile/true_press`` (``sensor_msgs/TimeReference``) per frame: the press id and the press's
 contact-onset stamp, which lies on the press's nominal timeline (its first frame's stamp plus
-the onset's schedule time since that frame).
+the onset's schedule time since that frame), and ``tactile/press_travel``
+(``geometry_msgs/PointStamped``) per frame: the arm's travel past the object's top (point.z, m;
+negative while approaching), what a depth-binned classifier picks its model by.
 
 Publishes ``tactile/image`` (``sensor_msgs/Image`` 32FC1 N x N newtons), ``tactile/true_label``
 (``std_msgs/Header``, frame_id = class id) and ``tactile/true_pose`` (``geometry_msgs/PoseStamped``),
@@ -25,7 +27,7 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.time import Time
@@ -178,12 +180,14 @@ def press_profile(p: dict):
 class PressFrames:
     """Mode press_in_time, in publishing order: frame f belongs to press ``press[f]`` (index
     into the presses), ``first[f]`` says it is that press's first frame; ``onset_after_s[s]`` is
-    press s's contact onset in seconds after its first frame (``inf``: never touches)."""
+    press s's contact onset in seconds after its first frame (``inf``: never touches);
+    ``travel[j]`` is the arm's travel past the object's top at frame j of every press, m."""
 
     press: np.ndarray
     first: np.ndarray
     onset_after_s: np.ndarray
     frames_per_press: int
+    travel: np.ndarray
 
 
 def simulate_presses(p: dict):
@@ -210,7 +214,7 @@ def simulate_presses(p: dict):
     press = np.repeat(np.arange(len(ds)), f_per)
     first = np.tile(np.arange(f_per) == 0, len(ds))
     onset = ds.onset_time[order] - schedule.times[0]
-    info = PressFrames(press, first, onset, f_per)
+    info = PressFrames(press, first, onset, f_per, np.asarray(schedule.depths, dtype=np.float64))
     return (frames, np.repeat(ds.labels[order], f_per), np.repeat(ds.poses[order], f_per, axis=0),
             ds.class_names, info)
 
@@ -235,6 +239,14 @@ def simulate_frames(p: dict):
     frames = add_noise(clean, p['noise_sigma'], (0.0, 0.020), rng)
     labels = np.repeat(np.arange(len(names)), steps)
     return frames, labels, np.zeros((len(frames), 3)), names
+
+
+def travel_msg(frame_id: str, z: float) -> PointStamped:
+    """The arm's travel past the object's top, ``z`` m along the press direction (unstamped)."""
+    msg = PointStamped()
+    msg.header.frame_id = frame_id
+    msg.point.z = float(z)
+    return msg
 
 
 class FrameMessages:
@@ -287,11 +299,15 @@ class SimulatorNode(Node):
         self._image_pub = topics.IMAGE.publisher(self)
         self._label_pub = topics.TRUE_LABEL.publisher(self)
         self._pose_pub = topics.TRUE_POSE.publisher(self)
-        self._press_pub = None
+        self._press_pub = self._travel_pub = None
         self.press_id = -1            # id of the press being published (counts up from 0)
         self._onset = (0, 0)          # its contact-onset stamp (sec, nanosec); (0, 0): none
         if self.presses is not None:
             self._press_pub = topics.TRUE_PRESS.publisher(self)
+            self._travel_pub = topics.PRESS_TRAVEL.publisher(self)
+            # one serialised travel per frame of a press: the timer only rewrites the stamp
+            self._travel = [StampedTemplate(serialize_message(travel_msg(frame_id, z)))
+                            for z in self.presses.travel]
         self._diag = DiagnosticsPublisher(self, self.counter, hardware_id=frame_id,
                                           extra_fn=lambda: {'frames_cached': len(self._messages),
                                                             'rate_hz': self.p['rate_hz'],
@@ -312,7 +328,7 @@ class SimulatorNode(Node):
                 f'press_in_time: {len(self._messages) // self.presses.frames_per_press} presses '
                 f'of {self.presses.frames_per_press} frames ({self.p["press_depth"] * 1000:g} mm '
                 f'over {self.p["press_duration_s"] * 1000:g} ms); press ids and contact onsets on '
-                f'{self._press_pub.topic_name}')
+                f'{self._press_pub.topic_name}, the arm\'s travel on {self._travel_pub.topic_name}')
 
     def _on_params_set(self, parameters):
         for param in parameters:
@@ -376,6 +392,8 @@ class SimulatorNode(Node):
             self._k += 1
             if self._press_pub is not None:   # before the image: consumers see the press first
                 self._publish_press(k, sec, nanosec)
+                self._travel_pub.publish(
+                    self._travel[k % self.presses.frames_per_press].with_stamp(sec, nanosec))
             publish_image(image.with_stamp(sec, nanosec))
             publish_label(label.with_stamp(sec, nanosec))
             publish_pose(pose.with_stamp(sec, nanosec))
