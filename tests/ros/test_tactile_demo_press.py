@@ -28,12 +28,18 @@ def test_press_demo_graph_sets_press_in_time_and_the_decision_rule_with_declared
     args = demo.parse_args(['--press', '--touches-per-object', '2', '--decision-threshold', '0.8'])
     assert args.rate == 1000.0
     setup = demo.DemoSetup(model_path=Path('m.json'), test_perturbations=[1, 2, 3], phi_seed=0,
-                           m=64)
+                           m=64, evidence_weight=0.4)
     nodes = {n.executable: dict(n.parameters) for n in demo.demo_graph(args, setup).nodes}
     sim, clf = nodes['simulator_node'], nodes['classifier_node']
     assert sim['mode'] == 'press_in_time' and sim['press_duration_s'] == pytest.approx(0.1)
     assert sim['max_frames'] == 16 * 2 * demo.press_frames(args) and sim['rate_hz'] == 1000.0
-    assert clf['decision_rule'] == 'consecutive' and clf['decision_threshold'] == 0.8
+    # a depth-binned model (the default) decides by the sequential rule with its fitted weight
+    assert clf['decision_rule'] == 'sequential' and clf['decision_threshold'] == 0.8
+    assert clf['evidence_weight'] == 0.4 and clf['decision_frames'] == 1
+    full = demo.parse_args(['--press', '--press-model', 'full_depth'])
+    assert (full.decision_rule, full.decision_threshold, full.decision_frames) == \
+        ('consecutive', 0.9, 3)
+    assert demo.parse_args(['--press']).decision_threshold == 0.98
     declared = {'simulator_node': {p.name for p in simulator_node.PARAMS},
                 'classifier_node': {p.name for p in classifier_node.PARAMS}}
     for name in declared:
@@ -67,9 +73,10 @@ def test_press_demo_decides_each_press_once_and_prints_the_press_summary(tmp_pat
     names = {'cracker_box', 'racquetball', 'gravy_can'}
     for truth, decided, mark, confidence, _ in lines:
         assert {truth, decided} <= names and (mark == 'ok') == (truth == decided)
-        assert float(confidence) >= 0.9
+        assert float(confidence) >= 0.98
     correct = sum(mark == 'ok' for *_, mark, _, _ in lines)
     assert f'presses: accuracy {correct / presses:.1%} ({correct}/{presses} decided correctly)' \
         in res.stdout, res.stdout
-    model = next((tmp_path / 'cache').glob('model_*_cal-coupling.json'))
-    assert json.loads(model.read_text())['calibration']['method'] == 'pairwise_coupling'
+    model = json.loads(next((tmp_path / 'cache').glob('model_*_depth-binned.json')).read_text())
+    assert model['format'] == 'tactile_classify.depth_binned' and len(model['bins']) == 13
+    assert all(b['calibration']['method'] == 'pairwise_coupling' for b in model['bins'])

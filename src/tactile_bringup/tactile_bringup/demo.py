@@ -10,8 +10,13 @@
    (p50/p99 from the raw frame's acquisition stamp to its label).
 
 With ``--press`` the touches are presses in time (the simulator's ``press_in_time`` mode:
-approach, contact onset, deepening over ``--press-duration-ms``, hold, release), the model
-carries calibrated class probabilities (pairwise coupling, cached separately), and the demo
+approach, contact onset, deepening over ``--press-duration-ms``, hold, release; the simulator
+also publishes the arm's travel past the object's top per frame). The model is depth-binned
+(``--press-model depth_binned``, the default: one calibrated DAGSVM per bin of that travel,
+trained on presses in time of the split's development + validation poses, cached separately)
+and the classifier decides each press by the sequential rule at threshold 0.98 with the
+model's fitted evidence weight (the early-decision experiment's operating point);
+``--press-model full_depth`` is the one calibrated DAGSVM of finished presses instead. The demo
 prints one line per press (true class, decided class, confidence, time from contact onset to
 the decision) and a summary (presses decided correctly, median decision time).
 """
@@ -33,6 +38,7 @@ from tactile_common.ros.middleware.rclpy_events import make_executor
 from tactile_common.ros.session import StopRequest, ros_context
 from tactile_common.stop_signals import EXIT_INTERRUPTED, STOP_REQUESTED
 
+PRESS_MODELS = ('depth_binned', 'full_depth')
 DEFAULT_CACHE = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'tactile_skin'
 
 
@@ -42,6 +48,7 @@ class DemoSetup:
     test_perturbations: list[int]   # indices into the paper's 360-pose grid, never trained on
     phi_seed: int
     m: int
+    evidence_weight: float | None = None   # a depth-binned model's fitted weight
 
 
 def parse_args(argv):
@@ -59,13 +66,22 @@ def parse_args(argv):
                    help='presses in time with one decision per press (see above)')
     p.add_argument('--press-duration-ms', type=float, default=100.0,
                    help='--press: milliseconds from contact to the full 10 mm depth (default 100)')
-    p.add_argument('--decision-rule', choices=('consecutive', 'sequential'), default='consecutive',
-                   help='--press: the classifier\'s decision rule (default consecutive)')
-    p.add_argument('--decision-threshold', type=float, default=0.9,
-                   help='--press: probability a decision needs (default 0.9)')
-    p.add_argument('--decision-frames', type=int, default=3,
-                   help='--press: frames in a row over the threshold (consecutive) or before '
-                        'deciding (sequential) (default 3)')
+    p.add_argument('--press-model', choices=PRESS_MODELS, default='depth_binned',
+                   help='--press: depth_binned (one calibrated DAGSVM per bin of the arm\'s '
+                        'travel, default) or full_depth (one calibrated DAGSVM of finished '
+                        'presses)')
+    p.add_argument('--decision-rule', choices=('consecutive', 'sequential'), default=None,
+                   help="--press: the classifier's decision rule (default: sequential with a "
+                        'depth-binned model, else consecutive)')
+    p.add_argument('--decision-threshold', type=float, default=None,
+                   help='--press: probability a decision needs (default 0.98 sequential, 0.9 '
+                        'consecutive)')
+    p.add_argument('--decision-frames', type=int, default=None,
+                   help='--press: frames in a row over the threshold (consecutive, default 3) '
+                        'or before deciding (sequential, default 1)')
+    p.add_argument('--evidence-weight', type=float, default=None,
+                   help="--press, sequential: weight of each frame's evidence (default: the "
+                        "depth-binned model's fitted weight, else 1)")
     p.add_argument('--m', type=int, default=64, help='SBHE measurements per frame (default 64)')
     p.add_argument('--seed', type=int, default=0,
                    help='seed of the dataset, the split, the SBHE matrix and the stream noise (default 0)')
@@ -84,6 +100,15 @@ def parse_args(argv):
     args = p.parse_args(argv)
     if args.rate is None:
         args.rate = 1000.0 if args.press else 100.0
+    if args.decision_rule is None:
+        args.decision_rule = 'sequential' if args.press_model == 'depth_binned' else 'consecutive'
+    sequential = args.decision_rule == 'sequential'
+    if args.decision_threshold is None:
+        args.decision_threshold = 0.98 if sequential else 0.9
+    if args.decision_frames is None:
+        args.decision_frames = 1 if sequential else 3
+    if args.evidence_weight is not None and not 1e-6 <= args.evidence_weight <= 1.0:
+        p.error('--evidence-weight must lie in 1e-6 .. 1')
     if args.touches_per_object < 1 or args.rate <= 0 or args.m < 1:
         p.error('--touches-per-object, --rate and --m must be positive')
     if not 1.0 <= args.press_duration_ms <= 10000.0:
@@ -123,6 +148,8 @@ def prepare(args, log) -> DemoSetup:
     # the split train_on_split makes of the 360 perturbations: its test set is streamed live
     split = perturbation_splits(n_splits=1, seed=args.seed)[0]
     objects = demo_objects(args)
+    if getattr(args, 'press', False) and args.press_model == 'depth_binned':
+        return prepare_depth_binned(args, log, split, objects)
     # 'libsvm-nostd': the paper's protocol (no standardisation); older cached models were standardised
     calibrate = 'pairwise_coupling' if getattr(args, 'press', False) else None
     cal_tag = '_cal-coupling' if calibrate else ''
@@ -169,6 +196,58 @@ def prepare(args, log) -> DemoSetup:
     return setup
 
 
+def prepare_depth_binned(args, log, split, objects) -> DemoSetup:
+    """``--press``: a depth-binned model of presses in time at this run's press and rate,
+    trained on the split's development + validation poses (never the streamed test poses)."""
+    from tactile_classify.core.features import FeatureSpec
+    from tactile_classify.core.model_io import load_any_model, save_depth_binned_model
+    from tactile_classify.core.partial import DepthBinnedClassifier
+    from tactile_classify.core.training import train_depth_binned
+    from tactile_cs.core.sbhe import make_operator
+    from tactile_sim.core.press import generate_press_dataset, press_schedule
+
+    tag = f'{_cache_tag(args)}_press{args.press_duration_ms:g}ms_{args.rate:g}hz'
+    path = args.cache_dir / f'model_m{args.m}_{tag}_depth-binned.json'
+    setup = DemoSetup(model_path=path, test_perturbations=split.test.tolist(),
+                      phi_seed=args.seed, m=args.m)
+    if path.exists():
+        try:
+            cached, _ = load_any_model(path)
+            if not isinstance(cached, DepthBinnedClassifier):
+                raise ValueError('it is not depth-binned')
+            log(f'reusing model {path}')
+            return _with_weight(setup, cached.training_)
+        except ValueError as exc:
+            log(f'cached model unusable ({exc}); retraining')
+    operator = make_operator('sbhe', n=4096, m=args.m, block_size=32, seed=setup.phi_seed)
+    poses = np.sort(np.concatenate([split.dev, split.val]))
+    schedule = press_schedule(demo_press_profile(args), float(args.rate))
+    log(f'simulating presses in time of the {len(objects) if objects else 16} objects x '
+        f'{len(poses)} training poses ({len(schedule)} frames each, m = {args.m}) ...')
+    ds = generate_press_dataset(objects, schedule, perturbations=poses, seed=args.seed,
+                                mesh_dir=args.mesh_dir, transform=operator.apply,
+                                transform_name=operator.spec.fingerprint,
+                                progress=not args.quiet)
+    log('training one calibrated DAGSVM per depth bin ...')
+    # most poses train, a few test offline (the streamed test poses stay unseen)
+    trained = train_depth_binned(ds, FeatureSpec.compressed(operator.spec), split_seed=args.seed,
+                                 dev_frac=0.6, val_frac=0.3, seed=args.seed,
+                                 threshold=args.decision_threshold)
+    save_depth_binned_model(trained.model, trained.spec, path.with_suffix(''),
+                            class_names=ds.class_names, training=trained.summary)
+    t = trained.summary['test']
+    log(f'saved model {path} ({len(trained.model.models_)} depth bins; on '
+        f"{trained.summary['n_test_presses']} held-out training-pose presses: one frame at "
+        f"full depth {t['frame_accuracy_at_full_depth']:.1%}, sequential rule "
+        f"{t['presses_correct']:.1%} correct)")
+    return _with_weight(setup, trained.summary)
+
+
+def _with_weight(setup: DemoSetup, training: dict) -> DemoSetup:
+    from dataclasses import replace
+    return replace(setup, evidence_weight=training.get('evidence_weight'))
+
+
 def demo_graph(args, setup: DemoSetup):
     """The shipped ``demo`` graph (or ``--graph``) with this run's parameters: the model, the
     held-out touches with fresh noise, the measurement matrix it was trained on."""
@@ -201,10 +280,12 @@ def demo_graph(args, setup: DemoSetup):
              'max_frames': touches * press_frames(args),
              # the classifier and the demo's monitor: no press truth is lost to discovery
              'wait_for_press_subscribers': 2}, only='simulator_node')
+        weight = args.evidence_weight or setup.evidence_weight or 1.0
         graph = graph.with_parameters(
             {'decision_rule': args.decision_rule,
              'decision_threshold': float(args.decision_threshold),
-             'decision_frames': int(args.decision_frames)}, only='classifier_node')
+             'decision_frames': int(args.decision_frames),
+             'evidence_weight': float(min(max(weight, 1e-6), 1.0))}, only='classifier_node')
     return graph
 
 
