@@ -142,9 +142,9 @@ def test_frames_without_travel_are_dropped_counted_and_reported(graph, binned):
         stamp.sec, stamp.nanosec = sec, ns
         meas_pub.publish(array_to_image(np.zeros((1, 64), np.float32), stamp, fingerprint))
     # frames 1, 3, 5, 7 were passed by a newer travel: dropped; frame 9 waits for its own
-    graph.spin_until(lambda: len(labels.got['/tactile/label']) >= 5
+    graph.spin_until(lambda: clf.counter.received >= 10 and len(labels.got['/tactile/label']) >= 5
                      and clf.counter.dropped.get('no_travel', 0) >= 4, 10.0,
-                     'five labels and four frames dropped')
+                     'ten frames in, five labels and four frames dropped')
     assert len(clf._waiting) == 1 and clf.counter.dropped['no_travel'] == 4
     travel(100, 10_000_000)   # the arm's next report: frame 9 has none
     graph.spin_until(lambda: clf.counter.dropped.get('no_travel', 0) >= 5, 10.0,

@@ -103,7 +103,10 @@ def test_press_in_time_publishes_each_frames_press_id_and_contact_onset(graph):
         after_ns = (ds.onset_time[matches[0]] - ds.schedule.times[0]) * 1e9
         assert abs(onset - own[0] - after_ns) <= 1
         # before the onset the skin reads noise only; at full depth the object presses on it
-        before = [image_to_array(images[s]).max() for s in own if s < onset]
+        # (frames by index, not stamp: a late timer's burst stamps them closer than nominal)
+        t_onset = ds.onset_time[matches[0]]
+        before = [image_to_array(images[s]).max() for j, s in enumerate(own)
+                  if ds.schedule.times[j] < t_onset]
         assert before and max(before) < 6 * SIGMA
         assert image_to_array(images[own[per_press // 2 + 5]]).max() > 1.5 * max(before)
     assert seen_classes == set(OBJECTS)
