@@ -179,3 +179,39 @@ def test_train_depth_binned_on_simulated_presses_saves_a_model_that_loads(tmp_pa
                                   trained.model.predict(X, np.full(len(X), 0.010)))
     with pytest.raises(ValueError, match='the press frames have 16 features'):
         train_depth_binned(ds, FeatureSpec.compressed(make_operator('sbhe', 4096, 8, 32, 0).spec))
+
+
+CATALOGUE = '''format: tactile_sim.catalogue
+version: 1
+classes:
+  - {name: cracker_box, box: {size: [0.158, 0.060, 0.006], sphere_radius: 0.0015}}
+  - {name: racquetball, ball: {radius: 0.0285}}
+  - {name: gravy_can, can: {diameter: 0.0873, height: 0.0460, sphere_radius: 0.005}}
+'''
+
+
+def test_tactile_train_depth_binned_simulates_presses_and_saves_a_depth_binned_model(
+        tmp_path, capsys):
+    from tactile_classify.cli import train
+    (tmp_path / 'three.yaml').write_text(CATALOGUE)
+    rc = train.main(['--depth-binned', '--catalogue', str(tmp_path / 'three.yaml'), '--out',
+                     str(tmp_path / 'b'), '--m', '16', '--poses-step', '20',
+                     '--press-duration-ms', '40', '--rate', '500'])
+    out = capsys.readouterr().out
+    assert rc == 0, out
+    assert 'train: depth-binned sbhe m=16' in out and '13 bins, 54 presses' in out
+    model, spec = load_any_model(tmp_path / 'b.json')
+    assert type(model) is DepthBinnedClassifier and spec.dim == 16
+    assert model.class_names_ == ('cracker_box', 'racquetball', 'gravy_can')
+    assert model.training_['rate_hz'] == 500.0
+    assert model.training_['press_profile']['press_s'] == pytest.approx(0.04)
+
+
+def test_tactile_train_needs_a_dataset_unless_depth_binned(capsys):
+    from tactile_classify.cli import train
+    with pytest.raises(SystemExit):
+        train.main(['--out', 'x'])
+    assert '--dataset is required (or --depth-binned)' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        train.main(['--depth-binned', '--out', 'x', '--standardize'])
+    assert '--depth-binned trains on ideal compressed features' in capsys.readouterr().err

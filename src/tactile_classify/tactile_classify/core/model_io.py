@@ -301,7 +301,7 @@ def save_depth_binned_model(model, feature_spec: FeatureSpec, path_stem, *, clas
     data = _npz_bytes(arrays, _bin_dtypes(len(bins)))
     meta = {'format': DEPTH_BINNED_FORMAT, 'format_version': DEPTH_BINNED_VERSION,
             'class_names': names, 'classes': [int(c) for c in classes],
-            'edges_m': [float(e) for e in model._edges()],
+            'edges_m': [float(e) for e in model.bin_edges()],
             'absent_proba': float(model.absent_proba), 'bins': bins,
             'feature_spec': feature_spec.to_dict(),
             'npz_sha256': hashlib.sha256(data).hexdigest(), 'training': training or {}}

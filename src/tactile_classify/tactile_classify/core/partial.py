@@ -66,6 +66,10 @@ class DepthBinnedClassifier(_EstimatorProtocol):
             raise ValueError(f'edges must be >= 2 increasing finite depths, got {self.edges!r}')
         return e
 
+    def bin_edges(self) -> np.ndarray:
+        """(B + 1,) the checked bin edges, metres."""
+        return self._edges()
+
     def bin_of(self, depth) -> np.ndarray:
         """(k,) depths (m) -> (k,) int64 bin index; ValueError if a depth is outside the bins."""
         e = self._edges()

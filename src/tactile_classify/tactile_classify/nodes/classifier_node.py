@@ -203,8 +203,8 @@ class ClassifierNode(Node):
         if self.binned:
             self.get_logger().info(
                 f'depth-binned model: {len(self.model.models_)} bins of the travel on '
-                f'{self._travel_sub.topic_name} over ({self.model._edges()[0] * 1000:g}, '
-                f'{self.model._edges()[-1] * 1000:g}] mm')
+                f'{self._travel_sub.topic_name} over ({self.model.bin_edges()[0] * 1000:g}, '
+                f'{self.model.bin_edges()[-1] * 1000:g}] mm')
         if self.calibrator is None and not self.binned:
             self.get_logger().info('the model has no calibrator (tactile train --calibrate): '
                                    'labels only, no class probabilities or decisions')
@@ -248,7 +248,7 @@ class ClassifierNode(Node):
         """Depth-binned models: the travel per frame, matched by stamp."""
         p = self.p
         self._travel = StampBuffer(p['travel_buffer'], round(p['travel_tolerance_s'] * 1e9))
-        edges = self.model._edges()
+        edges = self.model.bin_edges()
         # a travel outside the bins labels with the nearest bin; only travel past the top
         # (the first edge) feeds the decision rule
         self._top, self._lo, self._hi = edges[0], np.nextafter(edges[0], np.inf), edges[-1]
