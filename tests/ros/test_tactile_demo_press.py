@@ -52,6 +52,17 @@ def test_press_demo_graph_sets_press_in_time_and_the_decision_rule_with_declared
     assert demo.parse_args([]).rate == 100.0
 
 
+@pytest.mark.pure
+def test_the_demo_streams_touches_spread_over_the_held_out_poses():
+    poses = list(range(0, 144))
+    assert demo.spread(poses, 4) == [0, 36, 72, 108]
+    assert demo.spread(poses, 200) == poses
+    args = demo.parse_args(['--touches-per-object', '3'])
+    setup = demo.DemoSetup(model_path=Path('m.json'), test_perturbations=poses, phi_seed=0, m=64)
+    sim = {n.executable: dict(n.parameters) for n in demo.demo_graph(args, setup).nodes}
+    assert sim['simulator_node']['perturbations'] == [0, 48, 96]
+
+
 @pytest.mark.processes
 @pytest.mark.timeout(300)
 def test_press_demo_decides_each_press_once_and_prints_the_press_summary(tmp_path):

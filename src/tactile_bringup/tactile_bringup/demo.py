@@ -252,6 +252,14 @@ def _with_weight(setup: DemoSetup, training: dict) -> DemoSetup:
     return replace(setup, evidence_weight=training.get('evidence_weight'))
 
 
+def spread(poses: list, k: int) -> list:
+    """``k`` of ``poses`` evenly spaced over the list (all of them if ``k`` >= its length): the
+    held-out pose grid runs x offset first, so its first k poses would all share one offset."""
+    if k >= len(poses):
+        return list(poses)
+    return [poses[i * len(poses) // k] for i in range(k)]
+
+
 def demo_graph(args, setup: DemoSetup):
     """The shipped ``demo`` graph (or ``--graph``) with this run's parameters: the model, the
     held-out touches with fresh noise, the measurement matrix it was trained on."""
@@ -266,7 +274,7 @@ def demo_graph(args, setup: DemoSetup):
     graph = graph.with_parameters({'m': setup.m, 'seed': setup.phi_seed}, only='compressor_node')
     graph = graph.with_parameters(
         {'rate_hz': float(args.rate), 'seed': args.seed + 1,   # fresh noise
-         'perturbations': setup.test_perturbations[:args.touches_per_object],
+         'perturbations': spread(setup.test_perturbations, args.touches_per_object),
          'max_frames': n_objects * min(args.touches_per_object, len(setup.test_perturbations)),
          'wait_for_subscribers': 1, 'mesh_dir': args.mesh_dir or '',
          'catalogue': str(Path(args.catalogue).resolve()) if args.catalogue else ''},
