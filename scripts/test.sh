@@ -21,5 +21,6 @@ if [ "${1:-}" = "--fast" ]; then
 fi
 # Debian chromium for the headless-browser test of the web viewer (quick no-op when present)
 bash "$root/scripts/install_browser.sh"
-# two workers (pytest-xdist; tests/conftest.py gives each its own ROS_DOMAIN_ID)
-exec "$py" -m pytest -n 2 "$@"
+# three workers on two cores: a third of the suite's time is spent waiting (discovery, node
+# start-up, stops), so a third worker keeps both cores busy (docs/testing.md)
+exec "$py" -m pytest -n 3 "$@"
