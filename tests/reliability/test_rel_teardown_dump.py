@@ -119,3 +119,16 @@ def test_a_fixture_whose_setup_failed_stops_its_processes_and_shows_their_stacks
     message = str(failure.value)
     assert message.startswith('timed out after 60.0 s waiting for the stream'), message
     assert message.count('most recent call first') >= 2 and 'line 7 in <module>' in message, message
+
+
+def test_the_graph_runner_asks_a_child_that_does_not_stop_for_its_stacks():
+    from tactile_tools.run_graph import _dump_stacks
+    proc = subprocess.Popen([sys.executable, '-c', IDLE_NODE.format(ready='ready')],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        read_until(proc, 'ready')
+        _dump_stacks(proc, wait_s=1.0)
+    finally:
+        proc.kill()
+        _, err = proc.communicate(timeout=10)
+    assert 'most recent call first' in err and '<module>' in err, err
