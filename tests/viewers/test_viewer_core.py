@@ -127,3 +127,101 @@ def test_viewer_state_shows_the_truth_of_the_shown_prediction():
     assert (f['pred'], f['truth']) == ('cup', 'cup')                # not the newer 'drill'
     assert f['matched'] == 1 and f['accuracy'] == 1.0
     assert f['latency']['classifier']['p50_ms'] == pytest.approx(10.0)
+
+
+# -- class probabilities and decisions per press ---------------------------------------------------
+
+def _proba_cdr(values, names, sec=5, nanosec=0):
+    from tactile_common.core.cdr import ImageWriter
+    v = np.asarray(values, dtype=np.float32).reshape(1, -1)
+    return ImageWriter(','.join(names), 1, v.shape[1]).serialize(v, sec, nanosec)
+
+
+def _decision(press, name, stamp_s, confidence=0.95, t=0.0123):
+    import json
+    return json.dumps({'press': press, 'class': name, 'confidence': confidence,
+                       'time_since_onset_s': t, 'frames': 13, 'rule': 'consecutive',
+                       'threshold': 0.9, 'stamp': {'sec': stamp_s, 'nanosec': 0},
+                       'onset': {'sec': stamp_s, 'nanosec': 0}})
+
+
+def test_probabilities_show_the_top_classes_of_the_newest_frame_highest_first():
+    st = ViewerState(top_classes=3)
+    assert stats(st.frame(0.0))['probabilities'] is None
+    st.on_probabilities(_proba_cdr([0.1, 0.6, 0.05, 0.25], ['cup', 'drill', 'can', 'ball']), 1)
+    p = stats(st.frame(0.0))['probabilities']
+    assert p['stamp_ns'] == 5_000_000_000 and p['classes'] == 4
+    assert [n for n, _ in p['top']] == ['drill', 'ball', 'cup']
+    assert [q for _, q in p['top']] == pytest.approx([0.6, 0.25, 0.1])
+    st.on_probabilities(_proba_cdr([0.9, 0.1], ['cup', 'drill'], sec=6), 2)
+    assert stats(st.frame(0.0))['probabilities']['top'][0] == ['cup', pytest.approx(0.9)]
+
+
+def test_malformed_probabilities_are_counted_as_drops_and_keep_the_last_good_ones():
+    from tactile_common.core.cdr import ImageWriter
+    st = ViewerState()
+    st.on_probabilities(_proba_cdr([0.3, 0.7], ['cup', 'drill']), 1)
+    good = _proba_cdr([0.5, 0.5], ['a', 'b'])
+    bad = [
+        _proba_cdr([0.2, 0.3, 0.5], ['a', 'b']),          # 3 columns, 2 names
+        _proba_cdr([0.5, float('nan')], ['a', 'b']),      # not finite
+        ImageWriter('a,b', 2, 1).serialize(np.array([0.5, 0.5]), 5, 0),   # 2 x 1, not 1 x 2
+        good[:20],                                         # truncated
+        b'',
+        good.replace(b'32FC1', b'64FC1'),                  # another encoding
+    ]
+    for cdr in bad:
+        st.on_probabilities(cdr, 2)                        # never raises
+    f = stats(st.frame(0.0))
+    assert f['drops']['probabilities'] == len(bad)
+    assert f['probabilities']['top'][0][0] == 'drill' and f['counts']['probabilities'] == 1
+
+
+def test_decisions_are_judged_by_the_true_label_of_the_deciding_frame_in_either_order():
+    st = ViewerState()
+    st.on_label('truth', _header_cdr(1, 0, 'cup'), 0)
+    st.on_decision(_decision(0, 'cup', 1), 0)            # truth first, right
+    st.on_decision(_decision(1, 'cup', 2), 0)            # decision first ...
+    st.on_label('truth', _header_cdr(2, 0, 'drill'), 0)  # ... then its frame's truth: wrong
+    st.on_decision(_decision(2, 'can', 3, confidence=0.5, t=0.0301), 0)   # truth never comes
+    f = stats(st.frame(0.0))
+    d = f['decisions']                                   # newest first
+    assert [x['press'] for x in d] == [2, 1, 0]
+    assert [x['correct'] for x in d] == [None, False, True]
+    assert [x['truth'] for x in d] == [None, 'drill', 'cup']
+    assert d[0]['class'] == 'can' and d[0]['confidence'] == 0.5
+    assert d[0]['time_ms'] == pytest.approx(30.1)
+    assert f['presses'] == {'decided': 3, 'judged': 2, 'correct': 1, 'accuracy': 0.5}
+
+
+def test_only_the_last_n_decisions_are_listed_but_all_are_counted():
+    st = ViewerState(decisions_n=4)
+    for k in range(10):
+        st.on_label('truth', _header_cdr(k + 1, 0, 'cup'), 0)
+        st.on_decision(_decision(k, 'cup' if k % 2 else 'drill', k + 1), 0)
+    f = stats(st.frame(0.0))
+    assert [x['press'] for x in f['decisions']] == [9, 8, 7, 6]
+    assert f['presses'] == {'decided': 10, 'judged': 10, 'correct': 5, 'accuracy': 0.5}
+
+
+@pytest.mark.parametrize('text', [
+    'not json', b'\xff\xfe', '[]', '3', 'null', '{}', '[' * 100_000,
+    _decision(0, 'cup', 1).replace('"press": 0', '"press": "zero"'),
+    _decision(0, 'cup', 1).replace('"press": 0', '"press": true'),
+    _decision(0, 'cup', 1).replace('"class": "cup"', '"class": 7'),
+    _decision(0, 'cup', 1).replace('"class": "cup"', '"class": ""'),
+    _decision(0, 'cup', 1).replace('"confidence": 0.95', '"confidence": NaN'),
+    _decision(0, 'cup', 1).replace('"confidence": 0.95', '"confidence": "high"'),
+    _decision(0, 'cup', 1).replace('"time_since_onset_s": 0.0123, ', ''),
+    _decision(0, 'cup', 1).replace('"stamp": {"sec": 1, "nanosec": 0}', '"stamp": 1'),
+    _decision(0, 'cup', 1).replace('"stamp": {"sec": 1, "nanosec": 0}',
+                                   '"stamp": {"sec": 1.5, "nanosec": 0}'),
+])
+def test_a_malformed_decision_is_counted_as_a_drop_not_raised(text):
+    st = ViewerState()
+    st.on_decision(text, 0)
+    f = stats(st.frame(0.0))
+    assert f['drops']['decision'] == 1 and f['decisions'] == []
+    assert f['presses']['decided'] == 0
+    st.on_decision(_decision(0, 'cup', 1), 0)             # and the next good one still shows
+    assert stats(st.frame(0.0))['presses']['decided'] == 1

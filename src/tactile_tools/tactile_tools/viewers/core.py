@@ -1,10 +1,13 @@
-"""Pure parts of the live viewers (no rclpy): colour map, scores, latency, decimation, stamps.
+"""Pure parts of the live viewers (no rclpy): colour map, scores, latency, decimation, stamps,
+class probabilities and per-press decisions.
 
 Everything here works on numpy arrays and plain values so it is tested without a graph.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import struct
 import threading
 import time
@@ -12,6 +15,8 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from tactile_common.core.cdr import read_image
 
 #: Matplotlib's viridis at 9 evenly spaced points (RGB, 0..255); :func:`colour_lut` interpolates.
 VIRIDIS_ANCHORS = np.array([
@@ -193,6 +198,109 @@ LATENCY_STAGES = {'image': 'simulator', 'measurements': 'compressor', 'recovered
                   'label': 'classifier'}
 
 
+def read_probabilities(cdr: bytes, top: int) -> tuple[int, list[tuple[str, float]], int]:
+    """``tactile/class_probabilities`` CDR -> ``(stamp_ns, [(class, p)] of the ``top`` most
+    probable, highest first, M)``. Raises ``ValueError`` (``CdrError`` is one) on anything that is
+    not a 1 x M 32FC1 row of finite values whose frame_id names M classes."""
+    v = read_image(cdr)
+    names = v.frame_id.split(',')
+    m = len(names)
+    if v.encoding != '32FC1' or v.height != 1 or v.width != m or len(v.data) != 4 * m:
+        raise ValueError(f'{v.height} x {v.width} {v.encoding!r}, {len(v.data)} bytes, '
+                         f'{m} class names')
+    p = np.frombuffer(v.data, dtype='>f4' if v.is_bigendian else '<f4')
+    if not np.all(np.isfinite(p)):
+        raise ValueError('non-finite probability')
+    order = np.argsort(-p, kind='stable')[:top]
+    return v.stamp_ns, [(names[i], round(float(p[i]), 6)) for i in order], m
+
+
+@dataclass
+class Decision:
+    """One press's decision as shown: ``truth`` (the true label of the deciding frame, by stamp)
+    stays None until that frame's truth has been seen, ``correct`` with it."""
+    seq: int
+    press: int
+    decided: str
+    confidence: float
+    time_ms: float
+    stamp_ns: int
+    truth: str | None = None
+
+    @property
+    def correct(self) -> bool | None:
+        return None if self.truth is None else self.truth == self.decided
+
+    def as_dict(self) -> dict:
+        return {'seq': self.seq, 'press': self.press, 'class': self.decided,
+                'confidence': self.confidence, 'time_ms': self.time_ms,
+                'stamp_ns': self.stamp_ns, 'truth': self.truth, 'correct': self.correct}
+
+
+def parse_decision(text: str | bytes, seq: int) -> Decision:
+    """A ``tactile/decision`` JSON -> :class:`Decision`; ``ValueError`` if it is not one."""
+    try:
+        d = json.loads(text)
+        stamp = d['stamp']
+        fields = (d['press'], d['class'], d['confidence'], d['time_since_onset_s'],
+                  stamp['sec'], stamp['nanosec'])
+    except (KeyError, TypeError, RecursionError) as exc:   # also a list or number, not a dict
+        raise ValueError(f'{type(exc).__name__}: {exc}') from exc
+    press, name, conf, t, sec, nanosec = fields
+    # bool is an int in Python: a JSON true is no press id
+    if not all(isinstance(x, int) and not isinstance(x, bool) for x in (press, sec, nanosec)):
+        raise ValueError('press, stamp.sec and stamp.nanosec must be integers')
+    if not isinstance(name, str) or not name:
+        raise ValueError('class must be a non-empty string')
+    if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+               for x in (conf, t)):
+        raise ValueError('confidence and time_since_onset_s must be finite numbers')
+    return Decision(seq, press, name, float(conf), round(float(t) * 1e3, 3),
+                    sec * 1_000_000_000 + nanosec)
+
+
+class PressDecisions:
+    """The last ``n`` decisions and the running count of presses decided correctly.
+
+    A decision is judged by the true label of its deciding frame (frames of a press all carry the
+    press's class), matched by stamp in either order like :class:`LabelScore`; decisions still
+    waiting for that truth are kept for the last ``pending`` stamps only.
+    """
+
+    def __init__(self, n: int = 10, pending: int = 1000):
+        self.recent: deque[Decision] = deque(maxlen=n)
+        self.pending = pending
+        self._waiting: dict[int, list[Decision]] = {}
+        self.decided = 0
+        self.judged = 0
+        self.correct = 0
+
+    def _judge(self, d: Decision, truth: str) -> None:
+        d.truth = truth
+        self.judged += 1
+        self.correct += d.correct
+
+    def add(self, d: Decision, truth: str | None) -> None:
+        """A new decision and its deciding frame's truth if already known (else None)."""
+        self.decided += 1
+        self.recent.append(d)
+        if truth is not None:
+            self._judge(d, truth)
+            return
+        self._waiting.setdefault(d.stamp_ns, []).append(d)
+        if len(self._waiting) > self.pending:
+            self._waiting.pop(next(iter(self._waiting)))
+
+    def truth(self, stamp_ns: int, name: str) -> None:
+        """A frame's true label: judges the decisions that waited for it."""
+        for d in self._waiting.pop(stamp_ns, ()):
+            self._judge(d, name)
+
+    def summary(self) -> dict:
+        return {'decided': self.decided, 'judged': self.judged, 'correct': self.correct,
+                'accuracy': self.correct / self.judged if self.judged else None}
+
+
 class ViewerState:
     """What the viewers show, fed from ROS callbacks (any thread), read by the render tick.
 
@@ -200,7 +308,7 @@ class ViewerState:
     labels; :meth:`frame` returns one consistent snapshot as plain values.
     """
 
-    def __init__(self, latency_n: int = 1000):
+    def __init__(self, latency_n: int = 1000, decisions_n: int = 10, top_classes: int = 5):
         self.lock = threading.Lock()
         self.images: dict[str, tuple[int, bytes]] = {}           # kind -> (stamp_ns, cdr)
         self.score = LabelScore()
@@ -212,7 +320,13 @@ class ViewerState:
         self.rates = {'truth': ArrivalRate(), 'pred': ArrivalRate()}
         self.latency = {k: LatencyWindow(latency_n) for k in LATENCY_STAGES}
         self.nodes: dict[str, NodeHealth] = {}
-        self.counts = {k: 0 for k in ('image', 'recovered', 'measurements', 'label', 'truth')}
+        self.counts = {k: 0 for k in ('image', 'recovered', 'measurements', 'label', 'truth',
+                                      'probabilities', 'decision')}
+        # malformed messages per kind: counted and shown, never raised into the ROS thread
+        self.drops = {'probabilities': 0, 'decision': 0}
+        self.top_classes = top_classes
+        self.probabilities: dict | None = None   # {stamp_ns, top: [[class, p]], classes: M}
+        self.presses = PressDecisions(decisions_n)
 
     def _latency(self, kind: str, stamp_ns: int, wall_ns: int) -> None:
         if stamp_ns > 0:
@@ -243,6 +357,31 @@ class ViewerState:
                 self.truth_by_stamp[stamp] = name
                 if len(self.truth_by_stamp) > 5000:
                     self.truth_by_stamp.pop(next(iter(self.truth_by_stamp)))
+                self.presses.truth(stamp, name)
+
+    def on_probabilities(self, cdr: bytes, wall_ns: int) -> None:
+        """A raw ``tactile/class_probabilities`` message (decoded here: the viewer takes at most
+        one per poll, and a malformed one must be counted when it comes)."""
+        try:
+            stamp, top, m = read_probabilities(cdr, self.top_classes)
+        except (ValueError, IndexError, struct.error):
+            with self.lock:
+                self.drops['probabilities'] += 1
+            return
+        with self.lock:
+            self.counts['probabilities'] += 1
+            self.probabilities = {'stamp_ns': stamp, 'top': [list(t) for t in top], 'classes': m}
+
+    def on_decision(self, text: str | bytes, wall_ns: int) -> None:
+        """A ``tactile/decision`` JSON text (one per press)."""
+        with self.lock:
+            try:
+                d = parse_decision(text, self.presses.decided)
+            except ValueError:               # json.JSONDecodeError and UnicodeDecodeError too
+                self.drops['decision'] += 1
+                return
+            self.counts['decision'] += 1
+            self.presses.add(d, self.truth_by_stamp.get(d.stamp_ns))
 
     def on_pose(self, stamp_ns: int, x: float, y: float, yaw: float) -> None:
         with self.lock:
@@ -273,6 +412,10 @@ class ViewerState:
                 'nodes': [n.as_dict() for _, n in sorted(self.nodes.items())],
                 'pose': self.pose,
                 'counts': dict(self.counts),
+                'drops': dict(self.drops),
+                'probabilities': self.probabilities,
+                'decisions': [d.as_dict() for d in reversed(self.presses.recent)],  # newest first
+                'presses': self.presses.summary(),
             }
 
 
@@ -302,7 +445,7 @@ class Renderer:
 
 def stats(frame: dict) -> dict:
     """The JSON-able numbers of a frame (no images): labels, accuracy, confusion, fps, latency,
-    per-node diagnostics."""
+    per-node diagnostics, the newest class probabilities and the recent decisions per press."""
     pred, truth = frame['pred'], frame['truth']
     return {
         'pred': pred[1] if pred else None, 'pred_stamp_ns': pred[0] if pred else None,
@@ -310,5 +453,7 @@ def stats(frame: dict) -> dict:
         'accuracy': frame['accuracy'], 'matched': frame['matched'],
         'classes': frame['classes'], 'confusion': frame['confusion'],
         'fps': frame['fps'], 'latency': frame['latency'], 'nodes': frame['nodes'],
-        'counts': frame['counts'],
+        'counts': frame['counts'], 'drops': frame['drops'],
+        'probabilities': frame['probabilities'], 'decisions': frame['decisions'],
+        'presses': frame['presses'],
     }
