@@ -28,7 +28,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import Image
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
 
 from tactile_common.ros.conversions import array_to_image, label_header, ns_to_stamp, pose_stamped
 from tactile_common.ros.qos import PUBLISHER_QOS
@@ -40,6 +40,8 @@ BIN = Path(sys.executable).parent
 NS = '/tv'
 VMAX = 0.02
 TAXELS = [(0, 0), (10, 20), (12, 22), (31, 40), (63, 63), (40, 5)]
+#: Columns of the published class probabilities: the label's column gets 0.7, the others 0.1.
+PROBA_CLASSES = ['cup', 'drill', 'tuna_can', 'banana']
 
 
 def pattern(kind: int) -> np.ndarray:
@@ -50,7 +52,9 @@ def pattern(kind: int) -> np.ndarray:
 
 
 class Publisher:
-    """Publishes frame ``self.kind`` and label ``self.label`` at 50 Hz (namespace /tv)."""
+    """Publishes frame ``self.kind`` and label ``self.label`` at 50 Hz (namespace /tv), its class
+    probabilities, and every 25th frame a decision: even presses decide the label (right), odd
+    ones 'banana' (wrong), 12.5 ms after onset."""
 
     def __init__(self):
         self.ctx = rclpy.Context()
@@ -60,8 +64,10 @@ class Publisher:
         self.pubs = {k: n.create_publisher(t, name, PUBLISHER_QOS) for k, t, name in (
             ('image', Image, 'tactile/image'), ('recovered', Image, 'tactile/recovered'),
             ('label', Header, 'tactile/label'), ('truth', Header, 'tactile/true_label'),
-            ('diag', DiagnosticArray, '/diagnostics'), ('pose', PoseStamped, 'tactile/true_pose'))}
-        self.kind, self.label, self.count = 0, 'cup', 0
+            ('diag', DiagnosticArray, '/diagnostics'), ('pose', PoseStamped, 'tactile/true_pose'),
+            ('proba', Image, 'tactile/class_probabilities'),
+            ('decision', String, 'tactile/decision'))}
+        self.kind, self.label, self.count, self.presses = 0, 'cup', 0, 0
         self.stamps: dict[int, tuple[int, str]] = {}
         n.create_timer(0.02, self._tick)
         self.executor = SingleThreadedExecutor(context=self.ctx)
@@ -83,6 +89,16 @@ class Publisher:
         self.pubs['pose'].publish(pose_stamped(stamp, 'tactile_skin', 0.002 * (kind + 1), -0.001,
                                                math.radians(30)))
         self.pubs['label'].publish(label_header(stamp, label if self.count % 4 else 'banana'))
+        proba = np.array([[0.7 if c == label else 0.1 for c in PROBA_CLASSES]], np.float32)
+        self.pubs['proba'].publish(array_to_image(proba, stamp, ','.join(PROBA_CLASSES)))
+        if self.count % 25 == 0:
+            decided = label if self.presses % 2 == 0 else 'banana'
+            self.pubs['decision'].publish(String(data=json.dumps({
+                'press': self.presses, 'class': decided, 'confidence': 0.9,
+                'time_since_onset_s': 0.0125, 'frames': 13, 'rule': 'consecutive',
+                'threshold': 0.9, 'stamp': {'sec': stamp.sec, 'nanosec': stamp.nanosec},
+                'onset': {'sec': stamp.sec, 'nanosec': stamp.nanosec}})))
+            self.presses += 1
         if self.count % 25 == 0:
             self.pubs['diag'].publish(DiagnosticArray(status=[DiagnosticStatus(
                 name='/tv/compressor_node: messages', message='ok', values=[
@@ -238,7 +254,8 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
         def want(got):
             return all(fresh(got, f'{NS}/{t}') for t in (
                 'tactile/image', 'tactile/image/heatmap', 'tactile/recovered', 'tactile/true_label',
-                'tactile/label', 'tactile/true_pose')) and got.get('/diagnostics') and any(
+                'tactile/label', 'tactile/true_pose', 'tactile/decision')) and got.get(
+                '/diagnostics') and any(
                 v['matched'] >= 50 for v in fresh(got, '/tactile/viewer_stats'))
         got = foxglove_receive(urls['foxglove'], want)
         chans = {c['topic']: c for topic, items in got.items() for c, _, _ in items[:1]}
@@ -264,6 +281,11 @@ def test_foxglove_frames_and_labels_equal_what_was_published(viewer):
              for k, v in protobuf_fields(body[2][0]).items()}    # Quaternion x=1 y=2 z=3 w=4
         assert (q[3],
                 q[4]) == pytest.approx((math.sin(math.radians(15)), math.cos(math.radians(15))))
+        decision = fresh(got, f'{NS}/tactile/decision')[-1]    # forwarded as the viewer judged it
+        right = decision['press'] % 2 == 0
+        assert decision['class'] == (label if right else 'banana'), decision
+        assert decision['correct'] in (right, None) and decision['time_ms'] == 12.5
+        assert pub.stamps[decision['stamp_ns']] == (kind, label)
         stats = fresh(got, '/tactile/viewer_stats')[-1]
         assert 35 < stats['fps'] < 65, stats
         nodes = got['/diagnostics'][-1][2]['nodes']
@@ -327,6 +349,35 @@ def test_web_page_heat_map_and_label_follow_the_graph(viewer, tmp_path):
             assert float(page.text_content('#fps')) > 35
             assert '/tv/compressor_node: messages' in page.text_content('#nodes')
             assert page.text_content('#accuracy').endswith('%')
+            # probability bars of the newest frame and the recent decisions per press
+            page.wait_for_function('''() => {
+                const cells = (sel) => Array.from(document.querySelectorAll(sel),
+                                                  (td) => td.textContent);
+                const proba = cells('#proba tr:first-child td');
+                const verdicts = cells('#decisions td:last-child');
+                return proba[0] === 'tuna_can' && verdicts.includes('right') &&
+                       verdicts.includes('wrong, tuna_can');
+            }''', timeout=20_000)
+            def table(sel):     # [[cell text]] per row with cells (the header has th only)
+                return [r for r in page.evaluate(f"""Array.from(document.querySelectorAll(
+                    '{sel} tr'), (tr) => Array.from(tr.cells, (td) => td.textContent))""")
+                    if r and not r[0] == 'press']
+            proba = table('#proba')
+            assert proba == [['tuna_can', '', '70.0 %']] + [[c, '', '10.0 %'] for c in (
+                'cup', 'drill', 'banana')], proba       # highest first, then the class order
+            widths = page.evaluate("""Array.from(document.querySelectorAll('#proba .bar'),
+                                          (b) => b.getBoundingClientRect().width)""")
+            assert widths[0] > 50 and widths[0] / widths[1] == pytest.approx(7, rel=0.05), widths
+            rows = table('#decisions')
+            assert rows and all(r[2:4] == ['0.900', '12.5 ms'] for r in rows), rows
+            for press, name, _, _, verdict in rows:     # even presses right, odd 'banana'
+                if int(press) % 2 == 0:
+                    assert name != 'banana' and verdict in ('right', 'truth unknown'), rows
+                else:
+                    assert name == 'banana' and (verdict.startswith('wrong, ')
+                                                 or verdict == 'truth unknown'), rows
+            correct, judged = map(int, page.text_content('#presses').split()[0:3:2])
+            assert 0 < correct < judged, page.text_content('#presses')
             page.screenshot(path=str(tmp_path / 'view.png'))
         finally:
             browser.close()

@@ -216,6 +216,8 @@ def test_only_the_last_n_decisions_are_listed_but_all_are_counted():
     _decision(0, 'cup', 1).replace('"stamp": {"sec": 1, "nanosec": 0}', '"stamp": 1'),
     _decision(0, 'cup', 1).replace('"stamp": {"sec": 1, "nanosec": 0}',
                                    '"stamp": {"sec": 1.5, "nanosec": 0}'),
+    _decision(0, 'cup', 1).replace('"stamp": {"sec": 1, "nanosec": 0}',
+                                   '"stamp": {"sec": -1, "nanosec": 0}'),
 ])
 def test_a_malformed_decision_is_counted_as_a_drop_not_raised(text):
     st = ViewerState()

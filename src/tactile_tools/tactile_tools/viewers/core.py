@@ -250,6 +250,8 @@ def parse_decision(text: str | bytes, seq: int) -> Decision:
     # bool is an int in Python: a JSON true is no press id
     if not all(isinstance(x, int) and not isinstance(x, bool) for x in (press, sec, nanosec)):
         raise ValueError('press, stamp.sec and stamp.nanosec must be integers')
+    if sec < 0 or not 0 <= nanosec < 1_000_000_000:
+        raise ValueError(f'stamp {sec} s {nanosec} ns is no time')
     if not isinstance(name, str) or not name:
         raise ValueError('class must be a non-empty string')
     if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

@@ -10,6 +10,8 @@ Channels (what ``foxglove_bridge`` would offer on a full ROS install, decimated 
   panel with no settings);
 - ``/tactile/label``, ``/tactile/true_label``: JSON ``{class, stamp_ns}``;
 - ``/tactile/true_pose``: ``foxglove.PoseInFrame``;
+- ``/tactile/decision``: JSON, one message per press decision (press, class, confidence,
+  time_ms, stamp_ns, and truth / correct as the viewer judged it when it was forwarded);
 - ``/diagnostics``: JSON, one entry per node (level, message, received, published, dropped);
 - ``/tactile/viewer_stats``: JSON, frame rate, running accuracy, latency p50/p99 per stage (the
   layout's rate plot reads ``/tactile/viewer_stats.fps``).
@@ -28,6 +30,12 @@ STATS_SCHEMA = {'type': 'object', 'title': 'tactile.ViewerStats',
                                'matched': {'type': 'integer'}, 'latency': {'type': 'object'},
                                'pred': {'type': ['string', 'null']},
                                'truth': {'type': ['string', 'null']}}}
+DECISION_SCHEMA = {'type': 'object', 'title': 'tactile.Decision',
+                   'properties': {'press': {'type': 'integer'}, 'class': {'type': 'string'},
+                                  'confidence': {'type': 'number'}, 'time_ms': {'type': 'number'},
+                                  'stamp_ns': {'type': 'integer'},
+                                  'truth': {'type': ['string', 'null']},
+                                  'correct': {'type': ['boolean', 'null']}}}
 DIAG_SCHEMA = {'type': 'object', 'title': 'tactile.Diagnostics',
                'properties': {'nodes': {'type': 'array'}}}
 
@@ -50,7 +58,7 @@ class FoxgloveSink:
         self.topics = {k: f'{ns}/{t}' for k, t in (
             ('image', 'tactile/image'), ('recovered', 'tactile/recovered'),
             ('label', 'tactile/label'), ('truth', 'tactile/true_label'),
-            ('pose', 'tactile/true_pose'))}
+            ('pose', 'tactile/true_pose'), ('decision', 'tactile/decision'))}
         self.images = {k: RawImageChannel(self.topics[k], context=self.ctx)
                        for k in ('image', 'recovered')}
         self.heatmaps = {k: RawImageChannel(self.topics[k] + '/heatmap', context=self.ctx)
@@ -60,6 +68,10 @@ class FoxgloveSink:
                                            message_encoding='json', context=self.ctx)
                        for k in ('label', 'truth')}
         self.pose = PoseInFrameChannel(self.topics['pose'], context=self.ctx)
+        self.decision = foxglove.Channel(self.topics['decision'],
+                                         schema=_schema('tactile.Decision', DECISION_SCHEMA),
+                                         message_encoding='json', context=self.ctx)
+        self._decision_seq = -1     # seq of the newest decision forwarded
         self.diag = foxglove.Channel('/diagnostics',
                                      schema=_schema('tactile.Diagnostics', DIAG_SCHEMA),
                                      message_encoding='json', context=self.ctx)
@@ -109,6 +121,12 @@ class FoxgloveSink:
                 position=Vector3(x=x, y=y, z=0.0),
                 orientation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))),
                 log_time=stamp)
+        # decisions are events: forward each once, oldest first, even if several came in one tick
+        for d in reversed(frame['decisions']):
+            if d['seq'] > self._decision_seq:
+                self._decision_seq = d['seq']
+                self.decision.log(d, log_time=d['stamp_ns'])
+                self.logged += 1
         self.diag.log({'nodes': stats['nodes']})
         self.stats.log({k: stats[k] for k in ('fps', 'accuracy', 'matched', 'latency', 'pred',
                                               'truth')})

@@ -3,10 +3,12 @@
 No executor runs these subscriptions. Each poll (100 Hz) takes what DDS holds: image streams
 are best effort KEEP_LAST(1), so DDS itself overwrites the frames nobody looks at and the viewer
 takes at most one per poll; labels (KEEP_LAST(1000)) are all taken, for the accuracy and the
-confusion matrix. Everything is taken raw (CDR bytes): only the stamp is read (~1 us), images are
-deserialised when drawn. So a viewer costs the 1 kHz graph a few hundred small takes a second,
-not thousands of executor callbacks. (rclpy's EventsExecutor in these wheels raises
-``SystemError`` on raw subscriptions, another reason not to spin them.)
+confusion matrix. Class probabilities are a stream like the images (the newest is shown); the
+per-press decisions are events, taken reliably with the contract's QoS. The streams and labels
+are taken raw (CDR bytes): only the stamp is read (~1 us), images are deserialised when drawn.
+So a viewer costs the 1 kHz graph a few hundred small takes a second, not thousands of executor
+callbacks. (rclpy's EventsExecutor in these wheels raises ``SystemError``
+on raw subscriptions, another reason not to spin them.)
 """
 
 from __future__ import annotations
@@ -44,8 +46,8 @@ def decode_image(cdr: bytes) -> np.ndarray | None:
 
 
 class ViewerNode(Node):
-    """Subscribes the contract's image, measurement, recovered, label, pose and diagnostics
-    topics; :meth:`drain` takes what arrived and feeds the state."""
+    """Subscribes the contract's image, measurement, recovered, label, pose, diagnostics, class
+    probabilities and decision topics; :meth:`drain` takes what arrived and feeds the state."""
 
     def __init__(self, state: ViewerState, **kwargs):
         super().__init__('tactile_viewer', start_parameter_services=False, **kwargs)
@@ -60,6 +62,9 @@ class ViewerNode(Node):
                         ('truth', sub(topics.TRUE_LABEL, ALL_QOS))]
         self._pose = sub(topics.TRUE_POSE, LATEST_QOS, raw=False)
         self._diag = sub(topics.DIAGNOSTICS, ALL_QOS, raw=False)
+        self._proba = sub(topics.PROBABILITIES, LATEST_QOS)
+        # None: the contract's reliable QoS (a decision lost is a press's answer lost)
+        self._decision = sub(topics.DECISION, None, raw=False)
 
     @staticmethod
     def _take(sub, limit: int):
@@ -82,6 +87,12 @@ class ViewerNode(Node):
             for cdr, info in self._take(sub, 5000):
                 st.on_label(kind, cdr, info['received_timestamp'])
                 n += 1
+        for cdr, info in self._take(self._proba, 10):
+            st.on_probabilities(cdr, info['received_timestamp'])
+            n += 1
+        for msg, info in self._take(self._decision, 100):
+            st.on_decision(msg.data, info['received_timestamp'])
+            n += 1
         for msg, _info in self._take(self._pose, 10):
             q = msg.pose.orientation
             stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
