@@ -267,7 +267,10 @@ def test_calibrated_classifier_is_healthy_without_press_truths_in_poses_mode(gra
     clf = start_compressor_and_classifier(graph, model_file, stale_timeout_s=0.3)
     graph.add(SimulatorNode(context=graph.ctx, parameter_overrides=params(
         objects=OBJECTS, poses_per_object=20, rate_hz=50.0, wait_for_subscribers=1)))
-    graph.spin_until(lambda: len(probe.got['/tactile/label']) >= 40, 20.0, '40 labels')
+    # the probabilities of a frame may arrive after its label: wait for both
+    graph.spin_until(lambda: min(len(probe.got['/tactile/label']),
+                                 len(probe.got['/tactile/class_probabilities'])) >= 40, 20.0,
+                     '40 labels and 40 probability vectors')
     graph.spin_until(lambda: (diag.latest('/classifier_node') is not None
                               and float(diag.values('/classifier_node').get(
                                   'silent_s./tactile/measurements', 'inf')) < 0.3), 10.0,
@@ -275,4 +278,4 @@ def test_calibrated_classifier_is_healthy_without_press_truths_in_poses_mode(gra
     status = diag.latest('/classifier_node')
     assert status.level == DiagnosticStatus.OK and status.message == 'ok', status.message
     assert not any(kv.key.endswith('true_press') for kv in status.values)
-    assert len(probe.got['/tactile/class_probabilities']) >= 40 and clf.decisions == 0
+    assert clf.decisions == 0

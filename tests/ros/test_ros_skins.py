@@ -118,6 +118,7 @@ def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, 
         graph.spin_until(ok(lambda: all(probe.count_subscribers(f'{ns}/tactile/measurements') >= 1
                                         for ns in SKINS)), 40.0,
                          'both classifiers to accept their spec')
+        streams_from = label_a_blank_frame_in_each_skin(graph, probe, ok)
         procs.start(sims)
         graph.spin_until(ok(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES
                                         for ns in SKINS)),
@@ -127,8 +128,39 @@ def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, 
         codes = procs.stop()
     # a failing node says why (its log, and a stack dump when its stop hung)
     logs = {spec.fqn: p.stderr.read().decode(errors='replace')[-4000:] for spec, p in procs.procs}
+    for ns in SKINS:    # the blank frames and their labels are not the stream's
+        for topic, stamp in ((f'{ns}/tactile/label', lambda m: m.stamp),
+                             (f'{ns}/tactile/image', lambda m: m.header.stamp)):
+            probe.got[topic] = [m for m in probe.got[topic]
+                                if stamp_to_ns(stamp(m)) >= streams_from]
     assert_one_label_per_frame_in_its_own_namespace(probe.got)
     assert set(codes.values()) == {0}, (codes, {n: logs[n] for n, c in codes.items() if c != 0})
+
+
+def label_a_blank_frame_in_each_skin(graph, probe, ok, period_s: float = 0.1) -> int:
+    """Publish a blank frame into each skin until its label comes back, so every best-effort link
+    of both chains is matched before their finite streams start (discovery of six processes can
+    lag under load); returns the ROS time (ns) from which the streams' frames are stamped."""
+    from tactile_common.ros.qos import PUBLISHER_QOS
+    pubs = {ns: probe.create_publisher(Image, f'{ns}/tactile/image', PUBLISHER_QOS)
+            for ns in SKINS}
+    frame = Image(height=64, width=64, encoding='32FC1', step=256, data=bytes(64 * 64 * 4))
+    frame.header.frame_id = 'tactile_skin'
+    labelled = {ns: len(probe.got[f'{ns}/tactile/label']) for ns in SKINS}
+    next_at = [0.0]
+
+    def labelled_all():
+        waiting = [ns for ns in SKINS if len(probe.got[f'{ns}/tactile/label']) == labelled[ns]]
+        if waiting and time.monotonic() >= next_at[0]:
+            frame.header.stamp = probe.get_clock().now().to_msg()
+            for ns in waiting:
+                pubs[ns].publish(frame)
+            next_at[0] = time.monotonic() + period_s
+        return not waiting
+    graph.spin_until(ok(labelled_all), 40.0, 'a label of a blank frame from each skin')
+    for pub in pubs.values():
+        probe.destroy_publisher(pub)
+    return probe.get_clock().now().nanoseconds
 
 
 def runner(args, tmp_path):
