@@ -17,7 +17,8 @@ cd "$root"
 # --fast (first): only the pure tier (no ROS, no processes), under a minute; docs/testing.md
 if [ "${1:-}" = "--fast" ]; then
   shift
-  exec "$py" -m pytest -m "pure and not slow" "$@"
+  # two workers: the pure tier is CPU-bound, one per core (61 s on one, 41 s on two, here)
+  exec "$py" -m pytest -n 2 -m "pure and not slow" "$@"
 fi
 # Debian chromium for the headless-browser test of the web viewer (quick no-op when present)
 bash "$root/scripts/install_browser.sh"
