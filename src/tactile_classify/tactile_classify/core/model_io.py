@@ -217,12 +217,7 @@ def load_model(path) -> tuple[DAGSVM, FeatureSpec]:
     stem = _stem(path)
     json_path, npz_path = stem.with_suffix('.json'), stem.with_suffix('.npz')
     meta = _load_json(json_path)
-    spec = meta.feature_spec.to_spec()
-    if spec.measurement is not None:
-        try:
-            spec.measurement.build()
-        except ValueError as exc:
-            raise InvalidFileError(json_path, f'bad feature spec: {exc}') from None
+    spec = _spec_of(meta, json_path)
     data = _read_capped(npz_path, MAX_NPZ_BYTES)
     if hashlib.sha256(data).hexdigest() != meta.npz_sha256:
         raise InvalidFileError(npz_path, 'sha256 mismatch with the .json (file is corrupt, was '

@@ -87,6 +87,14 @@ def describe(found: list[Issue]) -> str:
     """``missing field(s) [...]``, ``C must be a positive finite number, got -1``,
     ``bad feature spec: ...``."""
     first = found[0]
+    return _describe_top(found) or (first.problem if first.whole
+                                    else f'{first.field} {first.problem}')
+
+
+def _describe_top(found: list[Issue]) -> str | None:
+    """What both model documents say of their top level (shape, format, missing and unknown
+    fields, the feature spec); None when the problem lies elsewhere."""
+    first = found[0]
     if first.kind == 'model_type' and not first.loc:
         return 'top level must be a JSON object'
     if first.loc in (('format',), ('format_version',)) and first.whole:
@@ -98,7 +106,7 @@ def describe(found: list[Issue]) -> str:
         return f'unknown field(s) {sorted(map(str, unknown))}'
     if first.loc[:1] == ('feature_spec',):
         return f"bad feature spec: {features_schema.describe(below(found, ('feature_spec',)))}"
-    return first.problem if first.whole else f'{first.field} {first.problem}'
+    return None
 
 
 # ---------------------------------------------------------------- depth-binned models
@@ -163,17 +171,9 @@ class DepthBinnedModelDocument(Schema):
 def describe_binned(found: list[Issue]) -> str:
     """As :func:`describe`, entries named by their place: ``bins[3].C must be ...``."""
     first = found[0]
-    if first.kind == 'model_type' and not first.loc:
-        return 'top level must be a JSON object'
-    if first.loc in (('format',), ('format_version',)) and first.whole:
-        return first.problem
-    missing, unknown = fields_with(found, MISSING), fields_with(found, UNKNOWN)
-    if missing:
-        return f'missing field(s) {missing}'
-    if unknown:
-        return f'unknown field(s) {sorted(map(str, unknown))}'
-    if first.loc[:1] == ('feature_spec',):
-        return f"bad feature spec: {features_schema.describe(below(found, ('feature_spec',)))}"
+    top = _describe_top(found)
+    if top is not None:
+        return top
     for at in sorted({i.loc[:2] for i in found if i.loc[:1] == ('bins',) and len(i.loc) > 2}):
         inner = below(found, at)
         missing, unknown = fields_with(inner, MISSING), fields_with(inner, UNKNOWN)
