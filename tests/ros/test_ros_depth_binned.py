@@ -10,18 +10,16 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, TimeReference
 from std_msgs.msg import Header, String
 
-from tactile_classify.nodes.classifier_node import ClassifierNode
 from tactile_common.ros.conversions import array_to_image, stamp_to_ns
 from tactile_common.ros.qos import PUBLISHER_QOS
 from tactile_cs.core.sbhe import make_operator
-from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_sim.core.press import PressProfile, press_schedule
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
+from helpers.chains import params, start_compressor_and_classifier
 from helpers.graph import DiagnosticsProbe
 from helpers.models import depth_binned_model
 
@@ -39,8 +37,6 @@ TRAIN_POSES = list(range(0, 360, 6))
 TEST_POSES = [7, 133, 251]   # none of them trained on
 
 
-def params(**kw):
-    return [Parameter(k, value=v) for k, v in kw.items()]
 
 
 @pytest.fixture(scope='module')
@@ -49,14 +45,6 @@ def binned(tmp_path_factory):
                               TRAIN_POSES, EDGES_MM)
 
 
-def start_compressor_and_classifier(graph, model_file, **overrides):
-    comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx,
-                                   parameter_overrides=params(model_path=model_file, **overrides)))
-    graph.spin_until(lambda: clf.spec_state == 'matched'
-                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
-                     'the classifier to accept the spec')
-    return clf
 
 
 def test_simulator_publishes_each_frames_travel_with_its_stamp(graph):

@@ -8,7 +8,6 @@ import json
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import Image, TimeReference
 from std_msgs.msg import Header, String
 
@@ -16,10 +15,10 @@ from tactile_classify.core.model_io import load_model
 from tactile_classify.nodes.classifier_node import ClassifierNode
 from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 from tactile_common.ros.qos import PUBLISHER_QOS
-from tactile_cs.nodes.compressor_node import CompressorNode
 from tactile_sim.core.press import PressProfile, generate_press_dataset, press_schedule
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
+from helpers.chains import params, start_compressor_and_classifier
 from helpers.models import calibrated_model
 
 pytestmark = pytest.mark.ros
@@ -33,8 +32,6 @@ PROFILE = PressProfile(depth=0.010, press_s=0.02, hold_s=0.02, release_s=0.004, 
 SIGMA = 0.001   # the simulator's default taxel noise, newtons
 
 
-def params(**kw):
-    return [Parameter(k, value=v) for k, v in kw.items()]
 
 
 def simulator(graph, perturbations, wait_for_subscribers=1, **extra):
@@ -54,16 +51,6 @@ def by_stamp(msgs, stamp=lambda m: m.header.stamp):
 
 
 
-def start_compressor_and_classifier(graph, model_file, **overrides):
-    """A compressor and a classifier of ``model_file`` (with parameter ``overrides``), once the
-    classifier has accepted the spec and the compressor sees it."""
-    comp = graph.add(CompressorNode(context=graph.ctx))
-    clf = graph.add(ClassifierNode(context=graph.ctx,
-                                   parameter_overrides=params(model_path=model_file, **overrides)))
-    graph.spin_until(lambda: clf.spec_state == 'matched'
-                     and comp._meas_pub.get_subscription_count() >= 1, 10.0,
-                     'the classifier to accept the spec')
-    return clf
 
 def test_press_in_time_publishes_each_frames_press_id_and_contact_onset(graph):
     perturbations = [0, 100]
