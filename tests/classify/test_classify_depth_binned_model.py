@@ -20,6 +20,8 @@ from tactile_classify.core.partial import DepthBinnedClassifier
 from tactile_common.core.errors import InvalidFileError
 from tactile_cs.core.sbhe import make_operator
 
+from helpers.catalogues import THREE_CLASSES
+
 pytestmark = pytest.mark.pure
 
 EDGES = (0.0, 0.004, 0.010)
@@ -181,13 +183,7 @@ def test_train_depth_binned_on_simulated_presses_saves_a_model_that_loads(tmp_pa
         train_depth_binned(ds, FeatureSpec.compressed(make_operator('sbhe', 4096, 8, 32, 0).spec))
 
 
-CATALOGUE = '''format: tactile_sim.catalogue
-version: 1
-classes:
-  - {name: cracker_box, box: {size: [0.158, 0.060, 0.006], sphere_radius: 0.0015}}
-  - {name: racquetball, ball: {radius: 0.0285}}
-  - {name: gravy_can, can: {diameter: 0.0873, height: 0.0460, sphere_radius: 0.005}}
-'''
+CATALOGUE = THREE_CLASSES
 
 
 def test_tactile_train_depth_binned_simulates_presses_and_saves_a_depth_binned_model(

@@ -16,21 +16,17 @@ from std_msgs.msg import Header, String
 from tactile_common.ros.conversions import array_to_image, stamp_to_ns
 from tactile_common.ros.qos import PUBLISHER_QOS
 from tactile_cs.core.sbhe import make_operator
-from tactile_sim.core.press import PressProfile, press_schedule
+from tactile_sim.core.press import press_schedule
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
 from helpers.chains import params, start_compressor_and_classifier
 from helpers.graph import DiagnosticsProbe
 from helpers.models import depth_binned_model
+from helpers.presses import OBJECTS, PRESS, RATE, press_profile
 
 pytestmark = pytest.mark.ros
 
-OBJECTS = ['racquetball', 'cracker_box', 'mustard_up']
-RATE = 500.0
-# 6 ms approach, 20 ms press to 10 mm, 20 ms hold, 4 ms release: 25 frames at 500 Hz
-PRESS = dict(press_approach_s=0.006, press_duration_s=0.02, press_hold_s=0.02,
-             press_release_s=0.004)
-PROFILE = PressProfile(depth=0.010, press_s=0.02, hold_s=0.02, release_s=0.004, approach_s=0.006)
+PROFILE = press_profile()
 # one frame per mm at this speed: bins a few frames wide
 EDGES_MM = (0.0, 2.0, 4.0, 6.0, 8.0, 9.95, 10.0)
 TRAIN_POSES = list(range(0, 360, 6))

@@ -15,20 +15,16 @@ from tactile_classify.core.model_io import load_model
 from tactile_classify.nodes.classifier_node import ClassifierNode
 from tactile_common.ros.conversions import image_to_array, stamp_to_ns
 from tactile_common.ros.qos import PUBLISHER_QOS
-from tactile_sim.core.press import PressProfile, generate_press_dataset, press_schedule
+from tactile_sim.core.press import generate_press_dataset, press_schedule
 from tactile_sim.nodes.simulator_node import SimulatorNode
 
 from helpers.chains import params, start_compressor_and_classifier
 from helpers.models import calibrated_model
+from helpers.presses import OBJECTS, PRESS, RATE, press_profile
 
 pytestmark = pytest.mark.ros
 
-OBJECTS = ['racquetball', 'cracker_box', 'mustard_up']
-RATE = 500.0
-# 6 ms approach, 20 ms press to 10 mm, 20 ms hold, 4 ms release: 25 frames at 500 Hz
-PRESS = dict(press_approach_s=0.006, press_duration_s=0.02, press_hold_s=0.02,
-             press_release_s=0.004)
-PROFILE = PressProfile(depth=0.010, press_s=0.02, hold_s=0.02, release_s=0.004, approach_s=0.006)
+PROFILE = press_profile()
 SIGMA = 0.001   # the simulator's default taxel noise, newtons
 
 

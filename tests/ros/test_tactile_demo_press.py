@@ -14,13 +14,9 @@ from tactile_bringup import demo
 from tactile_classify.nodes import classifier_node
 from tactile_sim.nodes import simulator_node
 
-CATALOGUE = '''format: tactile_sim.catalogue
-version: 1
-classes:
-  - {name: cracker_box, box: {size: [0.158, 0.060, 0.006], sphere_radius: 0.0015}}
-  - {name: racquetball, ball: {radius: 0.0285}}
-  - {name: gravy_can, can: {diameter: 0.0873, height: 0.0460, sphere_radius: 0.005}}
-'''
+from helpers.catalogues import THREE_CLASSES
+
+CATALOGUE = THREE_CLASSES
 
 
 @pytest.mark.pure
