@@ -72,8 +72,10 @@ def sylvester_hadamard(b: int) -> np.ndarray:
     return h
 
 
+@functools.cache
 def _kernels():
     # numba costs a node ~0.25 s to import: loaded when a matrix-free operator first applies
+    # (cached: the compressor calls this per frame, an import statement each time is not free)
     from tactile_cs.core import sbhe_kernels
     return sbhe_kernels
 
