@@ -71,8 +71,8 @@ def main(argv=None) -> int:
         text = report.replace_block(path.read_text(encoding='utf-8'), report.summary_markdown(base),
                                     report.README_BEGIN, report.README_END)
         if doc.startswith('docs/') and variants:
-            ordered = {name: variants[name] for name,
-                       _ in report.SIMULATION_ABLATIONS if name in variants}
+            ordered = {name: variants[name]
+                       for name, _ in report.SIMULATION_ABLATIONS if name in variants}
             text = report.replace_block(text, report.ablation_markdown(base, ordered),
                                         report.ABLATION_BEGIN, report.ABLATION_END)
         path.write_text(text, encoding='utf-8')

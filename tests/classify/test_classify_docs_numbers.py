@@ -37,8 +37,8 @@ def test_results_block_is_the_fixture_run(doc):
 def test_ablation_block_is_the_fixture_runs():
     text = (ROOT / 'docs/classification.md').read_text(encoding='utf-8')
     assert ABLATION_BEGIN in text and ABLATION_END in text
-    variants = {name: _fixture(f'results_fixture_{slug}.json') for name,
-                slug in SIMULATION_ABLATIONS}
+    variants = {name: _fixture(f'results_fixture_{slug}.json')
+                for name, slug in SIMULATION_ABLATIONS}
     assert ablation_markdown(_fixture('results_fixture.json'), variants) in text
 
 

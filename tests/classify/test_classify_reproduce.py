@@ -32,8 +32,8 @@ def test_outputs(quick_results, tmp_path):
                 'wall_time_s', 'paper_comparison', 'claims'):
         assert key in res
     assert res['wall_time_s'] > 0
-    planned = {(k, t, m) for k, trains in plan(quick_config()).items() for t,
-               ms in trains.items() for m in ms}
+    planned = {(k, t, m) for k, trains in plan(quick_config()).items()
+               for t, ms in trains.items() for m in ms}
     assert {(c['feature'], c['train_pct'], c['method']) for c in res['cells']} == planned
     for c in res['cells']:
         assert 0.0 <= c['accuracy']['mean'] <= 1.0 and c['accuracy']['n'] == 2

@@ -128,8 +128,8 @@ def _top_confusions(results, k=6):
     off = pct.copy()
     np.fill_diagonal(off, 0)
     order = np.argsort(off, axis=None)[::-1][:k]
-    return [(names[i], names[j], float(off[i, j])) for i,
-            j in zip(*np.unravel_index(order, off.shape), strict=True)
+    return [(names[i], names[j], float(off[i, j]))
+            for i, j in zip(*np.unravel_index(order, off.shape), strict=True)
             if off[i, j] > 0]
 
 

@@ -77,8 +77,8 @@ def snapshot(node, exclude_self: bool = True) -> Graph:
         named.update(subs)
         topics.append(TopicInfo(name, tuple(types), tuple(pubs), tuple(subs)))
     nodes = sorted({_fqn(ns, n) for n, ns in node.get_node_names_and_namespaces()} - {me}
-                   if exclude_self else {_fqn(ns, n) for n,
-                                         ns in node.get_node_names_and_namespaces()})
+                   if exclude_self else {_fqn(ns, n)
+                                         for n, ns in node.get_node_names_and_namespaces()})
     problems = []
     # Endpoints and node names arrive through different discovery messages: an endpoint whose
     # node is not listed yet means discovery is mid-way. (A listed node without endpoints is not

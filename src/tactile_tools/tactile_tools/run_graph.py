@@ -342,9 +342,9 @@ def run_processes(graph: Graph, stop: StopRequest) -> int:
         procs = ProcessGraph(workdir, failures=failures)
         try:
             started = procs.start(graph.nodes)
-            log(f'{len(graph.nodes)} node process(es): ' + ', '.join(
-                f'{n.fqn} (pid {p.pid})' for n,
-                p in zip(graph.nodes, started, strict=False)) + ' (Ctrl-C stops)')
+            pids = ', '.join(f'{n.fqn} (pid {p.pid})'
+                             for n, p in zip(graph.nodes, started, strict=False))
+            log(f'{len(graph.nodes)} node process(es): {pids} (Ctrl-C stops)')
             while not stop and procs.check():
                 stop.event.wait(0.1)
         except NodeFailure as exc:

@@ -340,8 +340,8 @@ class DiagnosticsPublisher:
             problems.append(f'dropped {new_drops} message(s) since last report '
                             f'({self._counter.summary()})')
         if new_lost > 0:
-            per_topic = ', '.join(f'{t}: {m.total_lost}' for t,
-                                  m in sorted(self._counter.inputs.items())
+            per_topic = ', '.join(f'{t}: {m.total_lost}'
+                                  for t, m in sorted(self._counter.inputs.items())
                                   if m.total_lost)
             problems.append(f'lost {new_lost} message(s) in transport since last report '
                             f'(total {per_topic})')

@@ -120,8 +120,8 @@ def load_or_generate(args):
     if cache.exists():
         try:
             ds = read_dataset_bag(cache)
-            want_depth = {str(n): d for n,
-                          d in depth_kw['press_depth'].items()} if depth_kw else None
+            want_depth = ({str(n): d for n, d in depth_kw['press_depth'].items()}
+                          if depth_kw else None)
             if ds.meta.get('seed') == args.seed and ds.meta.get('taxel_radius') == \
                     (None if radius is None else radius * 1e-3) and \
                     (want_depth is None or ds.meta.get('press_depth') == want_depth):

@@ -161,8 +161,8 @@ def _cup_standin() -> tuple[np.ndarray, np.ndarray]:
     rim = shapes.ring(44.5, 6.5, rim_top - 6.5, center, spacing=1.0)
     wall_heights = np.arange(rim_top - 6.5, bottom + 4.0, -3.0)
     wall_radii = np.interp(wall_heights, [bottom + 4.0, rim_top - 6.5], [42.0, 44.5])
-    wall = [shapes.ring(rho, 4.0, z, center, spacing=2.0) for rho,
-            z in zip(wall_radii, wall_heights, strict=True)]
+    wall = [shapes.ring(rho, 4.0, z, center, spacing=2.0)
+            for rho, z in zip(wall_radii, wall_heights, strict=True)]
     base = shapes.disk(42.0, 4.0, bottom + 4.0, center, spacing=4.0)
     return _mm(_union(rim, *wall, base))
 
