@@ -2,8 +2,9 @@
 
 :func:`snapshot` reads the graph once; :func:`wait_settled` polls it until discovery is complete
 and the graph self-consistent, or a deadline passes. Discovery reaches a new participant either at
-once or after a stall of about 3 s (Fast DDS resends participant announcements every 3 s), so
-"unchanged for a while" alone would have to wait longer than that stall every time. When
+once or after a stall until the other's next periodic announcement (every 3 s by Fast DDS's
+default, 0.25 s with the stack's profile), so "unchanged for a while" alone would have to wait
+longer than the longest stall every time. When
 discovery is local to this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, the stack's
 default, on Fast DDS), the kernel's table of bound discovery ports says how many participants
 run in the domain (:func:`tactile_common.ros.middleware.fastdds.local_participants`): once that
@@ -24,10 +25,9 @@ OWN_TOPICS = ('/rosout', '/parameter_events')
 #: Default settle period, seconds (longer than the ~3 s discovery stall): without a participant
 #: count, the graph must be unchanged this long.
 DEFAULT_SETTLE_S = 3.5
-#: With every local participant seen, the graph must be unchanged this long (a participant's
-#: endpoints and node names arrive in a burst of discovery messages just after it is seen; on a
-#: busy 2-core machine 0.25 s missed one of three nodes of a participant once)
-QUIET_S = 1.0
+#: With every local participant seen, the graph must be unchanged this long: a participant's
+#: endpoints can arrive in two bursts about 0.33 s apart (seen in 2 of 12 listings here)
+QUIET_S = 0.5
 
 
 def _fqn(namespace: str, name: str) -> str:

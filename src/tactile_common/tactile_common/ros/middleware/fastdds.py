@@ -268,18 +268,24 @@ WORKAROUNDS = (
         problem='Fast DDS\'s default shared-memory segment (512 kB) holds 31 images of 64 x 64, '
                 'a third of a publisher\'s history (depth 100); the profile sizes it for the '
                 'whole history. Its effect on the CPU per message is measured by '
-                'benchmarks/bench_node_cost.py (docs/ros_graph.md, "Cost per message").',
+                'benchmarks/bench_node_cost.py (docs/ros_graph.md, "Cost per message"). A '
+                'participant learns another one from that one\'s periodic announcement, which '
+                'comes every 3 s: the profile announces every 0.25 s, so a new node or tool '
+                'discovers the graph within 0.25 s instead of after a stall of up to 3 s '
+                '(benchmarks/bench_discovery.py measures both and the CPU it costs).',
         upstream='Fast DDS documented configuration: SharedMemTransportDescriptor segment_size, '
-                 'XML profiles (fast-dds.docs.eprosima.com, "Shared Memory Transport", "XML '
-                 'profiles"); rmw_fastrtps README "Full QoS configuration"',
+                 'DiscoverySettings leaseAnnouncement (default 3 s), XML profiles '
+                 '(fast-dds.docs.eprosima.com, "Shared Memory Transport", "Discovery settings", '
+                 '"XML profiles"); rmw_fastrtps README "Full QoS configuration"',
         applies_to='Fast DDS 2.14.5 (rmw_fastrtps_cpp 8.4.3)',
         switch=f'{PROFILE_ENV}=on|off; any FASTRTPS_DEFAULT_PROFILES_FILE / '
                'FASTDDS_DEFAULT_PROFILES_FILE / FASTDDS_BUILTIN_TRANSPORTS of the user wins',
         where='fastdds.profile_to_load, fastdds.apply_profile (from env.apply_ros_defaults)'),
     Workaround(
         name='discovery is complete when every local participant is seen',
-        problem='A new participant discovers each other one within ~0.1 s or after a stall of '
-                'about 3 s (its announcements missed; the next periodic one comes 3 s later), '
+        problem='A new participant discovers each other one within ~0.1 s or after a stall '
+                'until that one\'s next periodic announcement (3 s by default, 0.25 s with the '
+                'project\'s profile), '
                 'so a one-shot tool without a daemon (ros2cli keeps one) could only tell a '
                 'complete graph from a stalled one by waiting out the stall every time. The '
                 'bound discovery ports of the domain say how many participants run on this host: '

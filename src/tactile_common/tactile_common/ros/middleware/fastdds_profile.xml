@@ -30,6 +30,18 @@
           <transport_id>tactile_udp</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
+        <!-- a participant re-announces itself every 0.25 s instead of every 3 s: a new one
+             (a node, tactile inspect) learns the others at their next announcement, so its
+             discovery stalls 0.25 s at most, not up to 3 s; the cost is measured by
+             benchmarks/bench_discovery.py -->
+        <builtin>
+          <discovery_config>
+            <leaseAnnouncement>
+              <sec>0</sec>
+              <nanosec>250000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
       </rtps>
     </participant>
   </profiles>
