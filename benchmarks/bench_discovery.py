@@ -33,29 +33,33 @@ from tactile_common.ros.middleware.fastdds import PROFILE_PATH  # noqa: E402
 from benchlib import Recorder, add_out_argument  # noqa: E402
 
 CLK_TCK = os.sysconf('SC_CLK_TCK')
+#: an idle node until its lifetime ends or SIGTERM / SIGINT (rclpy's handlers shut its context)
 IDLE_NODE = '''
 import sys, time, rclpy
 rclpy.init()
 node = rclpy.create_node(sys.argv[1])
 end = time.monotonic() + float(sys.argv[2])
-while time.monotonic() < end:
-    rclpy.spin_once(node, timeout_sec=0.5)
+try:
+    while rclpy.ok() and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.5)
+except Exception:
+    pass
 '''
-#: prints the seconds from its node's creation until it has seen ``argv[1]`` endpoints of others
-#: (or, with argv[1] = 0, the count it sees after argv[2] seconds)
+#: prints the seconds from its node's creation until it has seen ``argv[1]`` endpoints of the idle
+#: nodes (or, with argv[1] = 0, the count it sees after argv[2] seconds)
 PROBE = '''
 import sys, time, rclpy
 rclpy.init()
 node = rclpy.create_node('discovery_probe', enable_rosout=False, start_parameter_services=False)
-me = bytes(node.get_publishers_info_by_topic('/parameter_events')[0].endpoint_gid)[:12]
 want, wait = int(sys.argv[1]), float(sys.argv[2])
 t0 = time.monotonic()
 def others():
     gids = set()
     for name, _ in node.get_topic_names_and_types(no_demangle=True):
         for get in (node.get_publishers_info_by_topic, node.get_subscriptions_info_by_topic):
-            gids.update(bytes(i.endpoint_gid) for i in get(name, no_mangle=True))
-    return {g for g in gids if g[:12] != me}
+            gids.update(bytes(i.endpoint_gid) for i in get(name, no_mangle=True)
+                        if i.node_name.startswith('idle_'))
+    return gids
 while time.monotonic() - t0 < wait:
     rclpy.spin_once(node, timeout_sec=0.005)
     if want and len(others()) >= want:

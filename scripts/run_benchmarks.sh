@@ -23,6 +23,9 @@ declare -A cmd=(
   [node_cost]="benchmarks/bench_node_cost.py --seconds 20"
   [bench_skins]="benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20"
   [bench_serial_driver]="benchmarks/bench_serial_driver.py"
+  [inspect]="benchmarks/bench_inspect.py --runs 7"
+  [discovery]="benchmarks/bench_discovery.py --rounds 2"
+  [sweep]="benchmarks/bench_sweep.py --mesh-dir ../shared/ycb --rounds 2"
   # A/B of the middleware settings (docs/ros_graph.md, "Cost per message"); one run, two rounds
   [node_cost_fastdds_profile_ab]="benchmarks/bench_node_cost.py --scenarios chain --seconds 10
     --rounds 2 --baseline HEAD --baseline-env TACTILE_FASTDDS_PROFILE=off"
@@ -33,7 +36,7 @@ declare -A cmd=(
 )
 runs_of() { case "$1" in *_ab) echo 1 ;; *) echo "1 2" ;; esac; }
 order=(bench_sbhe bench_classifier bench_serial_driver bench_simulator bench_recovery rclpy_floor node_cost
-       bench_skins soak bench_reproduce node_cost_fastdds_profile_ab node_cost_async_publishing_ab
+       bench_skins soak bench_reproduce inspect discovery sweep node_cost_fastdds_profile_ab node_cost_async_publishing_ab
        node_cost_single_executor_ab)
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=("${order[@]}")

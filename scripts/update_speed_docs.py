@@ -189,6 +189,46 @@ def row_rclpy_floor(runs):
     return out
 
 
+def row_inspect(runs):
+    res = [r['results'] for r in runs]
+    count, settle = 'participant count', 'settle only'
+    out = []
+    for command in res[0][count]:
+        a = [x[count][command]['median_s'] for x in res]
+        b = [x[settle][command]['median_s'] for x in res]
+        out.append((f'`tactile inspect {command}` against three node processes', '≤ 1.5 s',
+                    f"**{_both(a, '{:.2f}')} s** median of {res[0][count][command]['runs']} "
+                    f"(without the participant count {_both(b, '{:.2f}')} s)"))
+    return out
+
+
+def row_discovery(runs):
+    res = [r['results'] for r in runs]
+    ours, base = 'stack profile (0.25 s announcements)', 'baseline (Fast DDS default, 3 s)'
+    n = runs[0]['args']['participants']
+
+    def cpu(x):
+        return sum(x['idle_cpu_percent_per_participant']) / len(
+            x['idle_cpu_percent_per_participant'])
+    return [(f'a new participant discovers {n} others, and their idle CPU', '',
+             f"**{_both([x[ours]['discovery_median_s'] for x in res], '{:.2f}')} s** median, "
+             f"max {_both([x[ours]['discovery_max_s'] for x in res], '{:.2f}')} s, "
+             f"{_both([cpu(x[ours]) for x in res], '{:.2f}')} % CPU per idle participant "
+             f"(Fast DDS default: {_both([x[base]['discovery_median_s'] for x in res], '{:.2f}')}"
+             f" s median, max {_both([x[base]['discovery_max_s'] for x in res], '{:.2f}')} s, "
+             f"{_both([cpu(x[base]) for x in res], '{:.2f}')} %)")]
+
+
+def row_sweep(runs):
+    res = [r['results'] for r in runs]
+    cluster = next(k for k in res[0]['median_wall_s'] if k != 'serial')
+    return [(f"a chain-study sweep of {res[0]['tasks']} tasks: {cluster} vs serial", '',
+             f"**{_both([x['speedup_median'] for x in res], '{:.2f}')}×** speed-up "
+             f"({_both([x['median_wall_s']['serial'] for x in res], '{:.0f}')} s vs "
+             f"{_both([x['median_wall_s'][cluster] for x in res], '{:.0f}')} s), results "
+             'byte-identical')]
+
+
 #: (results file, command that makes it, formatter) in table order; scripts/run_benchmarks.sh runs
 #: the same commands
 ROWS = (
@@ -203,6 +243,9 @@ ROWS = (
     ('bench_skins',
      'benchmarks/bench_skins.py --skins 1 2 4 --modes inprocess processes --seconds 20', row_skins),
     ('bench_serial_driver', 'benchmarks/bench_serial_driver.py', row_serial_driver),
+    ('inspect', 'benchmarks/bench_inspect.py --runs 7', row_inspect),
+    ('discovery', 'benchmarks/bench_discovery.py --rounds 2', row_discovery),
+    ('sweep', 'benchmarks/bench_sweep.py --mesh-dir ../shared/ycb --rounds 2', row_sweep),
 )
 
 

@@ -28,7 +28,7 @@ setup(
     entry_points={
         'console_scripts': [
             # the one user command: tactile <verb>; verbs are entry points of every package
-            'tactile = tactile_tools.cli.main:main',
+            'tactile = tactile_tools.cli.main:console_main',
         ],
         'tactile.verbs': [
             'run = tactile_tools.verbs:RUN',

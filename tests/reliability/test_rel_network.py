@@ -98,7 +98,7 @@ RCLPY_SCRIPTS = ['simulator_node', 'compressor_node', 'recovery_node', 'classifi
 def test_the_checked_list_covers_every_rclpy_console_script_and_verb():
     from tactile_tools.plugins import verbs
     scripts = _console_scripts()
-    assert scripts.pop('tactile') == 'tactile_tools.cli.main:main'
+    assert scripts.pop('tactile') == 'tactile_tools.cli.main:console_main'
     scripts.update({verb: target for verb, (target, _) in verbs().items()})
     root = Path(__file__).resolve().parents[2] / 'src'
     uses_rclpy = set()

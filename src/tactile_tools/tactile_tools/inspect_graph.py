@@ -397,6 +397,10 @@ def main(argv: list[str] | None = None) -> int:
 def _inspect(argv: list[str], stop: StopRequest) -> int:
     from rclpy.utilities import remove_ros_args
 
+    from tactile_tools.cli.main import allow_fast_exit
+
+    allow_fast_exit()       # inspect only prints: its output is flushed before the exit
+
     args = parse_args(remove_ros_args(argv)[1:])
 
     from rclpy.executors import SingleThreadedExecutor

@@ -13,6 +13,7 @@ Output into a closed pipe (``tactile inspect echo TOPIC | head -3``) ends the ve
 
 from __future__ import annotations
 
+import os
 import sys
 
 from tactile_common import stop_signals
@@ -35,6 +36,24 @@ def usage(verbs: dict[str, tuple[str, str]]) -> str:
 
 
 load = stop_signals.load
+
+_fast_exit = {'allowed': False}
+
+
+def allow_fast_exit() -> None:
+    """Let ``tactile`` end the process without the interpreter's teardown once this verb has
+    returned and its output is flushed. Only for a verb that writes no files (``inspect``): the
+    teardown of Python, numpy and rclpy after the middleware has shut down takes 0.15-0.24 s here,
+    a tenth of an inspect call."""
+    _fast_exit['allowed'] = True
+
+
+def console_main() -> None:
+    """The ``tactile`` console script: :func:`main`, then the exit."""
+    code = main()
+    if _fast_exit['allowed']:
+        os._exit(code)
+    sys.exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,4 +105,4 @@ def _main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    console_main()
