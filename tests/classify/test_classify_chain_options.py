@@ -75,7 +75,7 @@ def test_train_through_a_chain_records_it_and_the_ideal_chain_changes_nothing(da
 def test_reproduce_through_a_chain_and_the_default_without_one(synth_small):
     small = dict(signal_sizes=(4096, 16), signal_train=(60,), training_features=(),
                  training_sizes=(60,), confusion=('sbhe:16', 60), extra_features=(),
-                 method_features=(), comparisons=False, n_splits=1, workers=1)
+                 method_features=(), comparisons=False, n_splits=1)
     plain = run(synth_small, quick_config(**small), progress=False)
     assert 'chain' not in plain['settings']
     assert all('chain_clipped' not in r for r in plain['records'])

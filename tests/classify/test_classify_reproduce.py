@@ -66,7 +66,7 @@ def test_sanity_of_numbers(quick_results):
 
 
 def test_deterministic(synth_small, quick_results):
-    again = run(synth_small, quick_config(workers=1), progress=False)
+    again = run(synth_small, quick_config(), progress=False)
     assert _numbers(again) == _numbers(quick_results)
 
 

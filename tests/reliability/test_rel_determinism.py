@@ -8,7 +8,6 @@ compared byte for byte; a different seed must change them (so the comparison can
 from __future__ import annotations
 
 import hashlib
-import json
 
 import numpy as np
 import pytest
@@ -86,26 +85,15 @@ def test_models_and_predictions_are_byte_identical(datasets, tmp_path):
     assert npz_c != npz_a
 
 
-def _strip_volatile(obj):
-    """Drop wall-clock / host fields and the thread count from a results dict (measured or
-    configured, not computed)."""
-    if isinstance(obj, dict):
-        return {k: _strip_volatile(v) for k, v in obj.items()
-                if k != 'workers' and not any(w in k.lower() for w in (
-                    'time', 'wall', 'cpu', 'software', 'host', 'date', 'seconds', 'elapsed'))}
-    if isinstance(obj, list):
-        return [_strip_volatile(v) for v in obj]
-    return obj
-
-
 def test_experiment_results_are_identical(datasets):
-    from tactile_experiments.reproduce import quick_config, run
+    """The same numbers from the datasets simulated with 1 and with 2 workers (the executors of
+    reproduce itself are compared in tests/classify/test_classify_reproduce_dask.py)."""
+    from tactile_experiments.reproduce import computed_results, quick_config, run
+    from tactile_experiments.sweep import canonical_json
     a, b, _ = datasets
     cfg = dict(signal_sizes=(4096, 16), training_features=('sbhe:16',), confusion=('sbhe:16', 9),
                extra_features=(), method_features=(), methods=('ovo',), training_sizes=(60, 9))
-    r1 = run(a, quick_config(workers=1, **cfg), progress=False)
-    r2 = run(b, quick_config(workers=2, **cfg), progress=False)
-    s1 = json.dumps(_strip_volatile(r1), sort_keys=True)
-    s2 = json.dumps(_strip_volatile(r2), sort_keys=True)
+    s1 = canonical_json(computed_results(run(a, quick_config(**cfg), progress=False)))
+    s2 = canonical_json(computed_results(run(b, quick_config(**cfg), progress=False)))
     assert s1 == s2
     assert len(s1) > 200

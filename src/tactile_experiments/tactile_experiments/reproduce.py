@@ -8,6 +8,11 @@ model-selected on its split's validation set and tested on its test set.
 Feature keys: ``'raw:N'`` (N x N array), ``'<kind>:m'`` for kind in tactile_cs KINDS
 (compressed 64 x 64 raw image), ``'block:N'`` (64 x 64 block-averaged to N x N). Signal size 4096
 of the compressed curve is the raw 64 x 64 signal (no compression), as in the paper.
+
+The feature jobs (every cell of one feature key) run through the sweep engine
+(:func:`tactile_experiments.sweep.run_sweep`): serially, on a LocalCluster of ``Config.workers``
+processes or on the cluster at ``Config.scheduler``, with the same numbers; the timing and the
+executor are measured beside them (:func:`computed_results` leaves them out).
 """
 
 from __future__ import annotations
@@ -15,7 +20,6 @@ from __future__ import annotations
 import math
 import platform
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -65,7 +69,11 @@ class Config:
     std_cells: tuple = tuple((k, t) for k in ('raw:64', 'raw:32', 'sbhe:1024', 'raw:8', 'sbhe:64',
                                               'sbhe:16', 'raw:4') for t in (3, 1)) + \
         tuple((k, 60) for k in ('raw:8', 'sbhe:64', 'sbhe:16', 'raw:4'))
-    workers: int = 2
+    # the executor, not a setting of the experiment (left out of results['settings']): 0 = serial
+    # in this process, N = an embedded Dask LocalCluster of N worker processes; ``scheduler``
+    # ('tcp://host:port') runs on an existing cluster instead
+    workers: int = 0
+    scheduler: str | None = None
     quick: bool = False
     # a tactile_cs ChainSpec as a dict (ChainSpec.to_dict): the compressed features are measured
     # through that skin measurement chain, chain seed + split for split s; None: y = Phi x
@@ -310,6 +318,75 @@ def _chain_features(dataset, spec, operator, cfg: Config, split_index: int):
     return chain_features(dataset, spec, chain.replace(seed=chain.seed + split_index), operator)
 
 
+# the Config fields a feature job reads: a task carries them, so its parameters are everything its
+# records depend on (the executor fields and the plan's lists stay out)
+JOB_FIELDS = ('n_splits', 'seed', 'phi_seed', 'block_size', 'C_step_log2', 'C_log2_range',
+              'patience', 'max_iter', 'standardize', 'baseline_C_step_log2', 'confusion', 'chain')
+
+
+@dataclass(frozen=True)
+class JobData:
+    """What the feature jobs read of a dataset, the sweep's context (sent once to each worker).
+
+    Attributes:
+        raw: {N: (K, N, N) images} at the resolutions the plan needs.
+        labels: (K,) class indices.
+        perturbation: (K,) perturbation indices.
+        class_names: the classes' names.
+    """
+    raw: dict
+    labels: np.ndarray
+    perturbation: np.ndarray
+    class_names: tuple
+
+
+def _source_side(key: str) -> int:
+    """The raw resolution a feature key is computed from (compressed and block features: 64)."""
+    kind, _, arg = key.partition(':')
+    return int(arg) if kind == 'raw' else 64
+
+
+def job_data(dataset, cells: dict) -> JobData:
+    """The :class:`JobData` of ``dataset`` for the planned ``cells``; a resolution the dataset
+    lacks is left out, and the job that needs it raises ``make_features``' error."""
+    sides = sorted({_source_side(key) for key in cells})
+    return JobData(raw={n: dataset.raw[n] for n in sides if n in dataset.raw},
+                   labels=np.asarray(dataset.labels),
+                   perturbation=np.asarray(dataset.perturbation),
+                   class_names=tuple(dataset.class_names))
+
+
+def _job_cost(key: str, trains: dict) -> int:
+    """Relative cost of a feature job: dimension x largest training set x cells."""
+    return signal_size_of(key) * max(trains) * sum(len(m) for m in trains.values())
+
+
+def job_tasks(cfg: Config, cells: dict) -> list[dict]:
+    """One JSON-ready sweep task per feature key of ``cells`` (:func:`plan`), most expensive
+    first, so parallel workers finish together."""
+    params = {k: getattr(cfg, k) for k in JOB_FIELDS}
+    jobs = sorted(cells.items(), key=lambda j: -_job_cost(*j))
+    return [{'feature': key, 'trains': [[t, sorted(ms)] for t, ms in sorted(trains.items())],
+             **params} for key, trains in jobs]
+
+
+def run_feature_job(task: dict, data: JobData) -> dict:
+    """The sweep task function: every cell of one feature key over all splits.
+
+    Returns:
+        {'records': per-split records without timing, 'timing': {'record_seconds': seconds of
+        each record's cell, 'stage_seconds': {stage: seconds}}} (the engine's contract: timing
+        beside the computed numbers).
+    """
+    cfg = Config(**{k: task[k] for k in JOB_FIELDS})
+    trains = {int(t): set(ms) for t, ms in task['trains']}
+    C_grid = default_C_grid(cfg.C_step_log2, tuple(cfg.C_log2_range))
+    perts = np.unique(data.perturbation)
+    records, stages = _run_job(data, task['feature'], trains, cfg, C_grid, perts)
+    seconds = [r.pop('seconds') for r in records]
+    return {'records': records, 'timing': {'record_seconds': seconds, 'stage_seconds': stages}}
+
+
 def _summary(values) -> dict:
     a = np.asarray(values, dtype=float)
     return {'mean': float(a.mean()), 'std': float(a.std(ddof=1)) if a.size > 1 else 0.0,
@@ -326,6 +403,36 @@ def _software() -> dict:
             'platform': platform.platform(), 'machine': platform.machine()}
 
 
+def _gather(job_results: list) -> tuple[list, dict]:
+    """(every job's records, each with its cell's 'seconds', in canonical order; the stage
+    seconds summed over the jobs) from :func:`run_feature_job` results."""
+    records, stages = [], {}
+    for job in job_results:
+        timing = job['timing']
+        records += [{**r, 'seconds': s}
+                    for r, s in zip(job['records'], timing['record_seconds'], strict=True)]
+        for k, v in timing['stage_seconds'].items():
+            stages[k] = stages.get(k, 0.0) + v
+    records.sort(key=lambda r: (r['feature'], r['train_pct'], r['method'], r['split']))
+    return records, stages
+
+
+# measured, not computed: they differ between two runs of the same code and between executors
+# (the last three are added by ``tactile reproduce``)
+MEASURED_KEYS = ('wall_time_s', 'cpu_time_s', 'stage_seconds', 'executor', 'dataset_seconds',
+                 'figures_seconds', 'run')
+
+
+def computed_results(results: dict) -> dict:
+    """``results`` without what is measured about the run: the top-level :data:`MEASURED_KEYS`
+    and the 'seconds' of every record and cell. The rest is the same bytes for every run of the
+    same code on any executor of one machine (compare its ``sweep.canonical_json``)."""
+    out = {k: v for k, v in results.items() if k not in MEASURED_KEYS}
+    for part in ('records', 'cells'):
+        out[part] = [{k: v for k, v in r.items() if k != 'seconds'} for r in results[part]]
+    return out
+
+
 def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     """Run every planned cell and aggregate.
 
@@ -334,9 +441,10 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
         cfg: Config (default: the full reproduction).
     Returns:
         results dict (JSON-serialisable): settings, per-split records, per-cell summaries, the
-        figures' data and the measured wall time.
+        figures' data, the measured times and the executor ('executor'; the settings leave
+        ``workers`` and ``scheduler`` out: the numbers do not depend on them).
     """
-    from tqdm import tqdm
+    from tactile_experiments.sweep import run_sweep
 
     cfg = cfg or Config()
     t_start, cpu_start = time.perf_counter(), time.process_time()
@@ -346,27 +454,10 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
                          f'split by perturbation (got {perts.size})')
     C_grid = default_C_grid(cfg.C_step_log2, tuple(cfg.C_log2_range))
     cells = plan(cfg)
-    jobs = list(cells.items())
-    # most expensive first (large dimension, large training sets) so the pool finishes together
-    jobs.sort(key=lambda j: -signal_size_of(j[0]) * max(j[1]) * sum(len(m) for m in j[1].values()))
-    records = []
-    stages: dict = {}
-    from threadpoolctl import threadpool_limits
-    bar = tqdm(total=len(jobs), desc='reproduce', unit='feature', disable=not progress)
-    # one BLAS thread per worker whatever the worker count (not 2 x 2 on two cores); the numbers do
-    # not depend on it anyway (exact products), this keeps the baselines' BLAS calls alike too
-    with threadpool_limits(limits=1, user_api='blas'), \
-            ThreadPoolExecutor(max_workers=max(1, cfg.workers)) as pool:
-        futures = [pool.submit(_run_job, dataset, key, trains, cfg, C_grid, perts)
-                   for key, trains in jobs]
-        for f in futures:
-            recs, t = f.result()
-            records.extend(recs)
-            for k, v in t.items():
-                stages[k] = stages.get(k, 0.0) + v
-            bar.update(1)
-    bar.close()
-    records.sort(key=lambda r: (r['feature'], r['train_pct'], r['method'], r['split']))
+    sweep = run_sweep(run_feature_job, job_tasks(cfg, cells), job_data(dataset, cells),
+                      workers=cfg.workers, scheduler=cfg.scheduler, progress=progress,
+                      desc='reproduce')
+    records, stages = _gather(sweep.results)
     summary = {}
     for r in records:
         summary.setdefault((r['feature'], r['train_pct'], r['method']), []).append(r)
@@ -400,6 +491,7 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     settings = asdict(cfg)
     if settings['chain'] is None:   # the ideal chain: the settings of a run without one
         del settings['chain']
+    del settings['workers'], settings['scheduler']
     settings['C_grid'] = C_grid.tolist()
     settings['baseline_C_grid'] = default_C_grid(cfg.baseline_C_step_log2,
                                                  BASELINE_C_LOG2_RANGE).tolist()
@@ -418,11 +510,13 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
                       'percent': pct.tolist(), 'counts': np.asarray(counts).astype(int).tolist()},
         'wall_time_s': wall,
         'stage_seconds': {k: float(v) for k, v in sorted(stages.items())},
-        'stage_note': 'seconds summed over the worker threads (they overlap in wall time): '
+        'stage_note': 'seconds summed over the feature jobs (they overlap in wall time on '
+                      'parallel workers): '
                       'features = building X, gram = X X^T and its slices, search = the C grid '
                       'search on validation, final = the refit on dev + val, test = test '
                       'predictions, baselines = ovr / rbf comparison classifiers',
         'cpu_time_s': cpu,
+        'executor': {'executor': sweep.executor, 'n_workers': sweep.n_workers},
         'wall_time_note': 'measured experiment time (excluding dataset generation/loading) on a '
                           'shared 2-core machine; noisy',
     }
