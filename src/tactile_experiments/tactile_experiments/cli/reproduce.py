@@ -1,12 +1,13 @@
 """``reproduce``: re-run the paper's classification experiments and write figures + tables.
 
     tactile reproduce [--dataset BAG | --seed 0 --mesh-dir DIR] [--out results] [--quick]
-                      [--comparisons]
+                      [--comparisons] [--workers 2 | --workers 0 | --scheduler tcp://host:8786]
 
 Without --dataset the dataset is simulated (``generate_dataset(seed, mesh_dir)``) and cached as a
 dataset bag in ``<out>/cache/`` (reused by the next run with the same seed and mesh dir).
 Writes ``<out>/results.json``, ``<out>/results.md``, ``signal_size.png``, ``training_size.png``,
-``confusion.png``.
+``confusion.png``. The feature jobs run on an embedded Dask LocalCluster by default (the numbers
+are the same for any --workers / --scheduler; ``results.json`` records the executor).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ import hashlib
 import sys
 import time
 from pathlib import Path
+
+from tactile_experiments.cli import sweep_args
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -36,8 +39,7 @@ def _parser() -> argparse.ArgumentParser:
                    help='number of splits (default 10; quick 2)')
     p.add_argument('--split-seed', type=int, default=0, help='seed of the perturbation splits')
     p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
-    p.add_argument('--workers', type=int, default=2, help='parallel jobs (threads)')
-    p.add_argument('--quiet', action='store_true', help='no progress bar')
+    sweep_args.add_executor_args(p, default_workers=2)
     p.add_argument('--taxel-radius-mm', type=float, default=None,
                    help='simulation ablation: taxel sphere radius on every array (default: '
                         'pitch/2; 2 = the 64x64 array\'s spheres on the coarse arrays too)')
@@ -137,7 +139,9 @@ def load_or_generate(args):
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    p = _parser()
+    args = p.parse_args(argv)
+    sweep_args.check_executor_args(p, args)
     from tactile_experiments.report import markdown, write_json, write_outputs
     from tactile_experiments.reproduce import Config, quick_config, run
 
@@ -158,7 +162,7 @@ def main(argv=None) -> int:
         ds, source = load_or_generate(args)
         t_data = time.perf_counter() - t0
         over = dict(seed=args.split_seed, phi_seed=args.phi_seed, workers=args.workers,
-                    standardize=args.standardize)
+                    scheduler=args.scheduler, standardize=args.standardize)
         if args.comparisons or not args.quick:   # --quick runs them anyway: it is the test subset
             over['comparisons'] = args.comparisons
         if args.splits is not None:
@@ -194,7 +198,7 @@ def stage_table(results) -> str:
             ('C search', st.get('search')), ('final fits', st.get('final')),
             ('test predictions', st.get('test')), ('ovr / rbf comparisons', st.get('baselines')),
             ('figures + tables', results.get('figures_seconds'))]
-    lines = ['reproduce: time per stage (model stages summed over the worker threads):']
+    lines = ['reproduce: time per stage (model stages summed over the feature jobs):']
     lines += [f'  {name:28s} {v:8.1f} s' for name, v in rows if v is not None]
     total = sum(v for k, v in (('d', results.get('dataset_seconds')), ('w', results['wall_time_s']),
                                 ('f', results.get('figures_seconds'))) if v is not None)

@@ -1,5 +1,5 @@
-"""Command-line pieces shared by the sweep verbs (``chain-study``, ``design``): the dataset
-options, the executor options and the provenance of a run."""
+"""Command-line pieces shared by the sweep verbs (``chain-study``, ``design``, ``reproduce``):
+the dataset options, the executor options and the provenance of a run."""
 
 from __future__ import annotations
 
