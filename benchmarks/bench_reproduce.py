@@ -87,6 +87,9 @@ def main():
     ap.add_argument('--solvers', nargs='+', default=['libsvm', 'smo'], choices=['libsvm', 'smo'])
     ap.add_argument('--splits', type=int, default=3, help='splits of the subset run')
     ap.add_argument('--outputs', default=None, help='write the outputs (figures, results) here')
+    ap.add_argument('--workers', type=int, default=2,
+                    help="LocalCluster worker processes, as tactile reproduce's default (0 = "
+                         'serial); smo runs serially: its solver is swapped in this process only')
     add_out_argument(ap, 'bench_reproduce')
     args = ap.parse_args()
     rec = Recorder('bench_reproduce', args)
@@ -101,6 +104,7 @@ def main():
     ds = generate_dataset(seed=0, mesh_dir=mesh, progress=False)
     t_sim = time.perf_counter() - t0
     print(f'simulation: {t_sim:.1f} s ({len(ds)} observations, meshes: {mesh or "stand-ins"})')
+    from dataclasses import replace
     cfg = (reproduce.Config(comparisons=args.comparisons) if args.full
            else subset_config(args.splits))
     original = reproduce.fit_with_validation
@@ -110,7 +114,8 @@ def main():
                                          if solver == 'smo' else original)
         try:
             t0 = time.perf_counter()
-            res = reproduce.run(ds, cfg, progress=False)
+            workers = 0 if solver == 'smo' else args.workers
+            res = reproduce.run(ds, replace(cfg, workers=workers), progress=False)
             t_run = time.perf_counter() - t0
         finally:
             reproduce.fit_with_validation = original
@@ -127,7 +132,7 @@ def main():
         print(f'| simulation | {t_sim:.1f} |')
         for k in ('features', 'gram', 'search', 'final', 'test', 'baselines'):
             if k in st:
-                print(f'| {k} (summed over threads) | {st[k]:.1f} |')
+                print(f'| {k} (summed over the feature jobs) | {st[k]:.1f} |')
         print(f'| figures + tables | {t_fig:.1f} |')
         print(f'| experiments, wall | {t_run:.1f} |')
         print(f'| **end to end, wall** | **{walls[solver]:.1f}** |')
@@ -138,7 +143,7 @@ def main():
         print('loadavg:', Path('/proc/loadavg').read_text().strip())
         numbers[solver] = {'run': what, 'simulation_s': t_sim, 'experiments_wall_s': t_run,
                            'figures_s': t_fig, 'end_to_end_s': walls[solver],
-                           'stage_seconds': {k: st[k] for k in st}}
+                           'stage_seconds': {k: st[k] for k in st}, 'executor': res['executor']}
     rec.save(numbers)
     if {'libsvm', 'smo'} <= set(walls):
         print(f"\nend to end: smo {walls['smo']:.1f} s, libsvm {walls['libsvm']:.1f} s: "

@@ -25,7 +25,7 @@ declare -A cmd=(
   [bench_serial_driver]="benchmarks/bench_serial_driver.py"
   [inspect]="benchmarks/bench_inspect.py --runs 7"
   [discovery]="benchmarks/bench_discovery.py --rounds 2"
-  [sweep]="benchmarks/bench_sweep.py --mesh-dir ../shared/ycb --rounds 2"
+  [sweep]="benchmarks/bench_sweep.py --mesh-dir ../shared/ycb --rounds 1"
   # A/B of the middleware settings (docs/ros_graph.md, "Cost per message"); one run, two rounds
   [node_cost_fastdds_profile_ab]="benchmarks/bench_node_cost.py --scenarios chain --seconds 10
     --rounds 2 --baseline HEAD --baseline-env TACTILE_FASTDDS_PROFILE=off"

@@ -245,7 +245,7 @@ ROWS = (
     ('bench_serial_driver', 'benchmarks/bench_serial_driver.py', row_serial_driver),
     ('inspect', 'benchmarks/bench_inspect.py --runs 7', row_inspect),
     ('discovery', 'benchmarks/bench_discovery.py --rounds 2', row_discovery),
-    ('sweep', 'benchmarks/bench_sweep.py --mesh-dir ../shared/ycb --rounds 2', row_sweep),
+    ('sweep', 'benchmarks/bench_sweep.py --mesh-dir ../shared/ycb --rounds 1', row_sweep),
 )
 
 
