@@ -88,8 +88,7 @@ def main():
     ap.add_argument('--splits', type=int, default=3, help='splits of the subset run')
     ap.add_argument('--outputs', default=None, help='write the outputs (figures, results) here')
     ap.add_argument('--workers', type=int, default=2,
-                    help="LocalCluster worker processes, as tactile reproduce's default (0 = "
-                         'serial); smo runs serially: its solver is swapped in this process only')
+                    help="worker threads, as tactile reproduce's default (0 = serial)")
     add_out_argument(ap, 'bench_reproduce')
     args = ap.parse_args()
     rec = Recorder('bench_reproduce', args)
@@ -114,8 +113,7 @@ def main():
                                          if solver == 'smo' else original)
         try:
             t0 = time.perf_counter()
-            workers = 0 if solver == 'smo' else args.workers
-            res = reproduce.run(ds, replace(cfg, workers=workers), progress=False)
+            res = reproduce.run(ds, replace(cfg, workers=args.workers), progress=False)
             t_run = time.perf_counter() - t0
         finally:
             reproduce.fit_with_validation = original

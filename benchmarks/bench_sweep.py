@@ -34,10 +34,10 @@ def main(argv=None) -> int:
     ap.add_argument('--cache-dir', default='results', help='dataset cache (as tactile reproduce)')
     ap.add_argument('--workers', type=int, default=2, help='LocalCluster worker processes')
     ap.add_argument('--rounds', type=int, default=2, help='serial / cluster pairs (default 2)')
-    ap.add_argument('--m', type=int, nargs='+', default=[16, 64], help='measurements')
+    ap.add_argument('--m', type=int, nargs='+', default=[16, 64, 256], help='measurements')
     ap.add_argument('--bits', type=int, nargs='+', default=[4, 8], help='ADC bits')
     ap.add_argument('--sigma-y', type=float, nargs='+', default=[0.005], help='noise, N')
-    ap.add_argument('--splits', type=int, default=2, help='splits per setting')
+    ap.add_argument('--splits', type=int, default=5, help='splits per setting')
     add_out_argument(ap, 'sweep')
     args = ap.parse_args(argv)
 

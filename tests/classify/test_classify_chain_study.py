@@ -128,3 +128,23 @@ def test_the_serial_engine_keeps_task_order_and_refuses_duplicates():
         run_sweep(_square, tasks, {'offset': 0}, workers=-1, progress=False)
     with pytest.raises(ValueError, match='scheduler must be'):
         run_sweep(_square, tasks, {'offset': 0}, scheduler='localhost', progress=False)
+
+
+def _shared_or_fail(task, context):
+    if task['x'] in context['fail']:
+        raise RuntimeError(f"task {task['x']} failed")
+    return {'value': task['x'], 'same_context': context['ids'] == id(context)}
+
+
+def test_threads_keep_task_order_share_the_context_and_raise_the_first_error_in_task_order():
+    tasks = [{'x': x} for x in (5, 1, 4, 2, 3)]
+    context = {'fail': ()}
+    context['ids'] = id(context)
+    out = run_sweep(_shared_or_fail, tasks, context, workers=2, processes=False, progress=False)
+    assert out.executor == 'threads(2)' and out.n_workers == 2
+    assert [r['value'] for r in out.results] == [5, 1, 4, 2, 3]
+    assert all(r['same_context'] for r in out.results)     # shared, not a copy per worker
+    assert out.results == run_sweep(_shared_or_fail, tasks, context, progress=False).results
+    context['fail'] = (2, 4)
+    with pytest.raises(RuntimeError, match='task 4 failed'):
+        run_sweep(_shared_or_fail, tasks, context, workers=2, processes=False, progress=False)

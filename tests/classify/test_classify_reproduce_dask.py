@@ -1,5 +1,6 @@
-"""``tactile reproduce`` on Dask: a LocalCluster of 2 worker processes and an existing cluster
-(``--scheduler``) write the results.json of a serial run (``--workers 0``), timing aside."""
+"""``tactile reproduce`` on the sweep engine: two threads (the default), a LocalCluster of 2 worker
+processes (``--processes``) and an existing cluster (``--scheduler``) write the results.json of a
+serial run (``--workers 0``), timing aside."""
 import json
 import logging
 
@@ -37,9 +38,16 @@ def serial(synth_small, tmp_path_factory):
     return bag, _computed_bytes(results)
 
 
-def test_a_local_cluster_of_two_workers_gives_the_serial_results(serial, tmp_path):
+def test_two_threads_give_the_serial_results(serial, tmp_path):
     bag, want = serial
     results = _reproduce(bag, tmp_path, '--workers', '2')
+    assert results['executor'] == {'executor': 'threads(2)', 'n_workers': 2}
+    assert _computed_bytes(results) == want
+
+
+def test_a_local_cluster_of_two_workers_gives_the_serial_results(serial, tmp_path):
+    bag, want = serial
+    results = _reproduce(bag, tmp_path, '--workers', '2', '--processes')
     assert results['executor'] == {'executor': 'LocalCluster(2)', 'n_workers': 2}
     assert 'workers' not in results['settings']
     assert _computed_bytes(results) == want

@@ -74,6 +74,9 @@ class Config:
     # ('tcp://host:port') runs on an existing cluster instead
     workers: int = 0
     scheduler: str | None = None
+    # False: the N workers are threads of this process, which share the dataset (a LocalCluster
+    # of processes would get a copy of its hundreds of MB each, and took twice as long)
+    processes: bool = False
     quick: bool = False
     # a tactile_cs ChainSpec as a dict (ChainSpec.to_dict): the compressed features are measured
     # through that skin measurement chain, chain seed + split for split s; None: y = Phi x
@@ -455,7 +458,8 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     C_grid = default_C_grid(cfg.C_step_log2, tuple(cfg.C_log2_range))
     cells = plan(cfg)
     sweep = run_sweep(run_feature_job, job_tasks(cfg, cells), job_data(dataset, cells),
-                      workers=cfg.workers, scheduler=cfg.scheduler, progress=progress,
+                      workers=cfg.workers, scheduler=cfg.scheduler,
+                      processes=cfg.processes, progress=progress,
                       desc='reproduce')
     records, stages = _gather(sweep.results)
     summary = {}
@@ -491,7 +495,7 @@ def run(dataset, cfg: Config | None = None, progress: bool = True) -> dict:
     settings = asdict(cfg)
     if settings['chain'] is None:   # the ideal chain: the settings of a run without one
         del settings['chain']
-    del settings['workers'], settings['scheduler']
+    del settings['workers'], settings['scheduler'], settings['processes']
     settings['C_grid'] = C_grid.tolist()
     settings['baseline_C_grid'] = default_C_grid(cfg.baseline_C_step_log2,
                                                  BASELINE_C_LOG2_RANGE).tolist()

@@ -22,7 +22,8 @@ Executors (:func:`run_sweep`): ``workers=0`` runs in this process; ``workers=N``
 the loopback interface too), and stops it afterwards; ``scheduler='tcp://host:port'`` uses a
 running cluster (its workers need this package installed). The context is sent to the workers once
 (``Client.scatter(..., broadcast=True)``), then every task is submitted with a key derived from
-its parameters.
+its parameters. ``workers=N, processes=False`` runs N threads of this process instead, sharing
+the context (``reproduce``'s default: its context is the whole dataset).
 """
 
 from __future__ import annotations
@@ -96,7 +97,8 @@ def _check_tasks(tasks) -> list:
 
 
 def run_sweep(fn, tasks, context=None, *, workers: int = 0, scheduler: str | None = None,
-              blas_threads: int = 1, progress: bool = True, desc: str = 'sweep') -> SweepRun:
+              processes: bool = True, blas_threads: int = 1, progress: bool = True,
+              desc: str = 'sweep') -> SweepRun:
     """Run ``fn(task, context)`` for every task; see the module docstring for the contract.
 
     Args:
@@ -106,6 +108,9 @@ def run_sweep(fn, tasks, context=None, *, workers: int = 0, scheduler: str | Non
         workers: 0 = serial in this process; N >= 1 = an embedded LocalCluster of N processes.
         scheduler: address of a running Dask scheduler (``'tcp://host:8786'``); overrides
             ``workers``.
+        processes: False: ``workers`` threads of this process instead of a LocalCluster. The
+            context is then shared, not copied to every worker, which a context of hundreds of
+            MB (the paper's dataset) needs on a small machine.
         blas_threads: BLAS threads per task (1 keeps results identical across executors).
         progress: tqdm bar over finished tasks.
     Returns:
@@ -137,12 +142,39 @@ def run_sweep(fn, tasks, context=None, *, workers: int = 0, scheduler: str | Non
         finally:
             bar.close()
         return SweepRun(results, seconds, time.perf_counter() - t_start, 'serial', 1)
+    if scheduler is None and not processes:
+        try:
+            results, seconds = _run_threads(fn, tasks, context, workers, blas_threads, bar)
+        finally:
+            bar.close()
+        return SweepRun(results, seconds, time.perf_counter() - t_start, f'threads({workers})',
+                        workers)
     try:
         results, seconds, executor, n_workers, info = _run_dask(
             fn, tasks, context, workers, scheduler, blas_threads, bar, desc)
     finally:
         bar.close()
     return SweepRun(results, seconds, time.perf_counter() - t_start, executor, n_workers, info)
+
+
+def _run_threads(fn, tasks, context, workers, blas_threads, bar):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from threadpoolctl import threadpool_limits
+
+    # the threads share this process's BLAS setting: held for the whole sweep, so a task's own
+    # limit (_run_one) never restores another value while a neighbour runs
+    with threadpool_limits(limits=blas_threads, user_api='blas'), \
+            ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_run_one, fn, t, context, blas_threads) for t in tasks]
+        for f in futures:
+            f.add_done_callback(lambda _: bar.update(1))
+        errors = [f.exception() for f in futures]
+    first = next((e for e in errors if e is not None), None)
+    if first is not None:
+        raise first
+    out = [f.result() for f in futures]
+    return [r for r, _ in out], [s for _, s in out]
 
 
 def _run_dask(fn, tasks, context, workers, scheduler, blas_threads, bar, desc):

@@ -1,13 +1,15 @@
 """``reproduce``: re-run the paper's classification experiments and write figures + tables.
 
     tactile reproduce [--dataset BAG | --seed 0 --mesh-dir DIR] [--out results] [--quick]
-                      [--comparisons] [--workers 2 | --workers 0 | --scheduler tcp://host:8786]
+                      [--comparisons] [--workers 2 [--processes] | --scheduler tcp://host:8786]
 
 Without --dataset the dataset is simulated (``generate_dataset(seed, mesh_dir)``) and cached as a
 dataset bag in ``<out>/cache/`` (reused by the next run with the same seed and mesh dir).
 Writes ``<out>/results.json``, ``<out>/results.md``, ``signal_size.png``, ``training_size.png``,
-``confusion.png``. The feature jobs run on an embedded Dask LocalCluster by default (the numbers
-are the same for any --workers / --scheduler; ``results.json`` records the executor).
+``confusion.png``. The feature jobs run on the sweep engine: two threads of this process by
+default (they share the dataset), a LocalCluster of processes (--processes) or an existing Dask
+cluster (--scheduler); the numbers are the same for all of them, and ``results.json`` records the
+executor.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
                    help='number of splits (default 10; quick 2)')
     p.add_argument('--split-seed', type=int, default=0, help='seed of the perturbation splits')
     p.add_argument('--phi-seed', type=int, default=0, help='SBHE seed of split 0 (split s: + s)')
-    sweep_args.add_executor_args(p, default_workers=2)
+    sweep_args.add_executor_args(p, default_workers=2, threads=True)
     p.add_argument('--taxel-radius-mm', type=float, default=None,
                    help='simulation ablation: taxel sphere radius on every array (default: '
                         'pitch/2; 2 = the 64x64 array\'s spheres on the coarse arrays too)')
@@ -162,7 +164,8 @@ def main(argv=None) -> int:
         ds, source = load_or_generate(args)
         t_data = time.perf_counter() - t0
         over = dict(seed=args.split_seed, phi_seed=args.phi_seed, workers=args.workers,
-                    scheduler=args.scheduler, standardize=args.standardize)
+                    scheduler=args.scheduler, processes=args.processes,
+                    standardize=args.standardize)
         if args.comparisons or not args.quick:   # --quick runs them anyway: it is the test subset
             over['comparisons'] = args.comparisons
         if args.splits is not None:
