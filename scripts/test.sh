@@ -5,6 +5,10 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/ros_env.sh"
+# cache compiled bytecode (in the gitignored __pycache__/ folders): with PYTHONDONTWRITEBYTECODE
+# set, every test worker and node process compiled the project's modules, and pytest rewrote
+# every test module, on every run (the pure tier took 60 s here, 46-51 s with the cache)
+unset PYTHONDONTWRITEBYTECODE
 if [ "${1:-}" = "--floor" ]; then
   shift
   py="$(TACTILE_VENV="${TACTILE_FLOOR_VENV:-$root/.venv-floor}" \
