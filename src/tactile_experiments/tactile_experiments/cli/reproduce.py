@@ -78,28 +78,6 @@ def chain_arg(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def _loadavg() -> str:
-    try:
-        return ' '.join(Path('/proc/loadavg').read_text().split()[:3])
-    except OSError:
-        return '?'
-
-
-def _commit() -> str:
-    """The code's git commit (+ '-dirty' if src/ has uncommitted changes), or '?'."""
-    import subprocess
-    here = Path(__file__).resolve().parent
-    try:
-        rev = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short', 'HEAD'],
-                             capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--',
-                                str(here.parents[2])],
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return '?'
-    return rev + ('-dirty' if dirty else '')
-
-
 def load_or_generate(args):
     """-> (dataset, description string)."""
     from tactile_sim.io.dataset_bag import read_dataset_bag, write_dataset_bag
@@ -158,7 +136,7 @@ def main(argv=None) -> int:
         print(f'reproduce: wrote {", ".join(str(p) for p in paths.values())}')
         return 0
     run_meta = {'command': 'tactile reproduce ' + ' '.join(sys.argv[1:] if argv is None else argv),
-                'commit': _commit(), 'loadavg_start': _loadavg()}
+                'commit': sweep_args.commit(), 'loadavg_start': sweep_args.loadavg()}
     try:
         t0 = time.perf_counter()
         ds, source = load_or_generate(args)
@@ -176,7 +154,7 @@ def main(argv=None) -> int:
         results = run(ds, cfg, progress=not args.quiet)
         results['dataset']['source'] = source
         results['dataset_seconds'] = t_data
-        run_meta['loadavg'] = run_meta['loadavg_start'] + ' → ' + _loadavg()
+        run_meta['loadavg'] = run_meta['loadavg_start'] + ' → ' + sweep_args.loadavg()
         results['run'] = run_meta
         t0 = time.perf_counter()
         paths = write_outputs(results, args.out)

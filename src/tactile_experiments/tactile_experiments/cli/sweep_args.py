@@ -70,10 +70,24 @@ def loadavg() -> str:
         return '?'
 
 
+def commit() -> str:
+    """The code's git commit (+ '-dirty' if src/ has uncommitted changes), or '?'."""
+    import subprocess
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(['git', '-C', str(here), 'rev-parse', '--short', 'HEAD'],
+                             capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(here), 'status', '--porcelain', '--',
+                                str(here.parents[2])],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return '?'
+    return rev + ('-dirty' if dirty else '')
+
+
 def start_meta() -> dict:
     """What a run records before it starts: the code's commit and the load average."""
-    from tactile_experiments.cli.reproduce import _commit
-    return {'commit': _commit(), 'loadavg': loadavg()}
+    return {'commit': commit(), 'loadavg': loadavg()}
 
 
 def run_meta(prog: str, argv, run, start: dict, source: str) -> dict:
