@@ -3,12 +3,15 @@ so its counts can be held against the driver's /diagnostics."""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import re
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import threading
 import time
 from pathlib import Path
@@ -79,6 +82,39 @@ def test_ctrl_c_while_streaming_reports_what_was_sent_and_corrupted():
     assert c['drop'] > 0 and c['bit_flip'] > 0 and c['truncate'] > 0 and c['garbage'] > 0, c
     assert c['intact'] == c['frames'] - c['drop'] - c['bit_flip'] - c['truncate'], c
     assert len(got) <= c['bytes'], c
+    assert re.search(rf'interrupted \(SIGINT\): sent {c["frames"]} frames', err), err
+
+
+def wait_until_full(fd: int, deadline_s: float = 30.0) -> bool:
+    """Poll the bytes waiting on the pty ``fd`` (FIONREAD) until they stop growing."""
+    def waiting() -> int:
+        return struct.unpack('i', fcntl.ioctl(fd, termios.FIONREAD, b'\0' * 4))[0]
+    deadline, last = time.monotonic() + deadline_s, -1
+    while time.monotonic() < deadline:
+        now = waiting()
+        if now > 0 and now == last:
+            return True
+        last = now
+        time.sleep(0.2)
+    return False
+
+
+def test_ctrl_c_while_nobody_reads_the_line_ends_it_with_consistent_counts():
+    proc = fake_device('--rate', '0', *FAULTS)
+    try:
+        fd = os.open(pty_path(proc), os.O_RDONLY | os.O_NOCTTY)   # opened, never read: it fills
+        assert wait_until_full(fd), 'the line never filled'
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        os.close(fd)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert 'Traceback' not in err, err
+    c = counts(err)
+    assert c['frames'] > 0 and c['bytes'] > 0, c
+    assert c['intact'] == c['frames'] - c['drop'] - c['bit_flip'] - c['truncate'], c
     assert re.search(rf'interrupted \(SIGINT\): sent {c["frames"]} frames', err), err
 
 

@@ -228,11 +228,30 @@ def open_pty(link: str | os.PathLike | None = None) -> tuple[int, int, str]:
     return master, slave, path
 
 
-def write_all(fd: int, data: bytes) -> None:
+def write_all(fd: int, data: bytes, stop: threading.Event | None = None) -> int:
+    """Write ``data`` to ``fd``; returns the bytes written. With ``stop``, a full line (a pty
+    nobody reads) is waited on in 0.05 s polls, not in a blocking write, and the rest is given
+    up once ``stop`` is set: fewer bytes are returned."""
     view = memoryview(data)
-    while view:
-        n = os.write(fd, view)
-        view = view[n:]
+    if stop is None:
+        while view:
+            view = view[os.write(fd, view):]
+        return len(data)
+    was_blocking = os.get_blocking(fd)
+    os.set_blocking(fd, False)
+    try:
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        while view and not stop.is_set():
+            if not poller.poll(50):
+                continue
+            try:
+                view = view[os.write(fd, view):]
+            except BlockingIOError:
+                continue
+    finally:
+        os.set_blocking(fd, was_blocking)
+    return len(data) - len(view)
 
 
 def reader_present(master_fd: int) -> bool:
@@ -258,8 +277,9 @@ def stream(device: FakeDevice, fd: int, rate_hz: float, max_frames: int = 0,
            alive=None) -> int:
     """Write frames ``start, start + 1, ...`` to ``fd`` at ``rate_hz`` (0 = as fast as the line
     takes them) until ``max_frames`` (0 = forever), ``stop``, or ``alive()`` turns False;
-    ``on_sent(SentFrame)`` sees every frame. Returns the number of frames written. An OSError of
-    the line (unplugged) propagates."""
+    ``on_sent(SentFrame)`` sees every frame. Returns the number of frames written (the last one
+    possibly in part, when ``stop`` came during its write). An OSError of the line (unplugged)
+    propagates."""
     t0 = time.monotonic()
     k = 0
     while (not max_frames or k < max_frames) and not (stop is not None and stop.is_set()):
@@ -275,8 +295,7 @@ def stream(device: FakeDevice, fd: int, rate_hz: float, max_frames: int = 0,
                     time.sleep(delay)
         for sent in device.next_frame(start + k, first=(k == 0)):
             if sent.wire:
-                write_all(fd, sent.wire)
-                device.stats['bytes'] += len(sent.wire)
+                device.stats['bytes'] += write_all(fd, sent.wire, stop)
             if on_sent is not None:
                 on_sent(sent)
         k += 1
@@ -342,17 +361,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    stop = threading.Event()
+    stop, streaming = threading.Event(), threading.Event()
     caught = []
 
     def on_signal(signum, _frame):
-        # raise, not just flag: a write blocked on a full pty would otherwise be retried forever;
-        # only once, so the summary on the way out is not cut short by a second signal
+        # only once, so the summary on the way out is not cut short by a second signal; while
+        # streaming only flag: every wait and write watches `stop`, and an exception raised
+        # between two counter updates would leave the counts inconsistent
         if stop.is_set():
             return
         caught.append(signal.Signals(signum).name)
         stop.set()
-        raise KeyboardInterrupt
+        if not streaming.is_set():
+            raise KeyboardInterrupt
     for sig in (signal.SIGINT, signal.SIGTERM):     # first: Ctrl-C while simulating ends with 0
         signal.signal(sig, on_signal)
     args = _parser().parse_args(argv)
@@ -381,6 +402,7 @@ def main(argv=None) -> int:
         return 0
     slave = None
     try:
+        streaming.set()     # from here on a signal only flags
         if args.pty:
             fd, slave, path = open_pty(args.link)
             os.close(slave)    # only the driver holds the slave: its open/close is our "DTR"
@@ -395,7 +417,7 @@ def main(argv=None) -> int:
         return 2
     except KeyboardInterrupt:
         return 0
-    code, why = 0, 'done'
+    code = 0
     try:
         print(f'fake_device: {path}' + (f' (link {args.link})' if args.link else ''), flush=True)
         sent = 0
@@ -412,16 +434,16 @@ def main(argv=None) -> int:
                                stop, start=sent, alive=lambda: reader_present(fd))
             except OSError:
                 pass     # the reader went away mid-write
-        print(report(device.stats, 'finished'), file=sys.stderr, flush=True)
-        if args.pty and not stop.is_set():
-            stop.wait()   # keep the pty (and its unread bytes) until told to stop
-    except KeyboardInterrupt:
-        why = f'interrupted ({caught[0] if caught else "SIGINT"})'
+        if not stop.is_set():
+            print(report(device.stats, 'finished'), file=sys.stderr, flush=True)
+            if args.pty:
+                stop.wait()   # keep the pty (and its unread bytes) until told to stop
+        why = f'interrupted ({caught[0]})' if caught else 'stopped'
     except OSError as exc:
         why, code = f'line closed ({exc})', 1
     finally:
         os.close(fd)
-    print(report(device.stats, why if why != 'done' else 'stopped'), file=sys.stderr, flush=True)
+    print(report(device.stats, why), file=sys.stderr, flush=True)
     return code
 
 
