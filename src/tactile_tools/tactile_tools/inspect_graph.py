@@ -28,6 +28,7 @@ import sys
 import time
 from collections import OrderedDict
 
+from tactile_common.ros.middleware.fastdds import bound_teardown
 from tactile_common.ros.session import StopRequest, ros_context, tool_node
 from tactile_tools.graph_snapshot import (
     DEFAULT_SETTLE_S,
@@ -37,6 +38,7 @@ from tactile_tools.graph_snapshot import (
     wait_settled,
 )
 from tactile_tools.msg_text import _stamp, summarize, to_text
+from tactile_tools.pipes import flush_quietly
 from tactile_tools.rate import RateMeter
 from tactile_tools.record import UsageError, message_class, subscription_qos
 
@@ -415,16 +417,20 @@ def _run_command(args, node, executor, stop: StopRequest) -> int:
     executor.add_node(node)
     commands = {'list': _cmd_list, 'node': _cmd_node, 'topic': _cmd_topic, 'param': _cmd_param,
                 'echo': _cmd_echo, 'hz': _cmd_hz, 'view': _cmd_view}
+    code = 1
     try:
-        return commands[args.command](node, executor, args, stop)
+        code = commands[args.command](node, executor, args, stop)
     except UsageError as exc:
         print(f'inspect: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 0
+        code = 2
+    except (KeyboardInterrupt, BrokenPipeError):    # Ctrl-C, or the pipe's reader is gone
+        code = 0
     finally:
+        flush_quietly()                 # the answer is out before the teardown can hang
+        bound_teardown()
         executor.shutdown()
         node.destroy_node()
+    return code
 
 
 if __name__ == '__main__':

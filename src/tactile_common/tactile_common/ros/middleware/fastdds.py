@@ -231,6 +231,26 @@ def participant_of(gid) -> bytes:
     return bytes(gid)[:12]
 
 
+# -- a one-shot tool's teardown ----------------------------------------------------------------
+
+TOOL_TEARDOWN_ENV = 'TACTILE_TOOL_TEARDOWN_S'
+TOOL_TEARDOWN_S = 5.0
+
+
+def bound_teardown(seconds: float | None = None) -> None:
+    """Arm the end of a one-shot tool whose answer is printed and flushed, before its teardown
+    (executor shutdown, node destruction, context shutdown): if the process still runs
+    ``seconds`` later (default ``$TACTILE_TOOL_TEARDOWN_S``, 5; 0 disables), every thread's
+    Python stack goes to stderr and the process ends with exit code 1. faulthandler's own
+    thread does it: the hang it bounds holds the GIL, so no Python thread could."""
+    import faulthandler
+
+    if seconds is None:
+        seconds = float(os.environ.get(TOOL_TEARDOWN_ENV, TOOL_TEARDOWN_S))
+    if seconds > 0:
+        faulthandler.dump_traceback_later(seconds, exit=True)
+
+
 WORKAROUNDS = (
     Workaround(
         name='no QoS event handlers',
@@ -297,4 +317,19 @@ WORKAROUNDS = (
         switch=f'{PARTICIPANT_COUNT_ENV}=on|off (off: wait for the graph to be unchanged for '
                'the settle period, as before)',
         where='fastdds.local_participants, fastdds.participant_of'),
+    Workaround(
+        name='one-shot tools bound their teardown',
+        problem='Deleting the participant (rmw destroy_participant -> DomainParticipant::'
+                'set_listener(nullptr), infinite timeout) holds the participant\'s listener '
+                'mutex and spins at 100 % of a core waiting for a listener callback in flight; '
+                'a callback in flight at that moment (a remote participant leaving, e.g. another '
+                'tool ending) needs that mutex to finish: a livelock that lasted 23 min in a '
+                'suite run (`tactile inspect param list` had printed its answer; gdb showed the '
+                'three threads), holding the GIL. A tool ends 5 s into its teardown with exit '
+                'code 1 and every thread\'s Python stack on stderr instead of never.',
+        upstream='eProsima/Fast-DDS#6513 (set_listener busy-spins with its default infinite '
+                 'timeout; open)',
+        applies_to='Fast DDS 2.14.5 (the rmw_fastrtps_cpp 8.4.3 wheel), rclpy 7.1.6',
+        switch=f'{TOOL_TEARDOWN_ENV}=<seconds> (0: no bound)',
+        where='fastdds.bound_teardown (tactile inspect)'),
 )
