@@ -254,9 +254,7 @@ class ProcessGraph:
             if code is None:
                 running = True
             elif code != 0 and proc.pid not in self._failed:
-                how = f'signal {-code}' if code < 0 else f'code {code}'
-                failure = NodeFailure(spec, f'exited with {how} (its reason is in its log above)',
-                                      code if code > 0 else 1)
+                failure = _exit_failure(spec, code)
                 if self.failures is None:
                     raise failure
                 self.failures.handle(failure)
@@ -285,7 +283,19 @@ class ProcessGraph:
                 _dump_stacks(proc)
                 proc.kill()
                 codes[spec.fqn] = proc.wait()
+            # an optional node that failed while the graph was stopping (its start-up failure
+            # still being reported) fails alone, as it would have a moment earlier
+            code = codes[spec.fqn]
+            if self.failures is not None and not spec.required and code not in (0, -signal.SIGINT):
+                self.failures.handle(_exit_failure(spec, code))
+                del codes[spec.fqn]
         return codes
+
+
+def _exit_failure(spec, code: int) -> NodeFailure:
+    how = f'signal {-code}' if code < 0 else f'code {code}'
+    return NodeFailure(spec, f'exited with {how} (its reason is in its log above)',
+                       code if code > 0 else 1)
 
 
 def _dump_stacks(proc: subprocess.Popen, wait_s: float = DUMP_WAIT_S) -> None:
