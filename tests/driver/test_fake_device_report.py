@@ -49,6 +49,24 @@ def counts(err: str) -> dict:
     return json.loads(m.group(1))
 
 
+def interrupted_counts(proc, fd: int) -> dict:
+    """SIGINT ``proc``, close the reader ``fd``; -> the counts of a clean, interrupted end
+    whose counts add up."""
+    try:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        os.close(fd)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert 'Traceback' not in err, err
+    c = counts(err)
+    assert c['intact'] == c['frames'] - c['drop'] - c['bit_flip'] - c['truncate'], c
+    assert re.search(rf'interrupted \(SIGINT\): sent {c["frames"]} frames', err), err
+    return c
+
+
 def test_ctrl_c_while_streaming_reports_what_was_sent_and_corrupted():
     proc = fake_device('--rate', '1000', *FAULTS)
     try:
@@ -69,20 +87,13 @@ def test_ctrl_c_while_streaming_reports_what_was_sent_and_corrupted():
         deadline = time.monotonic() + 30.0
         while len(got) < 200_000 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        os.close(fd)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
-    assert 'Traceback' not in err, err
-    c = counts(err)
+    except BaseException:
+        proc.kill()
+        raise
+    c = interrupted_counts(proc, fd)
     assert c['frames'] > 50, c
     assert c['drop'] > 0 and c['bit_flip'] > 0 and c['truncate'] > 0 and c['garbage'] > 0, c
-    assert c['intact'] == c['frames'] - c['drop'] - c['bit_flip'] - c['truncate'], c
     assert len(got) <= c['bytes'], c
-    assert re.search(rf'interrupted \(SIGINT\): sent {c["frames"]} frames', err), err
 
 
 def wait_until_full(fd: int, deadline_s: float = 30.0) -> bool:
@@ -104,18 +115,11 @@ def test_ctrl_c_while_nobody_reads_the_line_ends_it_with_consistent_counts():
     try:
         fd = os.open(pty_path(proc), os.O_RDONLY | os.O_NOCTTY)   # opened, never read: it fills
         assert wait_until_full(fd), 'the line never filled'
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        os.close(fd)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, err
-    assert 'Traceback' not in err, err
-    c = counts(err)
+    except BaseException:
+        proc.kill()
+        raise
+    c = interrupted_counts(proc, fd)
     assert c['frames'] > 0 and c['bytes'] > 0, c
-    assert c['intact'] == c['frames'] - c['drop'] - c['bit_flip'] - c['truncate'], c
-    assert re.search(rf'interrupted \(SIGINT\): sent {c["frames"]} frames', err), err
 
 
 def test_its_counts_match_the_drivers_diagnostics(graph):
