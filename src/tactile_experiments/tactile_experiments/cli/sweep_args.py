@@ -27,19 +27,17 @@ def add_executor_args(p: argparse.ArgumentParser, default_workers: int,
                       threads: bool = False) -> None:
     """--workers, --scheduler, --quiet; ``threads``: --workers are threads of this process
     (they share the dataset) unless --processes."""
+    workers = ('worker threads of this process, which share the dataset; 0 = serial'
+               if threads else
+               'worker processes of an embedded Dask LocalCluster (scheduler on 127.0.0.1, no '
+               'dashboard); 0 = serial in this process')
+    p.add_argument('--workers', type=int, default=default_workers, metavar='N',
+                   help=f'{workers} (default {default_workers})')
     if threads:
-        p.add_argument('--workers', type=int, default=default_workers, metavar='N',
-                       help='worker threads of this process, which share the dataset; 0 = '
-                            f'serial (default {default_workers})')
         p.add_argument('--processes', action='store_true',
                        help='--workers are the processes of an embedded Dask LocalCluster '
                             '(scheduler on 127.0.0.1, no dashboard), each with a copy of the '
                             'dataset')
-    else:
-        p.add_argument('--workers', type=int, default=default_workers, metavar='N',
-                       help='worker processes of an embedded Dask LocalCluster (scheduler on '
-                            f'127.0.0.1, no dashboard); 0 = serial in this process (default '
-                            f'{default_workers})')
     p.add_argument('--scheduler', default=None, metavar='ADDRESS',
                    help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786 (its workers "
                         'need these packages installed); overrides --workers')
