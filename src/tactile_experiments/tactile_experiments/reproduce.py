@@ -10,9 +10,10 @@ Feature keys: ``'raw:N'`` (N x N array), ``'<kind>:m'`` for kind in tactile_cs K
 of the compressed curve is the raw 64 x 64 signal (no compression), as in the paper.
 
 The feature jobs (every cell of one feature key) run through the sweep engine
-(:func:`tactile_experiments.sweep.run_sweep`): serially, on a LocalCluster of ``Config.workers``
-processes or on the cluster at ``Config.scheduler``, with the same numbers; the timing and the
-executor are measured beside them (:func:`computed_results` leaves them out).
+(:func:`tactile_experiments.sweep.run_sweep`): serially, on ``Config.workers`` threads of this
+process, on a LocalCluster of that many processes (``Config.processes``) or on the cluster at
+``Config.scheduler``, with the same numbers; the timing and the executor are measured beside them
+(:func:`computed_results` leaves them out).
 """
 
 from __future__ import annotations
@@ -70,12 +71,13 @@ class Config:
                                               'sbhe:16', 'raw:4') for t in (3, 1)) + \
         tuple((k, 60) for k in ('raw:8', 'sbhe:64', 'sbhe:16', 'raw:4'))
     # the executor, not a setting of the experiment (left out of results['settings']): 0 = serial
-    # in this process, N = an embedded Dask LocalCluster of N worker processes; ``scheduler``
-    # ('tcp://host:port') runs on an existing cluster instead
+    # in this process, N = N workers (see ``processes``); ``scheduler`` ('tcp://host:port') runs
+    # on an existing cluster instead
     workers: int = 0
     scheduler: str | None = None
-    # False: the N workers are threads of this process, which share the dataset (a LocalCluster
-    # of processes would get a copy of its hundreds of MB each, and took twice as long)
+    # False: the N workers are threads of this process, which share the dataset; True: an
+    # embedded Dask LocalCluster of N processes, each with a copy of its hundreds of MB (slower
+    # on a small machine: docs/classification.md)
     processes: bool = False
     quick: bool = False
     # a tactile_cs ChainSpec as a dict (ChainSpec.to_dict): the compressed features are measured
