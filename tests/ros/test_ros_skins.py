@@ -120,9 +120,12 @@ def test_two_skins_as_one_process_per_node_do_not_cross_talk(graph, model_file, 
                          'both classifiers to accept their spec')
         streams_from = label_a_blank_frame_in_each_skin(graph, probe, ok)
         procs.start(sims)
-        graph.spin_until(ok(lambda: all(len(probe.got[f'{ns}/tactile/label']) >= FRAMES
+
+        def streamed(topic):    # blank frames queued while a chain was slow still come back
+            return sum(stamp_to_ns(m.stamp) >= streams_from for m in probe.got[topic])
+        graph.spin_until(ok(lambda: all(streamed(f'{ns}/tactile/label') >= FRAMES
                                         for ns in SKINS)),
-                         40.0, f'{FRAMES} labels per skin')
+                         40.0, f'{FRAMES} labels per skin of its stream')
         graph.spin_for(0.5)
     finally:
         codes = procs.stop()
