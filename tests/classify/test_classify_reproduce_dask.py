@@ -2,13 +2,12 @@
 processes (``--processes``) and an existing cluster (``--scheduler``) write the results.json of a
 serial run (``--workers 0``), timing aside."""
 import json
-import logging
 
 import pytest
 
 from tactile_experiments.cli import reproduce as reproduce_cli
 from tactile_experiments.reproduce import computed_results
-from tactile_experiments.sweep import canonical_json
+from tactile_experiments.sweep import canonical_json, local_cluster
 
 # worker processes start slowly on a loaded machine: more than the default 120 s per test
 pytestmark = [pytest.mark.processes, pytest.mark.slow, pytest.mark.timeout(600)]
@@ -53,15 +52,9 @@ def test_a_local_cluster_of_two_workers_gives_the_serial_results(serial, tmp_pat
     assert _computed_bytes(results) == want
 
 
-# another cluster on this machine may hold the scheduler's HTTP port: it takes another one
-@pytest.mark.filterwarnings('ignore:Port 8787 is already in use')
 def test_scheduler_runs_on_an_existing_cluster_with_the_serial_results(serial, tmp_path):
-    from distributed import LocalCluster
-
     bag, want = serial
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
-                      dashboard_address=None, worker_dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
+    with local_cluster(2) as cluster:
         results = _reproduce(bag, tmp_path, '--scheduler', cluster.scheduler_address)
     assert results['executor'] == {'executor': cluster.scheduler_address, 'n_workers': 2}
     assert _computed_bytes(results) == want

@@ -2,11 +2,11 @@
 byte-identical results JSON of a serial run, with the scheduler and workers listening on
 127.0.0.1 only."""
 import json
-import logging
 
 import pytest
 
 from tactile_experiments import chain_study as cs
+from tactile_experiments.sweep import local_cluster
 
 # worker processes start slowly on a loaded machine: more than the default 120 s per test
 pytestmark = [pytest.mark.processes, pytest.mark.slow, pytest.mark.timeout(600)]
@@ -41,12 +41,10 @@ def _listening() -> list:
 
 
 def test_an_existing_cluster_gives_the_serial_bytes(small):
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     data, cfg, want = small
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
-                      dashboard_address=None, worker_dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster:
+    with local_cluster(2) as cluster:
         # the scheduler (this process) and the workers listen on the loopback interface only
         assert _listening() == ['127.0.0.1']
         with Client(cluster) as client:

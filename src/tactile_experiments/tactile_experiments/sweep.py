@@ -57,8 +57,9 @@ class SweepRun:
         results: one record per task, in the order of the task list.
         task_seconds: wall seconds of each task inside its worker, same order.
         wall_seconds: wall time of the whole sweep (cluster start-up and scatter included).
-        executor: ``'serial'``, ``'LocalCluster(N)'`` or the scheduler address.
-        n_workers: worker processes that ran tasks (1 for serial).
+        executor: ``'serial'``, ``'threads(N)'``, ``'LocalCluster(N)'`` or the scheduler
+            address.
+        n_workers: workers (threads or processes) that ran tasks (1 for serial).
         info: Dask runs: 'scheduler_address' and 'http_link' (the LocalCluster scheduler's HTTP
             endpoint, on 127.0.0.1).
     """
@@ -131,30 +132,45 @@ def run_sweep(fn, tasks, context=None, *, workers: int = 0, scheduler: str | Non
     tasks = _check_tasks(tasks)
     t_start = time.perf_counter()
     bar = tqdm(total=len(tasks), desc=desc, unit='task', disable=not progress)
-    if scheduler is None and workers == 0:
-        results, seconds = [], []
-        try:
-            for t in tasks:
-                r, s = _run_one(fn, t, context, blas_threads)
-                results.append(r)
-                seconds.append(s)
-                bar.update(1)
-        finally:
-            bar.close()
-        return SweepRun(results, seconds, time.perf_counter() - t_start, 'serial', 1)
-    if scheduler is None and not processes:
-        try:
-            results, seconds = _run_threads(fn, tasks, context, workers, blas_threads, bar)
-        finally:
-            bar.close()
-        return SweepRun(results, seconds, time.perf_counter() - t_start, f'threads({workers})',
-                        workers)
+    info = {}
     try:
-        results, seconds, executor, n_workers, info = _run_dask(
-            fn, tasks, context, workers, scheduler, blas_threads, bar, desc)
+        if scheduler is None and workers == 0:
+            results, seconds = _run_serial(fn, tasks, context, blas_threads, bar)
+            executor, n_workers = 'serial', 1
+        elif scheduler is None and not processes:
+            results, seconds = _run_threads(fn, tasks, context, workers, blas_threads, bar)
+            executor, n_workers = f'threads({workers})', workers
+        else:
+            results, seconds, executor, n_workers, info = _run_dask(
+                fn, tasks, context, workers, scheduler, blas_threads, bar, desc)
     finally:
         bar.close()
     return SweepRun(results, seconds, time.perf_counter() - t_start, executor, n_workers, info)
+
+
+def _run_serial(fn, tasks, context, blas_threads, bar):
+    results, seconds = [], []
+    for t in tasks:
+        r, s = _run_one(fn, t, context, blas_threads)
+        results.append(r)
+        seconds.append(s)
+        bar.update(1)
+    return results, seconds
+
+
+def local_cluster(n_workers: int):
+    """An embedded Dask LocalCluster of ``n_workers`` processes with one thread each (tasks are
+    BLAS / libsvm bound and seeded); the scheduler and workers listen on the loopback interface
+    only, with no dashboard. Close it (or use it as a context manager) when done."""
+    from distributed import LocalCluster
+
+    with warnings.catch_warnings():
+        # the scheduler's HTTP endpoint (health, metrics; no dashboard) takes another loopback
+        # port when 8787 is taken, and warns
+        warnings.filterwarnings('ignore', message='Port 8787 is already in use')
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            host='127.0.0.1', dashboard_address=None,
+                            worker_dashboard_address=None, silence_logs=logging.ERROR)
 
 
 def _run_threads(fn, tasks, context, workers, blas_threads, bar):
@@ -178,19 +194,11 @@ def _run_threads(fn, tasks, context, workers, blas_threads, bar):
 
 
 def _run_dask(fn, tasks, context, workers, scheduler, blas_threads, bar, desc):
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     cluster = None
     if scheduler is None:
-        # one thread per worker process: tasks are BLAS / libsvm bound and seeded, and the
-        # scheduler and workers listen on the loopback interface only, with no dashboard
-        with warnings.catch_warnings():
-            # the scheduler's HTTP endpoint (health, metrics; no dashboard) takes another
-            # loopback port when 8787 is taken, and warns
-            warnings.filterwarnings('ignore', message='Port 8787 is already in use')
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host='127.0.0.1', dashboard_address=None,
-                                   worker_dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = local_cluster(workers)
         client = Client(cluster)
         executor = f'LocalCluster({workers})'
     else:
